@@ -1,0 +1,38 @@
+# TactiSkill: `make run` (main job on the embedded synthetic data) and `make test`.
+# Both create .venv on first use. GPU users pick their torch build, e.g.
+#   make run TORCH_SPEC="torch==2.13.0" TORCH_INDEX="<your PyTorch CUDA wheel index URL>"
+PYTHON ?= python3.11
+VENV ?= .venv
+TORCH_SPEC ?= torch==2.13.0
+TORCH_INDEX ?=
+ARGS ?=
+PYTEST_ARGS ?=
+export MUJOCO_GL ?= egl
+
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.tactiskill-installed
+
+.PHONY: install run test bench clean-venv
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found (set PYTHON=...)"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q "$(TORCH_SPEC)" $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX),)
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	@touch $@
+
+run: install
+	$(BIN)/python -m tactiskill $(ARGS)
+
+# pytest exits 5 when it collects no test; that is not a failure of the suite's code.
+test: install
+	$(BIN)/python -m pytest -q $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+
+bench: install
+	$(BIN)/python benchmarks/physics.py
+
+clean-venv:
+	rm -rf $(VENV)

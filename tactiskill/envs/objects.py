@@ -1,0 +1,152 @@
+"""Object meshes for the simulator: loading, validation, convex decomposition with a disk cache.
+
+MuJoCo collides with the convex hull of each mesh geom, so a concave object is split into convex
+parts (CoACD) once and cached under ``$TACTISKILL_CACHE`` (default ``~/.cache/tactiskill``) keyed by
+the SHA-256 of the scaled mesh and the decomposition settings. Mass properties come from the
+original (watertight) mesh, so they are exact whatever the decomposition.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("TACTISKILL_CACHE", Path.home() / ".cache" / "tactiskill"))
+
+
+class MeshError(ValueError):
+    """A mesh that cannot be simulated (names the file or object)."""
+
+
+@dataclass
+class ObjectSpec:
+    """One rigid object: a triangle mesh plus its physical properties.
+
+    ``mesh`` is a path (any format trimesh reads) or a ``trimesh.Trimesh``. Give either ``mass`` (kg)
+    or ``density`` (kg/m³). ``scale`` multiplies the mesh coordinates (mesh units to metres).
+    """
+
+    name: str
+    mesh: str | Path | trimesh.Trimesh
+    mass: float | None = None
+    density: float | None = None
+    scale: float = 1.0
+    friction: float = 1.0
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    free: bool = True
+    rgba: tuple[float, float, float, float] = (0.85, 0.55, 0.2, 1.0)
+    max_hull_vertices: int = 32
+    decompose: bool | None = None  # None: decompose when the mesh is not convex
+    coacd_threshold: float = 0.05
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class PreparedMesh:
+    mesh: trimesh.Trimesh
+    hulls: list[tuple[np.ndarray, np.ndarray]]  # (vertices, faces) per convex part
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray  # 3x3 about the COM, mesh frame
+
+
+def load_mesh(src: str | Path | trimesh.Trimesh, scale: float = 1.0, label: str | None = None) -> trimesh.Trimesh:
+    """Load and validate a triangle mesh; raise :class:`MeshError` naming the source on failure."""
+    where = label or (str(src) if not isinstance(src, trimesh.Trimesh) else "<in-memory mesh>")
+    if isinstance(src, trimesh.Trimesh):
+        mesh = src.copy()
+    else:
+        path = Path(src)
+        if not path.is_file():
+            raise MeshError(f"{where}: mesh file does not exist")
+        try:
+            mesh = trimesh.load(path, force="mesh", process=True)
+        except Exception as exc:  # trimesh raises many types for corrupt files
+            raise MeshError(f"{where}: mesh does not load ({type(exc).__name__}: {exc})") from exc
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise MeshError(f"{where}: file holds no triangles")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise MeshError(f"{where}: vertices contain NaN or inf")
+    if scale <= 0 or not np.isfinite(scale):
+        raise MeshError(f"{where}: scale must be positive, got {scale}")
+    mesh.apply_scale(scale)
+    if not mesh.is_watertight:
+        raise MeshError(f"{where}: mesh is not watertight (open edges); close it before simulating")
+    if mesh.volume <= 1e-12:
+        raise MeshError(f"{where}: mesh has zero (or negative) volume {mesh.volume:.3e} m^3")
+    return mesh
+
+
+def _mesh_key(mesh: trimesh.Trimesh, threshold: float, max_hull: int) -> str:
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    h.update(json.dumps({"coacd_threshold": threshold, "max_hull": max_hull, "v": 1}).encode())
+    return h.hexdigest()[:24]
+
+
+def _atomic_savez(path: Path, **arrays) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def convex_parts(mesh: trimesh.Trimesh, threshold: float = 0.05, max_hull: int = 32) -> list[tuple[np.ndarray, np.ndarray]]:
+    """CoACD decomposition of ``mesh``, cached on disk by content hash."""
+    path = cache_dir() / "coacd" / f"{_mesh_key(mesh, threshold, max_hull)}.npz"
+    if path.is_file():
+        try:
+            with np.load(path) as z:
+                n = int(z["n"])
+                return [(z[f"v{i}"], z[f"f{i}"]) for i in range(n)]
+        except Exception:
+            path.unlink(missing_ok=True)  # a corrupt cache entry is recomputed
+    import coacd
+
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), threshold=threshold,
+                            max_convex_hull=-1, max_ch_vertex=max_hull, seed=0)
+    hulls = [(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)) for v, f in parts]
+    arrays = {"n": np.array(len(hulls))}
+    for i, (v, f) in enumerate(hulls):
+        arrays[f"v{i}"], arrays[f"f{i}"] = v, f
+    _atomic_savez(path, **arrays)
+    return hulls
+
+
+def prepare(obj: ObjectSpec) -> PreparedMesh:
+    """Validate an object's mesh, decompose it if concave, and compute its mass properties."""
+    mesh = load_mesh(obj.mesh, obj.scale, label=f"object {obj.name!r} ({_src_name(obj.mesh)})")
+    if (obj.mass is None) == (obj.density is None):
+        raise MeshError(f"object {obj.name!r}: give exactly one of mass or density")
+    density = obj.density if obj.density is not None else obj.mass / mesh.volume
+    if not np.isfinite(density) or density <= 0:
+        raise MeshError(f"object {obj.name!r}: mass/density must be positive")
+    decompose = (not mesh.is_convex) if obj.decompose is None else obj.decompose
+    if decompose:
+        hulls = convex_parts(mesh, obj.coacd_threshold, obj.max_hull_vertices)
+    else:
+        hulls = [(np.asarray(mesh.vertices), np.asarray(mesh.faces))]
+    mass = density * mesh.volume
+    return PreparedMesh(mesh, hulls, float(mass), np.asarray(mesh.center_mass),
+                        np.asarray(mesh.moment_inertia) * density)
+
+
+def _src_name(src) -> str:
+    return "<in-memory mesh>" if isinstance(src, trimesh.Trimesh) else str(src)
