@@ -1,0 +1,1 @@
+"""PPO objectives (asymmetric actor-critic, residual over a frozen base)."""

@@ -1,0 +1,1 @@
+"""Reward kernels (registered, unweighted) and the composer that applies YAML weights."""

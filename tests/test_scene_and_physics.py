@@ -1,0 +1,173 @@
+"""Scene builder, object meshes and the batched backend."""
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from tactiskill.envs import objects as O
+from tactiskill.envs.inspire import rpy_to_quat
+from tactiskill.envs.objects import MeshError, ObjectSpec
+from tactiskill.envs.physics import MujocoBackend
+from tactiskill.envs.scene import SceneConfig, build_scene
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("TACTISKILL_CACHE", str(tmp_path / "cache"))
+
+
+def _cube(name="cube", pos=(0.0, -0.15, 0.025), mass=0.1):
+    return ObjectSpec(name, trimesh.creation.box([0.05, 0.05, 0.05]), mass=mass, pos=pos)
+
+
+def _scene(hands=("right",), objs=None):
+    down = tuple(rpy_to_quat((0.0, np.pi / 2, 0.0)))
+    init = {s: ((-0.12, -0.15 if s == "right" else 0.15, 0.085), down) for s in hands}
+    objs = objs if objs is not None else [_cube()]
+    return build_scene(SceneConfig(hands=hands, objects=objs, hand_init=init)).compile()
+
+
+def test_bimanual_scene_is_prefixed_and_complete():
+    model = _scene(("right", "left"), [_cube(), _cube("cube2", (0.0, 0.15, 0.025))])
+    for p in ("rh_", "lh_"):
+        assert model.body(p + "base").id > 0
+        assert model.site(p + "index_tip").id >= 0
+        assert model.sensor(p + "touch_thumb_tip").id >= 0
+        assert model.joint(p + "wrist_free").type == mujoco.mjtJoint.mjJNT_FREE
+    assert model.nu == 2 * (12 + 6)
+    assert model.nmocap == 2
+    # wrist servos are bounded
+    wrist = [i for i in range(model.nu) if "wrist" in model.actuator(i).name]
+    assert len(wrist) == 12 and all(model.actuator_forcelimited[wrist])
+    assert np.all(np.isfinite(model.actuator_forcerange[wrist]))
+
+
+def test_wrist_servo_tracks_target_but_is_force_bounded():
+    model = _scene(objs=[])
+    data = mujoco.MjData(model)
+    mid = model.body("rh_wrist_target").mocapid[0]
+    goal = data.mocap_pos[mid] + [0.05, 0.0, 0.02]
+    data.mocap_pos[mid] = goal
+    for _ in range(120):
+        mujoco.mj_step(model, data)
+    assert np.linalg.norm(data.body("rh_base").xpos - goal) < 2e-3
+    # a target 1 m away cannot be reached in 0.1 s: the force is clipped at the limit
+    data.mocap_pos[mid] = goal + [1.0, 0.0, 0.0]
+    mujoco.mj_step(model, data)
+    a = model.actuator("rh_wrist_x").id  # x, y, z servos act along the (rotated) target frame's axes
+    assert np.abs(data.actuator_force[a:a + 3]).max() == pytest.approx(model.actuator_forcerange[a, 1])
+
+
+def test_object_mass_and_inertia_come_from_the_mesh():
+    mesh = trimesh.creation.box([0.04, 0.06, 0.08])
+    model = build_scene(SceneConfig(objects=[ObjectSpec("b", mesh, density=500.0, pos=(0, 0, 0.05))])).compile()
+    b = model.body("b")
+    assert b.mass[0] == pytest.approx(500.0 * 0.04 * 0.06 * 0.08, rel=1e-6)
+    ixx = b.mass[0] / 12 * (0.06**2 + 0.08**2)
+    assert sorted(model.body_inertia[b.id]) == pytest.approx(sorted([ixx, b.mass[0] / 12 * (0.04**2 + 0.08**2),
+                                                                      b.mass[0] / 12 * (0.04**2 + 0.06**2)]), rel=1e-5)
+
+
+def test_concave_mesh_is_decomposed_once_and_cached(monkeypatch):
+    mug = trimesh.creation.annulus(0.03, 0.04, 0.08)
+    spec = ObjectSpec("mug", mug, mass=0.2, pos=(0.0, 0.0, 0.04))
+    parts = O.prepare(spec).hulls
+    assert len(parts) > 1
+    assert all(len(v) <= spec.max_hull_vertices + 4 for v, _ in parts)
+    calls = []
+    import coacd
+
+    monkeypatch.setattr(coacd, "run_coacd", lambda *a, **k: calls.append(1) or [])
+    again = O.prepare(spec).hulls
+    assert not calls and len(again) == len(parts)
+    # a different mesh (other content) misses the cache and would decompose again
+    O.prepare(ObjectSpec("mug2", trimesh.creation.annulus(0.03, 0.045, 0.08), mass=0.2))
+    assert calls
+
+
+def test_bad_meshes_get_clear_errors(tmp_path):
+    open_mesh = trimesh.creation.box([0.05, 0.05, 0.05])
+    open_mesh.update_faces(np.arange(len(open_mesh.faces) - 2))
+    with pytest.raises(MeshError, match="'lid'.*not watertight"):
+        O.prepare(ObjectSpec("lid", open_mesh, mass=0.1))
+    flat = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]],
+                           faces=[[0, 1, 2], [1, 3, 2], [0, 2, 1], [1, 2, 3]], process=False)
+    with pytest.raises(MeshError, match="watertight|zero"):
+        O.prepare(ObjectSpec("flat", flat, mass=0.1))
+    bad = tmp_path / "broken.obj"
+    bad.write_text("this is not an obj file\nv 1 2\n")
+    with pytest.raises(MeshError, match="broken.obj"):
+        O.prepare(ObjectSpec("broken", bad, mass=0.1))
+    with pytest.raises(MeshError, match="missing.stl.*does not exist"):
+        O.prepare(ObjectSpec("missing", tmp_path / "missing.stl", mass=0.1))
+
+
+def test_backend_steps_all_worlds_like_single_mjdata():
+    model = _scene()
+    n = 6
+    backend = MujocoBackend(model, n, substeps=2, num_threads=2)
+    ref = mujoco.MjData(model)
+    ctrl = np.zeros((n, model.nu))
+    ctrl[:, :12] = 0.5 * model.actuator_ctrlrange[:12, 1]
+    for _ in range(20):
+        backend.step(ctrl)
+        ref.ctrl[:] = ctrl[0]
+        mujoco.mj_step(model, ref, nstep=2)
+    np.testing.assert_allclose(backend.qpos, np.tile(ref.qpos, (n, 1)), atol=1e-10)
+    np.testing.assert_allclose(backend.sensordata[3], ref.sensordata, atol=1e-8)
+    np.testing.assert_allclose(backend.site_xpos[5], ref.site_xpos, atol=1e-10)
+    assert backend.xquat.shape == (n, model.nbody, 4)
+
+
+def test_backend_resets_a_subset_of_worlds():
+    model = _scene()
+    backend = MujocoBackend(model, 4)
+    for _ in range(10):
+        backend.step(np.full((4, model.nu), 0.2))
+    before = backend.qpos.copy()
+    q = np.tile(model.qpos0, (2, 1))
+    adr = model.joint("cube_free").qposadr[0]
+    q[:, adr:adr + 3] = [[0.0, -0.15, 0.3], [0.05, -0.15, 0.3]]
+    backend.reset([1, 3], qpos=q, qvel=np.zeros((2, model.nv)))
+    np.testing.assert_allclose(backend.qpos[[0, 2]], before[[0, 2]])
+    np.testing.assert_allclose(backend.qpos[[1, 3], adr + 2], 0.3)
+    with pytest.raises(ValueError, match="qpos must have shape"):
+        backend.reset([0], qpos=np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="qvel contains NaN"):
+        backend.reset([0], qvel=np.full((1, model.nv), np.nan))
+
+
+@pytest.mark.parametrize("hands", [("right",), ("right", "left")])
+def test_blow_up_in_one_world_is_reported_and_contained(hands):
+    objs = [_cube()] + ([_cube("cube2", (0.0, 0.15, 0.025))] if len(hands) == 2 else [])
+    model = _scene(hands, objs)
+    backend = MujocoBackend(model, 4, num_threads=2)
+    ctrl = np.zeros((4, model.nu))
+    for _ in range(5):
+        assert not backend.step(ctrl).any()
+    healthy = mujoco.MjData(model)
+    mujoco.mj_setState(model, healthy, _state(model, backend.datas[0]), mujoco.mjtState.mjSTATE_INTEGRATION)
+    backend.datas[2].qvel[:] = 1e12  # force a blow-up in world 2
+    bad = backend.step(ctrl)
+    assert bad.tolist() == [False, False, True, False]
+    assert "BADQVEL" in backend.bad_reason[2]
+    assert np.all(np.isfinite(backend.qpos)) and np.all(np.isfinite(backend.qvel))
+    healthy.ctrl[:] = 0
+    mujoco.mj_step(model, healthy, nstep=2)
+    np.testing.assert_allclose(backend.qpos[0], healthy.qpos, atol=1e-10)
+    assert not backend.step(ctrl).any()  # the flag clears; the world keeps stepping
+
+
+def _state(model, data):
+    s = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
+    mujoco.mj_getState(model, data, s, mujoco.mjtState.mjSTATE_INTEGRATION)
+    return s
+
+
+def test_contact_force_readout_balances_gravity():
+    model = _scene(objs=[_cube(pos=(0.3, 0.3, 0.0255))])
+    backend = MujocoBackend(model, 2, contact_bodies=np.array([model.body("cube").id]))
+    for _ in range(60):
+        backend.step()
+    np.testing.assert_allclose(backend.contact_force[:, 0], [[0, 0, 0.981]] * 2, atol=2e-3)
