@@ -30,6 +30,16 @@ def _cmd_show(args) -> int:
     return 0
 
 
+def _cmd_generate(args) -> int:
+    from .synthetic.generate import generate_synthetic
+
+    stats = generate_synthetic(args.root, args.num_sequences, args.seed, workers=args.workers)
+    print(f"accepted {stats['accepted']} of {stats['attempts']} attempts "
+          f"(rejection rate {100 * stats['rejection_rate']:.1f}%: {stats['rejected']}); "
+          f"{stats['sequences_per_min']:.1f} sequences/min over {stats['wall_s']:.0f} s")
+    return 0
+
+
 def _cmd_layout(args) -> int:
     from .layout import draw_layout
 
@@ -51,6 +61,12 @@ def main(argv=None) -> int:
     p.add_argument("--at", type=float, nargs="*", default=None, help="heat-map instants (s)")
     p.add_argument("--method", default="piezo", choices=("piezo", "linear"))
     p.set_defaults(fn=_cmd_show)
+    p = sub.add_parser("generate", help="generate a synthetic TactiDex dataset (resumable)")
+    p.add_argument("root")
+    p.add_argument("--num-sequences", "-n", type=int, default=36)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None)
+    p.set_defaults(fn=_cmd_generate)
     p = sub.add_parser("layout", help="draw the taxel -> region figure")
     p.add_argument("--out", default="docs/taxel_layout.png")
     p.set_defaults(fn=_cmd_layout)

@@ -66,28 +66,8 @@ def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
     hands = tuple(cfg.hands)
     if not hands or len(set(hands)) != len(hands) or not set(hands) <= {"right", "left"}:
         raise ValueError(f"scene: hands must be a non-empty subset of ('right', 'left'), got {hands}")
-    spec = mujoco.MjSpec()
-    spec.modelname = "tactiskill_" + "_".join(hands)
-    spec.compiler.degree = False
-    phys = cfg.hand_physics
-    spec.option.timestep = phys.timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 10.0
-    spec.option.gravity = [0.0, 0.0, -cfg.gravity]
-    spec.visual.global_.offwidth = 1280
-    spec.visual.global_.offheight = 720
-    spec.stat.center = [0.0, 0.0, 0.1]
-    spec.stat.extent = 0.6
-
-    wb = spec.worldbody
-    wb.add_light(name="key", pos=[0.4, -0.4, 1.2], dir=[-0.3, 0.3, -1.0], diffuse=[0.8, 0.8, 0.8])
-    wb.add_light(name="fill", pos=[-0.5, 0.5, 1.0], dir=[0.4, -0.4, -1.0], diffuse=[0.3, 0.3, 0.3])
-    if cfg.table:
-        hx, hy, hz = cfg.table_size
-        wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz], pos=[0, 0, -hz],
-                    rgba=[0.55, 0.45, 0.35, 1.0], friction=[cfg.table_friction, 0.005, 0.0001],
-                    contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
+    spec = make_world("tactiskill_" + "_".join(hands), cfg.hand_physics.timestep, cfg.gravity,
+                      cfg.table_size if cfg.table else None, cfg.table_friction)
     for side in hands:
         _add_hand(spec, side, cfg)
     for obj in cfg.objects:
@@ -95,10 +75,41 @@ def build_scene(cfg: SceneConfig) -> mujoco.MjSpec:
     return spec
 
 
+def make_world(name: str, timestep: float, gravity: float = 9.81, table_size=(0.5, 0.8, 0.015),
+               table_friction: float = 1.0) -> mujoco.MjSpec:
+    """An empty world with the project's solver options, lights, and a table (top face at z = 0)."""
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = False
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0
+    spec.option.gravity = [0.0, 0.0, -gravity]
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+    spec.stat.center = [0.0, 0.0, 0.1]
+    spec.stat.extent = 0.6
+    wb = spec.worldbody
+    wb.add_light(name="key", pos=[0.4, -0.4, 1.2], dir=[-0.3, 0.3, -1.0], diffuse=[0.8, 0.8, 0.8])
+    wb.add_light(name="fill", pos=[-0.5, 0.5, 1.0], dir=[0.4, -0.4, -1.0], diffuse=[0.3, 0.3, 0.3])
+    if table_size is not None:
+        hx, hy, hz = table_size
+        wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz], pos=[0, 0, -hz],
+                    rgba=[0.55, 0.45, 0.35, 1.0], friction=[table_friction, 0.005, 0.0001],
+                    contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
+    return spec
+
+
 def _add_hand(spec: mujoco.MjSpec, side: str, cfg: SceneConfig) -> None:
-    prefix = HAND_PREFIX[side]
     pos, quat = cfg.hand_init.get(side, _default_hand_pose(side))
-    child = hand_spec(side, cfg.actuation, cfg.hand_physics)
+    attach_floating_hand(spec, hand_spec(side, cfg.actuation, cfg.hand_physics), HAND_PREFIX[side], pos, quat,
+                         cfg.wrist)
+
+
+def attach_floating_hand(spec: mujoco.MjSpec, child: mujoco.MjSpec, prefix: str, pos, quat,
+                         w: WristServo) -> None:
+    """Attach ``child``'s ``base`` body under a free joint with the bounded wrist servo."""
     frame = spec.worldbody.add_frame(pos=list(pos), quat=list(quat))
     base = frame.attach_body(child.body("base"), prefix, "")
     base.add_freejoint(name=f"{prefix}wrist_free")
@@ -107,7 +118,6 @@ def _add_hand(spec: mujoco.MjSpec, side: str, cfg: SceneConfig) -> None:
 
     target = spec.worldbody.add_body(name=f"{prefix}wrist_target", mocap=True, pos=list(pos), quat=list(quat))
     target.add_site(name=f"{prefix}wrist_target", size=[0.006, 0, 0], rgba=[0.2, 0.9, 0.2, 0.5], group=3)
-    w = cfg.wrist
     for k, axis in enumerate(("x", "y", "z", "rx", "ry", "rz")):
         gear = [0.0] * 6
         gear[k] = 1.0

@@ -1,0 +1,38 @@
+"""The embedded default dataset: synthetic TactiDex generated on first use into the cache."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from ..envs.objects import cache_dir
+
+log = logging.getLogger(__name__)
+DEFAULT_SEED = 0
+DEFAULT_NUM_SEQUENCES = 36
+
+
+def default_root(num_sequences: int = DEFAULT_NUM_SEQUENCES, seed: int = DEFAULT_SEED) -> Path:
+    from .synthetic.generate import GENERATOR_VERSION
+
+    return cache_dir() / "datasets" / f"tactidex-synthetic-v{GENERATOR_VERSION}-seed{seed}-n{num_sequences}"
+
+
+def ensure_default_dataset(num_sequences: int = DEFAULT_NUM_SEQUENCES, seed: int = DEFAULT_SEED,
+                           workers: int | None = None) -> Path:
+    """Return the default dataset root, generating it (resumably) the first time."""
+    root = default_root(num_sequences, seed)
+    if not (root / "manifest.json").exists() or not (root / "generate_state.json").exists() or _incomplete(root, num_sequences):
+        from .synthetic.generate import generate_synthetic
+
+        log.info("generating the default synthetic dataset (%d sequences) into %s", num_sequences, root)
+        stats = generate_synthetic(root, num_sequences, seed, workers=workers)
+        log.info("generated: %s", stats)
+    return root
+
+
+def _incomplete(root: Path, n: int) -> bool:
+    import json
+
+    m = json.loads((root / "manifest.json").read_text())
+    return len(m.get("sequences", [])) < n

@@ -1,0 +1,249 @@
+"""``generate_synthetic``: a TactiDex-format dataset from physically simulated demonstrations.
+
+Per sequence (deterministic for ``(seed, index)``): pick a task, side, subject and object; plan the
+script; simulate at 480 Hz; reject it if the object is never grasped, is dropped or slips; then write
+what the sensors would have seen: 120 Hz mocap keypoints, wrist and object poses with sub-millimetre
+noise, and 17 Hz (jittered) raw 162-cell glove ADC from the piezoresistive model fed with the
+simulated taxel forces. The simulated truth goes to ``debug/``. Sequences are written atomically;
+a rerun skips the ones already on disk, so a killed run resumes without redoing or corrupting them.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ... import geometry as G
+from .. import layout as L
+from ..calibration import CalibrationRecords
+from ..format import Annotations, HandStream, ObjectTrack, Sequence, write_calibration_records, write_manifest
+from ..format import write_sequence
+from ..glove import GloveModel, press_protocol
+from . import tasks as T
+from .objects import CATALOG
+from .script import run
+from .sim import DemoSim
+
+log = logging.getLogger(__name__)
+NUM_SUBJECTS = 10
+SUBJECT_SCALES = np.round(np.linspace(0.92, 1.08, NUM_SUBJECTS), 3)
+GLOVES = {"right": "glove_R01", "left": "glove_L01"}
+MOCAP_NOISE_M = 0.0003
+TACTILE_JITTER_S = 0.004
+EVAL_FRACTION = 0.1
+GENERATOR_VERSION = 1
+
+
+@dataclass
+class Outcome:
+    index: int
+    sequence_id: str | None
+    entry: dict | None
+    reason: str | None
+    seconds: float
+
+
+def task_for(index: int, rng: np.random.Generator) -> tuple[str, str]:
+    """Task and side of sequence ``index``: 2/3 single-hand (right and left), 1/3 bimanual."""
+    k = index % 9
+    if k < 6:
+        return T.SINGLE_TASKS[k], ("right" if (index // 9) % 2 == 0 else "left")
+    return T.BIMANUAL_TASKS[k - 6], "both"
+
+
+def _glove(side: str, seed: int) -> GloveModel:
+    return GloveModel.sample(L.NUM_CELLS, np.random.default_rng([seed, 7, 0 if side == "right" else 1]))
+
+
+def generate_one(root: Path, index: int, seed: int) -> Outcome:
+    t0 = time.perf_counter()
+    rng = np.random.default_rng([seed, index])
+    task, side = task_for(index, rng)
+    subject = int(rng.integers(NUM_SUBJECTS))
+    scale = float(SUBJECT_SCALES[subject])
+    seq_id = f"{task}_{index:05d}"
+    try:
+        plan = T.plan(task, rng, scale, "right" if side == "both" else side)
+        sim = DemoSim(plan.sides, plan.objects, scale, plan.hand_init)
+        phases, reason = run(sim, plan.program, T.make_checker(sim, plan))
+    except LookupError:
+        return Outcome(index, None, None, "no_grasp", time.perf_counter() - t0)
+    except FloatingPointError:
+        return Outcome(index, None, None, "blowup", time.perf_counter() - t0)
+    if reason is None:
+        reason = _final_check(sim, plan)
+    if reason is not None:
+        return Outcome(index, None, None, reason, time.perf_counter() - t0)
+    seq = to_sequence(sim, plan, phases, seq_id, subject, scale, seed, rng)
+    write_sequence(root / "sequences" / f"{seq_id}.h5", seq)
+    entry = {"id": seq_id, "file": f"sequences/{seq_id}.h5", "side": seq.annotations.side, "task": task,
+             "objects": list(seq.objects), "subject": f"s{subject:02d}", "num_frames": len(seq.time),
+             "duration_s": float(seq.time[-1] - seq.time[0])}
+    return Outcome(index, seq_id, entry, None, time.perf_counter() - t0)
+
+
+def _final_check(sim: DemoSim, plan: T.TaskPlan) -> str | None:
+    rec = sim.rec
+    if plan.task == "press":
+        f = np.array(rec.taxel_force[plan.sides[0]])[:, L.finger_taxels("index")].sum(1)
+        return None if f.max() > 1.0 else "never_grasped"
+    if plan.lift > 0:
+        for name in set(plan.grasping.values()):
+            z = np.array(rec.obj_pos[name])[:, 2]
+            if z.max() - z[0] < 0.5 * plan.lift:
+                return "dropped"
+    return None
+
+
+def to_sequence(sim: DemoSim, plan: T.TaskPlan, phases, seq_id, subject, scale, seed, rng) -> Sequence:
+    rec = sim.rec
+    t = np.asarray(rec.time) + 0.5 / 120.0
+    n = len(t)
+    hands, debug = {}, {}
+    for side in plan.sides:
+        kp = np.asarray(rec.keypoints[side]) + rng.normal(0, MOCAP_NOISE_M, (n, 21, 3))
+        wp = np.asarray(rec.wrist_pos[side]) + rng.normal(0, MOCAP_NOISE_M * 0.7, (n, 3))
+        wq = G.normalize(np.asarray(rec.wrist_quat[side]) + rng.normal(0, 5e-4, (n, 4)))
+        k = int(np.floor((t[-1] - t[0]) * 17.0)) - 1
+        tt = t[0] + 0.02 + np.arange(k) / 17.0 + rng.uniform(-TACTILE_JITTER_S, TACTILE_JITTER_S, k)
+        force = np.asarray(rec.taxel_force[side])
+        f_tac = np.stack([np.interp(tt, t, force[:, c]) for c in range(L.NUM_CELLS)], 1)
+        glove = _glove(side, seed)
+        adc = glove.simulate(f_tac, np.diff(tt, prepend=tt[0] - 1 / 17.0), rng)[:, L.PRESSURE]
+        raw = np.zeros((k, L.NUM_CELLS), np.uint16)
+        raw[:, L.PRESSURE] = adc
+        flex = np.asarray(rec.flex[side])
+        for fi in range(5):  # bend sensors: a flexion cue, 6 cells per channel
+            bend = np.interp(tt, t, flex[:, fi])
+            raw[:, L.BEND[6 * fi:6 * fi + 6]] = np.clip(600 + 1500 * bend + rng.normal(0, 4, k), 0, 4095)[:, None]
+        hands[side] = HandStream(kp.astype(np.float32), wp, wq, tt, raw, GLOVES[side])
+        debug[f"{side}/taxel_force"] = f_tac
+        debug[f"{side}/finger_force"] = np.stack([f_tac[:, L.finger_taxels(f)].sum(1) for f in L.FINGERS], 1)
+    objects = {}
+    for name in sim.objects:
+        op = np.asarray(rec.obj_pos[name]) + rng.normal(0, MOCAP_NOISE_M * 0.7, (n, 3))
+        oq = G.normalize(np.asarray(rec.obj_quat[name]) + rng.normal(0, 5e-4, (n, 4)))
+        objects[name] = ObjectTrack(op, oq)
+    code = {("right",): "RH", ("left",): "LH", ("right", "left"): "BiH"}[tuple(plan.sides)]
+    ann = Annotations(plan.task, code, plan.description,
+                      [(p, float(a + t[0]), float(b + t[0])) for p, a, b in phases])
+    return Sequence(seq_id, t, hands, objects, ann, f"s{subject:02d}", scale, debug=debug)
+
+
+def write_static_files(root: Path, seed: int) -> dict:
+    """Object meshes and glove calibration presses (deterministic for the seed)."""
+    (root / "objects").mkdir(parents=True, exist_ok=True)
+    objects = {}
+    for name, obj in CATALOG.items():
+        path = root / "objects" / f"{name}.obj"
+        if not path.exists():
+            tmp = path.with_suffix(".tmp.obj")
+            obj.mesh().export(tmp)
+            os.replace(tmp, path)
+        objects[name] = {"mesh": f"objects/{name}.obj", "mass": obj.mass, "scale": 1.0, "category": obj.category,
+                         "friction": obj.friction}
+    cals = {}
+    for side, glove_id in GLOVES.items():
+        path = root / "calibration" / f"{glove_id}.h5"
+        if not path.exists():
+            rng = np.random.default_rng([seed, 11, 0 if side == "right" else 1])
+            taxel, force, adc = press_protocol(_glove(side, seed), L.PRESSURE, rng)
+            write_calibration_records(path, CalibrationRecords(glove_id, taxel, force, adc))
+        cals[glove_id] = f"calibration/{glove_id}.h5"
+    return {"objects": objects, "calibrations": cals}
+
+
+def assign_splits(entries: list[dict], seed: int) -> None:
+    """A fixed, seeded ~10% eval split that covers single-hand and bimanual sequences."""
+    rng = np.random.default_rng([seed, 99])
+    for e in entries:
+        e["split"] = "train"
+    for group in (("RH", "LH"), ("BiH",)):
+        idx = [i for i, e in enumerate(entries) if e["side"] in group]
+        k = max(1, int(round(EVAL_FRACTION * len(idx)))) if len(idx) >= 2 else 0
+        for i in rng.permutation(idx)[:k]:
+            entries[i]["split"] = "eval"
+
+
+def _progress(done, total, t0, accepted, rejected):
+    rate = done / max(time.perf_counter() - t0, 1e-9)
+    eta = (total - done) / max(rate, 1e-9)
+    print(f"[generate] {done}/{total} attempts  accepted {accepted}  rejected {sum(rejected.values())} "
+          f"{dict(rejected)}  {60 * rate:.1f} attempts/min  ETA {eta:.0f}s", flush=True)
+
+
+def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, workers: int | None = None,
+                       max_attempts: int | None = None, quiet: bool = False) -> dict:
+    """Generate ``num_sequences`` accepted sequences into ``root``; returns the run statistics."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    static = write_static_files(root, seed)
+    state_path = root / "generate_state.json"
+    state = json.loads(state_path.read_text()) if state_path.exists() else {}
+    if state and (state.get("seed") != seed or state.get("version") != GENERATOR_VERSION):
+        raise ValueError(f"{root}: already generated with seed {state.get('seed')} (version "
+                         f"{state.get('version')}); use another root or the same seed")
+    outcomes: dict[int, dict] = {int(k): v for k, v in state.get("outcomes", {}).items()}
+    max_attempts = max_attempts or 4 * num_sequences + 20
+    workers = workers or min(os.cpu_count() or 1, 4)
+    t0 = time.perf_counter()
+
+    def accepted():
+        return sorted(i for i, o in outcomes.items() if o["entry"] is not None
+                      and (root / o["entry"]["file"]).exists())
+
+    def save():
+        from ..io import atomic_write_text
+
+        atomic_write_text(state_path, json.dumps({"seed": seed, "version": GENERATOR_VERSION,
+                                                  "outcomes": {str(k): v for k, v in outcomes.items()}}))
+
+    next_index = 0
+    pool = ProcessPoolExecutor(workers) if workers > 1 else None
+    try:
+        while len(accepted()) < num_sequences and next_index < max_attempts:
+            need = num_sequences - len(accepted())
+            batch = []
+            while len(batch) < max(need, workers) and next_index < max_attempts:
+                if next_index not in outcomes:
+                    batch.append(next_index)
+                next_index += 1
+            if not batch:
+                break
+            futs = [pool.submit(generate_one, root, i, seed) for i in batch] if pool else None
+            results = (f.result() for f in as_completed(futs)) if pool else (generate_one(root, i, seed) for i in batch)
+            for out in results:
+                outcomes[out.index] = {"entry": out.entry, "reason": out.reason, "seconds": out.seconds}
+                save()
+                if not quiet:
+                    rej = {}
+                    for o in outcomes.values():
+                        if o["reason"]:
+                            rej[o["reason"]] = rej.get(o["reason"], 0) + 1
+                    _progress(len(outcomes), max(len(outcomes), num_sequences), t0, len(accepted()), rej)
+    finally:
+        if pool:
+            pool.shutdown()
+    keep = accepted()[:num_sequences]
+    entries = [dict(outcomes[i]["entry"]) for i in keep]
+    assign_splits(entries, seed)
+    write_manifest(root, {"name": "tactidex-synthetic", "generator": {"seed": seed, "version": GENERATOR_VERSION},
+                          "sequences": entries, **static,
+                          "subjects": {f"s{i:02d}": {"hand_scale": float(s)} for i, s in enumerate(SUBJECT_SCALES)}})
+    rejected: dict[str, int] = {}
+    for o in outcomes.values():
+        if o["reason"]:
+            rejected[o["reason"]] = rejected.get(o["reason"], 0) + 1
+    attempts = len(outcomes)
+    wall = time.perf_counter() - t0
+    stats = {"accepted": len(entries), "attempts": attempts, "rejected": rejected,
+             "rejection_rate": sum(rejected.values()) / max(attempts, 1), "wall_s": wall,
+             "sequences_per_min": 60.0 * len(entries) / max(wall, 1e-9)}
+    return stats

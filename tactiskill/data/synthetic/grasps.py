@@ -1,0 +1,171 @@
+"""Grasp frames and a simulation-tested grasp search.
+
+A grasp is the wrist pose relative to the object, given by the grasp type and a hand-frame point
+``g = (gx, gy, gz)`` (m, scaled with the subject) that should coincide with the object's grasp centre:
+
+* ``top``: palm down, fingers along the horizontal direction ``yaw``; the object sits under the palm
+  between the thumb and the curling fingers;
+* ``side``: palm facing the object horizontally (approach along ``yaw``), thumb up.
+
+Candidates are tried in simulation (approach, close, lift 8 cm, hold); the first that lifts the
+object without slip is kept, so every scripted grasp in the dataset is one physics can hold.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ... import geometry as G
+from ...envs.objects import cache_dir
+from ..io import atomic_write_text
+from .objects import CATALOG, CatalogObject
+
+
+@dataclass(frozen=True)
+class Grasp:
+    kind: str
+    yaw: float
+    g: tuple[float, float, float]
+    digits: tuple[bool, ...]
+
+    def wrist(self, side: str, center: np.ndarray, scale: float):
+        """World wrist pose (pos, quat) that puts the hand-frame point g on ``center``."""
+        r = grasp_rotation(self.kind, self.yaw, side)
+        g = np.array(self.g) * np.array([1.0, 1.0 if side == "right" else -1.0, 1.0]) * scale
+        return center - r @ g, G.from_matrix(r)
+
+
+def grasp_rotation(kind: str, yaw: float, side: str) -> np.ndarray:
+    u = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    thumb = 1.0 if side == "right" else -1.0
+    if kind == "top":
+        x = np.array([0.0, 0.0, -1.0])  # palm normal down
+        z = u  # fingers along u
+    elif kind == "side":
+        x = u  # palm faces along u
+        y = np.array([0.0, 0.0, thumb])  # thumb up
+        z = np.cross(x, y)
+        return np.stack([x, y, z], 1)
+    else:
+        raise ValueError(f"unknown grasp kind {kind!r}")
+    y = np.cross(z, x)
+    return np.stack([x, y, z], 1)
+
+
+def grasp_center(obj: CatalogObject) -> np.ndarray:
+    """Object-frame grasp centre: mid-height for side grasps, near the top for top grasps."""
+    h = obj.height
+    if obj.grasp == "side":
+        return np.array([0.0, 0.0, min(0.5 * h, 0.06)])
+    return np.array([0.0, 0.0, max(0.5 * h, h - 0.025)])
+
+
+GRASP_CACHE_VERSION = 5
+GRASP_S = 1.1  # closing time before the lift
+
+
+def grip_force(mass: float) -> float:
+    """Nominal grip force per finger (N) for an object of ``mass`` kg (humans grip ~1.5-3x the load)."""
+    return float(np.clip(2.5 + 12.0 * mass, 2.5, 7.0))
+MAX_SLIP = 0.02  # m of object motion in the hand frame while lifted
+ALL5 = (True,) * 5
+TRIPOD = (True, True, True, False, False)
+
+
+def standoff(obj: CatalogObject, kind: str, yaw: float) -> float:
+    """Distance (m) from the grasp centre to the object surface facing the palm."""
+    b = obj.mesh().bounds
+    if kind == "top":
+        return float(b[1, 2] - grasp_center(obj)[2])
+    u = np.abs([np.cos(yaw), np.sin(yaw)])
+    return float(np.max(np.abs(b[:, :2]) @ u / max(u.sum(), 1e-9) * (1 if u.min() < 1e-6 else 1)))
+
+
+PALM_HALF_THICKNESS = 0.013
+
+
+def candidates(obj: CatalogObject):
+    """Grasp candidates, the object's preferred kind first; the palm stops just off the surface."""
+    small = obj.name in ("egg", "small_ball", "lid")
+    digits = TRIPOD if small else ALL5
+    side, top = [], []
+    for yaw in (0.0, np.pi / 2):
+        base = standoff(obj, "side", yaw) + PALM_HALF_THICKNESS
+        side += [Grasp("side", yaw, (base + gap, 0.0, gz), ALL5)
+                 for gap in (0.002, -0.004, -0.01, 0.006) for gz in (0.065, 0.055, 0.075)]
+        base = standoff(obj, "top", yaw) + PALM_HALF_THICKNESS
+        top += [Grasp("top", yaw, (base + gap, 0.012, gz), digits)
+                for gap in (0.004, 0.012, 0.02, -0.002) for gz in (0.095, 0.085, 0.105, 0.075)]
+    yield from (side + top) if obj.grasp == "side" else (top + side)
+
+
+def try_grasp(obj: CatalogObject, grasp: Grasp, side: str, scale: float, f_des: float | None = None):
+    """Simulate approach-close-lift-hold; returns (success, score, rel motion)."""
+    from .script import Program, Segment, run
+    from .sim import DemoSim
+
+    center = grasp_center(obj)
+    pos, quat = grasp.wrist(side, center, scale)
+    approach = grasp_rotation(grasp.kind, grasp.yaw, side)[:, 0]
+    pre = pos - 0.06 * approach + np.array([0.0, 0.0, 0.02])
+    sim = DemoSim([side], [(obj, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))], scale, {side: (pre, quat)})
+    lift = pos + np.array([0.0, 0.0, 0.1])
+    f_des = grip_force(obj.mass) if f_des is None else f_des
+    fd = np.array([2 * f_des, f_des, f_des, 0.7 * f_des, 0.5 * f_des]) * np.array(grasp.digits)
+    prog = Program([
+        Segment("approach", 0.5, wrist={side: (pos, quat)}, fingers={side: "open"}),
+        Segment("grasp", GRASP_S, fingers={side: "close"}),
+        Segment("manipulate", 0.7, wrist={side: (lift, quat)}, fingers={side: "hold"}),
+        Segment("manipulate", 0.5, wobble={side: lambda t: 0.02 * np.sin(2 * np.pi * 2.5 * t) * np.array([0, 1.0, 0])},
+                fingers={side: "hold"}),
+    ], f_des={side: fd}, digits={side: grasp.digits})
+    try:
+        run(sim, prog)
+    except FloatingPointError:
+        return False, np.inf, np.inf
+    rec = sim.rec
+    z = np.array(rec.obj_pos[obj.name])[:, 2]
+    n_grasp = int((0.5 + GRASP_S) * 120)
+    rel = _relative_motion(rec, side, obj.name, n_grasp)
+    lifted = z[-1] - z[0] > 0.06
+    contacts = int(np.sum(np.array(rec.taxel_force[side])[-1].reshape(-1)[:60].reshape(5, 12).sum(1) > 0.2))
+    ok = lifted and rel < MAX_SLIP and contacts >= 2
+    return ok, rel + (0 if lifted else 1.0), rel
+
+
+def _relative_motion(rec, side, name, start):
+    wp, wq = np.array(rec.wrist_pos[side]), np.array(rec.wrist_quat[side])
+    op = np.array(rec.obj_pos[name])
+    local = G.rotate(G.conj(wq), op - wp)
+    return float(np.max(np.linalg.norm(local[start:] - local[start], axis=1)))
+
+
+@lru_cache(maxsize=256)
+def find_grasp(name: str, side: str, scale: float = 1.0) -> Grasp | None:
+    """The first candidate that holds in simulation (searched once per object, side and hand scale,
+    cached on disk under a key that covers the mesh, the mass and the hand/sim source: the search is
+    deterministic)."""
+    obj = CATALOG[name]
+    mesh = obj.mesh()
+    h = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes() + repr((obj.mass, obj.friction)).encode())
+    h.update(Path(__file__).with_name("hand.py").read_bytes() + Path(__file__).with_name("sim.py").read_bytes())
+    key = f"{name}_{side}_{scale:.2f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
+    path = cache_dir() / "grasps" / f"{key}.json"
+    if path.is_file():
+        d = json.loads(path.read_text())
+        return None if d is None else Grasp(d["kind"], d["yaw"], tuple(d["g"]), tuple(d["digits"]))
+    found = None
+    for cand in candidates(obj):
+        # robust: it must hold for the smallest and the largest subject hand around this scale
+        if all(try_grasp(obj, cand, side, scale * k)[0] for k in (0.92, 1.08)):
+            found = cand
+            break
+    atomic_write_text(path, json.dumps(None if found is None else
+                                       {"kind": found.kind, "yaw": found.yaw, "g": found.g, "digits": found.digits}))
+    return found
