@@ -1,6 +1,10 @@
 # TactiSkill root config. `python -m tactiskill` composes this; every ablation is an override.
 defaults:
   - robot: inspire
+  - dataset: synthetic
+  - env: default
+  - obs: default
+  - reward: full
   - _self_
 
 seed: 0

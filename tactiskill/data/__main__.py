@@ -40,6 +40,34 @@ def _cmd_generate(args) -> int:
     return 0
 
 
+def _cmd_process(args) -> int:
+    from ..retarget.process import process_dataset
+    from ..retarget.retarget import RetargetConfig
+    from .dataset import TactiDexDataset
+
+    ds = TactiDexDataset(args.root)
+    cfg = RetargetConfig(refine=not args.no_refine, keypoint_scale=args.keypoint_scale)
+    rows = []
+    for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences):
+        for side, q in demo.quality.items():
+            rows.append((demo.sequence_id, side, q))
+    print(f"{'sequence':<22}{'hand':<6}{'tip err mean/max (cm)':>24}{'max pen. (mm)':>16}{'contact consist.':>18}")
+    for sid, side, q in rows:
+        b, a = q["before"], q["after"]
+        print(f"{sid:<22}{side:<6}{b['tip_err_mean_cm']:>6.2f}/{b['tip_err_max_cm']:<5.2f}->{a['tip_err_mean_cm']:>5.2f}/"
+              f"{a['tip_err_max_cm']:<5.2f}{b['max_penetration_mm']:>7.1f}->{a['max_penetration_mm']:<6.1f}"
+              f"{b['contact_consistency']:>8.2f}->{a['contact_consistency']:<5.2f}")
+    if rows:
+        import numpy as np
+
+        for stage in ("before", "after"):
+            m = {k: np.mean([q[stage][k] for _, _, q in rows]) for k in rows[0][2][stage]}
+            mx = max(q[stage]["max_penetration_mm"] for _, _, q in rows)
+            print(f"mean {stage:<6}: tip err {m['tip_err_mean_cm']:.2f} cm, penetration mean {m['max_penetration_mm']:.2f} "
+                  f"mm (max {mx:.2f} mm), contact consistency {m['contact_consistency']:.3f}")
+    return 0
+
+
 def _cmd_layout(args) -> int:
     from .layout import draw_layout
 
@@ -67,6 +95,12 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None)
     p.set_defaults(fn=_cmd_generate)
+    p = sub.add_parser("process", help="retarget to the Inspire hand with tactile refinement (cached)")
+    p.add_argument("root")
+    p.add_argument("--sequences", nargs="*", default=None)
+    p.add_argument("--no-refine", action="store_true")
+    p.add_argument("--keypoint-scale", type=float, default=1.0)
+    p.set_defaults(fn=_cmd_process)
     p = sub.add_parser("layout", help="draw the taxel -> region figure")
     p.add_argument("--out", default="docs/taxel_layout.png")
     p.set_defaults(fn=_cmd_layout)

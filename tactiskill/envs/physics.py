@@ -59,6 +59,7 @@ class MujocoBackend:
         self.xquat = np.zeros((n, m.nbody, 4))
         self.site_xpos = np.zeros((n, m.nsite, 3))
         self.sensordata = np.zeros((n, m.nsensordata))
+        self.actuator_force = np.zeros((n, m.nu))
         self.bad = np.zeros(n, dtype=bool)
         self.bad_reason = [""] * n
         # optional per-body net contact force (world frame), e.g. the fingertip links
@@ -79,6 +80,7 @@ class MujocoBackend:
         self.xquat[i] = d.xquat
         self.site_xpos[i] = d.site_xpos
         self.sensordata[i] = d.sensordata
+        self.actuator_force[i] = d.actuator_force
         if len(self.contact_bodies):
             self._contact_forces(i, d, chunk)
 

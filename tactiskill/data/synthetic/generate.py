@@ -95,7 +95,7 @@ def _final_check(sim: DemoSim, plan: T.TaskPlan) -> str | None:
         f = np.array(rec.taxel_force[plan.sides[0]])[:, L.finger_taxels("index")].sum(1)
         return None if f.max() > 1.0 else "never_grasped"
     if plan.lift > 0:
-        for name in set(plan.grasping.values()):
+        for name in plan.must_lift():
             z = np.array(rec.obj_pos[name])[:, 2]
             if z.max() - z[0] < 0.5 * plan.lift:
                 return "dropped"

@@ -79,12 +79,16 @@ TRIPOD = (True, True, True, False, False)
 
 
 def standoff(obj: CatalogObject, kind: str, yaw: float) -> float:
-    """Distance (m) from the grasp centre to the object surface facing the palm."""
-    b = obj.mesh().bounds
+    """Distance (m) from the grasp centre to the object surface facing the palm, measured on the part
+    of the object the hand closes on (within 2 cm of the grasp height for side grasps)."""
+    v = obj.mesh().vertices
+    c = grasp_center(obj)
     if kind == "top":
-        return float(b[1, 2] - grasp_center(obj)[2])
-    u = np.abs([np.cos(yaw), np.sin(yaw)])
-    return float(np.max(np.abs(b[:, :2]) @ u / max(u.sum(), 1e-9) * (1 if u.min() < 1e-6 else 1)))
+        return float(v[:, 2].max() - c[2])
+    near = v[np.abs(v[:, 2] - c[2]) < 0.02]
+    near = near if len(near) else v
+    u = np.array([np.cos(yaw), np.sin(yaw)])
+    return float(np.max(np.abs(near[:, :2] @ u)))
 
 
 PALM_HALF_THICKNESS = 0.013
@@ -92,7 +96,7 @@ PALM_HALF_THICKNESS = 0.013
 
 def candidates(obj: CatalogObject):
     """Grasp candidates, the object's preferred kind first; the palm stops just off the surface."""
-    small = obj.name in ("egg", "small_ball", "lid")
+    small = obj.name in ("egg", "small_ball")
     digits = TRIPOD if small else ALL5
     side, top = [], []
     for yaw in (0.0, np.pi / 2):
@@ -148,6 +152,7 @@ def _relative_motion(rec, side, name, start):
 
 @lru_cache(maxsize=256)
 def find_grasp(name: str, side: str, scale: float = 1.0) -> Grasp | None:
+    scale = round(float(scale), 3)
     """The first candidate that holds in simulation (searched once per object, side and hand scale,
     cached on disk under a key that covers the mesh, the mass and the hand/sim source: the search is
     deterministic)."""
@@ -155,17 +160,54 @@ def find_grasp(name: str, side: str, scale: float = 1.0) -> Grasp | None:
     mesh = obj.mesh()
     h = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes() + repr((obj.mass, obj.friction)).encode())
     h.update(Path(__file__).with_name("hand.py").read_bytes() + Path(__file__).with_name("sim.py").read_bytes())
-    key = f"{name}_{side}_{scale:.2f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
+    key = f"{name}_{side}_{scale:.3f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
+    table = _packaged_table()
     path = cache_dir() / "grasps" / f"{key}.json"
-    if path.is_file():
+    d = table.get(key, "missing")
+    if d in ("missing", None) and path.is_file():
         d = json.loads(path.read_text())
+    if d != "missing":
         return None if d is None else Grasp(d["kind"], d["yaw"], tuple(d["g"]), tuple(d["digits"]))
     found = None
     for cand in candidates(obj):
-        # robust: it must hold for the smallest and the largest subject hand around this scale
-        if all(try_grasp(obj, cand, side, scale * k)[0] for k in (0.92, 1.08)):
+        if try_grasp(obj, cand, side, scale)[0]:
             found = cand
             break
     atomic_write_text(path, json.dumps(None if found is None else
                                        {"kind": found.kind, "yaw": found.yaw, "g": found.g, "digits": found.digits}))
     return found
+
+
+TABLE_PATH = Path(__file__).with_name("grasp_table.json")
+
+
+@lru_cache(maxsize=1)
+def _packaged_table() -> dict:
+    """Grasps searched ahead of time for every catalogue object, side and subject scale (shipped)."""
+    return json.loads(TABLE_PATH.read_text()) if TABLE_PATH.is_file() else {}
+
+
+def build_table(scales, workers: int = 2) -> dict:
+    """Search every (object, side, scale) and return the disk-cache entries as one table."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [(n, s, float(sc)) for n, o in CATALOG.items() if o.grasp != "bimanual"
+            for s in ("right", "left") for sc in scales]
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_search, jobs))
+    table = {}
+    for p in (cache_dir() / "grasps").glob(f"*_v{GRASP_CACHE_VERSION}_*.json"):
+        table[p.stem] = json.loads(p.read_text())
+    return table
+
+
+def _search(job):
+    find_grasp(*job)
+
+
+if __name__ == "__main__":
+    from .generate import SUBJECT_SCALES
+
+    t = build_table(SUBJECT_SCALES)
+    atomic_write_text(TABLE_PATH, json.dumps(t, indent=0, sort_keys=True))
+    print(f"wrote {len(t)} grasps ({sum(v is None for v in t.values())} objects without a grasp) to {TABLE_PATH}")

@@ -51,8 +51,8 @@ def _bottle():
     return _revolve([[0, 0], [0.032, 0], [0.032, 0.13], [0.014, 0.16], [0.014, 0.19], [0, 0.19]])
 
 
-def _lid():
-    return _revolve([[0, 0], [0.048, 0], [0.048, 0.007], [0.017, 0.01], [0.017, 0.075], [0, 0.075]])
+def _lid():  # a round cap that sits on the pot
+    return _revolve([[0, 0], [0.03, 0], [0.03, 0.03], [0.012, 0.034], [0, 0.034]])
 
 
 def _mallet():  # a tool standing on its head: wide base, long handle
@@ -89,7 +89,7 @@ CATALOG: dict[str, CatalogObject] = {o.name: o for o in [
     CatalogObject("stamp", "tool", 0.1, "side", _stamp),
     CatalogObject("bottle", "cylinder", 0.25, "side", _bottle),
     CatalogObject("pot", "multipart", 0.3, "side", lambda: _cup(0.045, 0.07, wall=0.005)),
-    CatalogObject("lid", "multipart", 0.08, "side", _lid),
+    CatalogObject("lid", "multipart", 0.08, "top", _lid),
     CatalogObject("cone", "cylinder", 0.12, "side", _frustum),
     CatalogObject("big_box", "box", 0.4, "bimanual", lambda: trimesh.creation.box([0.12, 0.22, 0.1])),
 ]}

@@ -36,7 +36,7 @@ def min_jerk(tau):
 class Segment:
     phase: str
     duration: float
-    wrist: dict = field(default_factory=dict)  # side -> (pos, quat) end pose; missing = hold
+    wrist: dict = field(default_factory=dict)  # side -> (pos, quat) end pose, or callable(sim); missing = hold
     fingers: dict = field(default_factory=dict)  # side -> mode
     wobble: dict = field(default_factory=dict)  # side -> callable(t) -> position offset
 
@@ -63,13 +63,14 @@ def run(sim: DemoSim, prog: Program, check: Callable[[float, str], str | None] |
         else:
             phases.append([seg.phase, t, t + seg.duration])
         start = {s: target[s] for s in sim.sides}
+        ends = {s: (w(sim) if callable(w) else w) for s, w in seg.wrist.items()}  # callables see the sim now
         n = max(1, int(round(seg.duration * 120)))
         for k in range(n):
             tau = min_jerk((k + 1) / n)
             for s in sim.sides:
                 p0, q0 = start[s]
-                if s in seg.wrist:
-                    p1, q1 = seg.wrist[s]
+                if s in ends:
+                    p1, q1 = ends[s]
                     pos, quat = p0 + tau * (np.asarray(p1) - p0), G.slerp(q0, np.asarray(q1), tau)
                 else:
                     pos, quat = p0.copy(), q0
@@ -84,7 +85,7 @@ def run(sim: DemoSim, prog: Program, check: Callable[[float, str], str | None] |
                     pos = pos + seg.wobble[s]((k + 1) * dt)
                 sim.set_wrist(s, pos, quat)
                 if k == n - 1:
-                    target[s] = (np.asarray(seg.wrist[s][0], float) if s in seg.wrist else p0, quat if s in seg.wrist else q0)
+                    target[s] = (np.asarray(ends[s][0], float), np.asarray(ends[s][1], float)) if s in ends else (p0, q0)
                 closure[s] = _fingers(sim, s, mode, closure[s], prog, dt)
             sim.step_frame()
             t += dt

@@ -17,6 +17,7 @@ from .objects import CATALOG
 from .script import Program, Segment
 from .sim import DemoSim
 
+MAX_SLIP = 0.04  # m of object motion in the holding hand's frame before a demo counts as slipped
 SINGLE_TASKS = ("pick_place", "lift_inspect", "shake", "press", "tilt_pour", "slide")
 BIMANUAL_TASKS = ("carry", "handover", "lid_on_pot")
 TASK_OBJECTS = {
@@ -54,6 +55,10 @@ class TaskPlan:
     grasping: dict  # phase-independent: side -> object name it should hold during manipulate
     lift: float
     description: str
+    lifted: tuple = ()  # objects that must leave the table (default: every held object when lift > 0)
+
+    def must_lift(self) -> set:
+        return set(self.lifted) if self.lifted else (set(self.grasping.values()) if self.lift > 0 else set())
 
 
 def _pose_mul(p_a, q_a, p_b, q_b):
@@ -76,8 +81,9 @@ def _approach_segments(side, grasp, wrist, hold_open=0.3):
     approach_dir = grasp_rotation(grasp.kind, grasp.yaw, side)[:, 0]
     p, q = wrist
     pre = (p - 0.06 * approach_dir + np.array([0.0, 0.0, 0.02]), q)
-    return [Segment("approach", 0.7, wrist={side: pre}, fingers={side: "open"}),
-            Segment("approach", 0.5, wrist={side: (p, q)}, fingers={side: "open"})], pre
+    return [Segment("approach", 0.6, wrist={side: pre}, fingers={side: "open"}),
+            Segment("approach", 0.5, wrist={side: (p, q)}, fingers={side: "open"}),
+            Segment("approach", 0.15, fingers={side: "open"})], pre
 
 
 def plan(task: str, rng: np.random.Generator, scale: float, side: str = "right") -> TaskPlan:
@@ -98,13 +104,13 @@ def _plan_single(task, rng, scale, side):
     oquat = _rand_yaw(rng)
     if task == "press":
         return _plan_press(name, opos, oquat, rng, scale, side)
-    grasp = find_grasp(name, side)
+    grasp = find_grasp(name, side, scale)
     if grasp is None:
         raise LookupError(f"no physically valid grasp found for {name} ({side}, scale {scale:.2f})")
     wrist = wrist_for(grasp, side, scale, name, opos, oquat)
     p, q = wrist
     segs, pre = _approach_segments(side, grasp, wrist)
-    fd = _fdes(name, grasp, rng)
+    fd = _fdes(name, grasp, rng) * (1.4 if task in ("shake", "tilt_pour", "lift_inspect") else 1.0)
     segs.append(Segment("grasp", GRASP_S, fingers={side: "close"}))
     up = np.array([0.0, 0.0, rng.uniform(0.08, 0.13)])
     desc_kw = {"o": name.replace("_", " ")}
@@ -117,9 +123,9 @@ def _plan_single(task, rng, scale, side):
         end = (p + d, q)
         desc_kw.update(d=int(round(100 * np.linalg.norm(d))), w="side" if abs(d[1]) > abs(d[0]) else "front")
     elif task == "lift_inspect":
-        a = rng.uniform(0.6, 1.0) * rng.choice([-1, 1])
+        a = rng.uniform(0.4, 0.8) * rng.choice([-1, 1])
         qr = G.mul(G.from_axis_angle(np.array([0.0, 0.0, 1.0]), a), q)
-        qt = G.mul(G.from_axis_angle(np.array([1.0, 0.0, 0.0]), 0.4 * rng.choice([-1, 1])), qr)
+        qt = G.mul(G.from_axis_angle(np.array([1.0, 0.0, 0.0]), 0.3 * rng.choice([-1, 1])), qr)
         segs += [Segment("manipulate", 0.8, wrist={side: (p + up, q)}),
                  Segment("manipulate", 1.0, wrist={side: (p + up, qr)}),
                  Segment("manipulate", 0.8, wrist={side: (p + up, qt)}),
@@ -127,7 +133,7 @@ def _plan_single(task, rng, scale, side):
                  Segment("manipulate", 0.8, wrist={side: (p + [0, 0, 0.004], q)})]
         end = (p, q)
     elif task == "shake":
-        f_hz, amp = rng.uniform(2.0, 3.0), rng.uniform(0.015, 0.03)
+        f_hz, amp = rng.uniform(1.5, 2.5), rng.uniform(0.01, 0.02)
         axis = np.array([0.0, 1.0, 0.0]) if rng.random() < 0.5 else np.array([0.0, 0.0, 1.0])
         wob = {side: lambda t: amp * np.sin(2 * np.pi * f_hz * t) * axis}
         segs += [Segment("manipulate", 0.8, wrist={side: (p + up, q)}),
@@ -136,7 +142,7 @@ def _plan_single(task, rng, scale, side):
         end = (p, q)
     elif task == "tilt_pour":
         ax = np.array([1.0, 0.0, 0.0]) if side == "right" else np.array([-1.0, 0.0, 0.0])
-        qt = G.mul(G.from_axis_angle(ax, rng.uniform(0.7, 1.1)), q)
+        qt = G.mul(G.from_axis_angle(ax, rng.uniform(0.45, 0.8)), q)
         segs += [Segment("manipulate", 0.8, wrist={side: (p + up, q)}),
                  Segment("manipulate", 1.0, wrist={side: (p + up, qt)}),
                  Segment("manipulate", 0.6, wrist={side: (p + up, qt)}),
@@ -154,7 +160,7 @@ def _plan_single(task, rng, scale, side):
     back = grasp_rotation(grasp.kind, grasp.yaw, side)[:, 0]
     segs += [Segment("release", 0.6, fingers={side: "open"}),
              Segment("release", 0.6, wrist={side: (end[0] - 0.06 * back + [0, 0, 0.05], end[1])}, fingers={side: "open"})]
-    start = (pre[0] + np.array([0.0, 0.0, 0.1]) - 0.05 * back, pre[1])
+    start = (pre[0] + np.array([0.0, 0.0, 0.05]), pre[1])
     return TaskPlan(task, (side,), [(obj, tuple(opos), tuple(oquat))], {side: start},
                     Program(segs, {side: fd}, {side: grasp.digits}), {side: name}, lift,
                     DESCRIPTIONS[task].format(**desc_kw))
@@ -220,8 +226,8 @@ def _plan_handover(rng, scale):
     obj = CATALOG[name]
     opos = np.array([rng.uniform(-0.02, 0.02), -0.14, 0.0])
     oquat = (1.0, 0.0, 0.0, 0.0)
-    gr = find_grasp(name, "right")
-    gl = find_grasp(name, "left")
+    gr = find_grasp(name, "right", scale)
+    gl = find_grasp(name, "left", scale)
     if gr is None or gl is None:
         raise LookupError(f"no physically valid grasp for handover of {name}")
     wr = wrist_for(gr, "right", scale, name, opos, oquat)
@@ -243,7 +249,8 @@ def _plan_handover(rng, scale):
             Segment("grasp", GRASP_S, fingers={"right": "close", "left": "open"}),
             Segment("manipulate", 1.2, wrist={"right": wr_mid, "left": (wl_mid[0] - 0.07 * dl, wl_mid[1])},
                     fingers={"right": "hold", "left": "open"}),
-            Segment("manipulate", 0.6, wrist={"left": wl_mid}, fingers={"right": "hold", "left": "open"}),
+            Segment("manipulate", 0.6, wrist={"left": lambda sim: _left_on_object(sim, gl, scale, name, flip)},
+                    fingers={"right": "hold", "left": "open"}),
             Segment("manipulate", 0.9, fingers={"right": "hold", "left": "close"}),
             Segment("manipulate", 0.6, fingers={"right": "open", "left": "hold"}),
             Segment("manipulate", 0.6, wrist={"right": (wr_mid[0] - 0.07 * dr + [0, -0.03, 0.0], wr_mid[1])},
@@ -259,13 +266,22 @@ def _plan_handover(rng, scale):
                     DESCRIPTIONS["handover"].format(o=name.replace("_", " ")))
 
 
+def _left_on_object(sim, gl, scale, name, flip):
+    """Left-hand grasp pose on the object where it is now (its yaw only), from the far side."""
+    pos, quat = sim.obj_pose(name)
+    yaw = np.arctan2(*G.rotate(quat, np.array([1.0, 0.0, 0.0]))[[1, 0]])
+    q_yaw = G.mul(G.from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw), flip)
+    base = pos - G.rotate(q_yaw, np.array([0.0, 0.0, 0.0]))
+    return wrist_for(gl, "left", scale, name, base, q_yaw)
+
+
 def _plan_lid(rng, scale):
     lid, pot = CATALOG["lid"], CATALOG["pot"]
     ppos = np.array([rng.uniform(-0.02, 0.02), 0.13, 0.0])
     lpos = np.array([rng.uniform(-0.02, 0.02), -0.12, 0.0])
     q0 = (1.0, 0.0, 0.0, 0.0)
-    gl = find_grasp("pot", "left")
-    gr = find_grasp("lid", "right")
+    gl = find_grasp("pot", "left", scale)
+    gr = find_grasp("lid", "right", scale)
     if gl is None or gr is None:
         raise LookupError("no physically valid grasp for lid_on_pot")
     wl = wrist_for(gl, "left", scale, "pot", ppos, q0)
@@ -291,7 +307,7 @@ def _plan_lid(rng, scale):
     init = {"right": (wr[0] - 0.1 * dr + [0, 0, 0.12], wr[1]), "left": (wl[0] - 0.1 * dl + [0, 0, 0.1], wl[1])}
     return TaskPlan("lid_on_pot", ("right", "left"), [(lid, tuple(lpos), q0), (pot, tuple(ppos), q0)], init,
                     Program(segs, fd, {"right": gr.digits, "left": gl.digits}), {"right": "lid", "left": "pot"},
-                    0.1, DESCRIPTIONS["lid_on_pot"])
+                    0.1, DESCRIPTIONS["lid_on_pot"], lifted=("lid",))
 
 
 def make_checker(sim: DemoSim, plan_: TaskPlan):
@@ -315,7 +331,7 @@ def make_checker(sim: DemoSim, plan_: TaskPlan):
             local = G.rotate(G.conj(wq), op - wp)
             if side not in ref:
                 ref[side] = local
-            elif np.linalg.norm(local - ref[side]) > 0.03:
+            elif np.linalg.norm(local - ref[side]) > MAX_SLIP:
                 return "slipped" if op[2] > 0.01 else "dropped"
         return None
 

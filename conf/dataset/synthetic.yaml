@@ -1,0 +1,11 @@
+# The embedded default: synthetic TactiDex generated on first use into the cache.
+name: synthetic
+root: null                   # null: the cached default dataset; or a TactiDex-format root
+num_sequences: 36
+seed: 0
+split: train
+sequences: null              # null: every sequence of the split that has the robot's hands
+max_sequences: null
+retarget:
+  keypoint_scale: 1.0
+  refine: true

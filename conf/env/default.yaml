@@ -1,0 +1,25 @@
+# HandObjectTrackingEnv settings (fields of tactiskill.envs.tracking_env.EnvConfig).
+num_envs: 64
+substeps: 2
+rsi: true
+rsi_max_fraction: 0.98
+grace_steps: 8
+tip_threshold: [0.04, 0.045, 0.05, 0.06, 0.06]
+level1_threshold: 0.07
+level2_threshold: 0.08
+obj_pos_threshold: 0.02
+obj_rot_threshold_deg: 30.0
+terminate_on_hand: true
+terminate_on_object: true
+missed_contact: true
+missed_contact_distance: 0.005
+missed_contact_steps: 3
+curriculum_start: 1.0
+curriculum_end: 0.7
+curriculum_steps: 3200.0
+wrist_pos_range: 0.04
+wrist_rot_range: 0.3
+wrist_lead: true
+contact_threshold: 0.3
+finger_segments: [tip, middle, proximal]
+num_threads: null

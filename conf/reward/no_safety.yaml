@@ -1,0 +1,5 @@
+# TactiSkill (w/o Safety): no contact-safety term.
+defaults: [full]
+name: no_safety
+terms:
+  safety: null

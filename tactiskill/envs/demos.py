@@ -1,0 +1,114 @@
+"""``DemoBank``: processed demonstrations stacked into padded torch tensors for per-world lookup.
+
+Every field is ``[D, T_max, H, ...]`` (D demos, H hands of the robot config); a demo shorter than
+``T_max`` repeats its last frame (the kinematic baseline pads the same way). Hand ``h`` of a
+bimanual bank is ("right", "left")[h]; a single-hand bank holds the demo's own side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..retarget.kinematics import KEYPOINT_FRAMES
+from ..retarget.process import ProcessedDemo
+
+# the 15 tracked bodies (keypoint-mapped frames without thumb_proximal_base), in KEYPOINT_FRAMES order
+TRACKED_KEYPOINTS = tuple(k for k in sorted(KEYPOINT_FRAMES) if KEYPOINT_FRAMES[k] != "thumb_proximal_base")
+TRACKED_FRAMES = tuple(KEYPOINT_FRAMES[k] for k in TRACKED_KEYPOINTS)
+LEVEL1 = ("index_proximal", "middle_proximal", "thumb_intermediate")
+TIPS = tuple(f for f in TRACKED_FRAMES if f.endswith("_tip"))
+LEVEL2 = tuple(f for f in TRACKED_FRAMES if f not in LEVEL1 and f not in TIPS)
+
+
+@dataclass
+class DemoBank:
+    ids: list[str]
+    sides: tuple[str, ...]
+    length: torch.Tensor  # [D] frames
+    wrist_pos: torch.Tensor  # [D, T, H, 3]
+    wrist_quat: torch.Tensor  # [D, T, H, 4]
+    wrist_linvel: torch.Tensor
+    wrist_angvel: torch.Tensor
+    q: torch.Tensor  # [D, T, H, 12]
+    dq: torch.Tensor
+    tips: torch.Tensor  # [D, T, H, 5, 3]
+    bodies: torch.Tensor  # [D, T, H, 15, 3]
+    body_vel: torch.Tensor  # [D, T, H, 15, 3]
+    tip_distance: torch.Tensor  # [D, T, H, 5]
+    f_human: torch.Tensor  # [D, T, H, 5]
+    contact: torch.Tensor  # [D, T, H, 5] bool
+    obj_pos: torch.Tensor  # [D, T, H, 3] object of each hand
+    obj_quat: torch.Tensor
+    obj_linvel: torch.Tensor
+    obj_angvel: torch.Tensor
+    bps: torch.Tensor  # [D, H, 128]
+    obj_names: list[list[str]]  # [D][H]
+    all_objects: list[str]  # every object any demo uses, per demo the full set of names
+    demo_objects: list[dict]  # [D] name -> (pos [T, 3], quat [T, 4]) of every object in the demo
+    obj_mass: dict
+    obj_mesh: dict  # name -> absolute mesh path
+
+    @property
+    def num_demos(self) -> int:
+        return len(self.ids)
+
+    @property
+    def max_len(self) -> int:
+        return int(self.length.max())
+
+
+def _pad(x: np.ndarray, t: int) -> np.ndarray:
+    if len(x) >= t:
+        return x[:t]
+    return np.concatenate([x, np.repeat(x[-1:], t - len(x), 0)], 0)
+
+
+def build_bank(demos: list[ProcessedDemo], sides: tuple[str, ...], joint_order: list[str], mesh_root=".") -> DemoBank:
+    """Stack demos holding every hand in ``sides``; mesh paths are resolved against ``mesh_root``."""
+    if not demos:
+        raise ValueError("build_bank: no demonstrations")
+    t_max = max(d.num_frames for d in demos)
+    fields = {k: [] for k in ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel", "q", "dq", "tips",
+                              "bodies", "body_vel", "tip_distance", "f_human", "contact", "obj_pos", "obj_quat",
+                              "obj_linvel", "obj_angvel")}
+    bps, names, demo_objects, mass, mesh = [], [], [], {}, {}
+    tracked_idx = [sorted(KEYPOINT_FRAMES).index(k) for k in TRACKED_KEYPOINTS]
+    for d in demos:
+        hand_sides = sides
+        missing = [s for s in sides if s not in d.hands]
+        if missing:
+            raise ValueError(f"build_bank: demo {d.sequence_id} has no {missing} hand")
+        perm = [d.joint_names.index(j) for j in joint_order]
+        per = {k: [] for k in fields}
+        b, nm = [], []
+        for s in hand_sides:
+            h = d.hands[s]
+            o = d.objects[h.object]
+            bodies = h.bodies[:, tracked_idx]
+            vals = {"wrist_pos": h.wrist_pos, "wrist_quat": h.wrist_quat, "wrist_linvel": h.wrist_linvel,
+                    "wrist_angvel": h.wrist_angvel, "q": h.q[:, perm], "dq": h.dq[:, perm], "tips": h.tips,
+                    "bodies": bodies, "body_vel": np.gradient(bodies, 1.0 / d.rate_hz, axis=0),
+                    "tip_distance": h.tip_distance, "f_human": h.f_human, "contact": h.contact,
+                    "obj_pos": o.pos, "obj_quat": o.quat, "obj_linvel": o.linvel, "obj_angvel": o.angvel}
+            for k, v in vals.items():
+                per[k].append(_pad(np.asarray(v), t_max))
+            b.append(o.bps)
+            nm.append(h.object)
+        for k in fields:
+            fields[k].append(np.stack(per[k], 1))
+        bps.append(np.stack(b))
+        names.append(nm)
+        demo_objects.append({n: (_pad(o.pos, t_max), _pad(o.quat, t_max)) for n, o in d.objects.items()})
+        for n, o in d.objects.items():
+            mass[n], mesh[n] = o.mass, str(Path(mesh_root) / o.mesh)
+    tens = {k: torch.as_tensor(np.stack(v), dtype=torch.bool if k == "contact" else torch.float32)
+            for k, v in fields.items()}
+    all_objects = sorted({n for od in demo_objects for n in od})
+    return DemoBank([d.sequence_id for d in demos], tuple(sides),
+                    torch.tensor([d.num_frames for d in demos]), bps=torch.as_tensor(np.stack(bps)),
+                    obj_names=names, all_objects=all_objects, demo_objects=demo_objects, obj_mass=mass,
+                    obj_mesh=mesh, **tens)

@@ -1,0 +1,84 @@
+"""``make_env``: compose the Hydra config and build the transformed tracking env.
+
+    env = tactiskill.make_env(["robot=inspire_bimanual", "reward=no_safety"], num_envs=64)
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import fields
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig, OmegaConf
+from torchrl.envs import Compose, TransformedEnv
+
+from ..data.dataset import TactiDexDataset
+from ..data.default import ensure_default_dataset
+from ..rewards.composer import RewardComposer
+from ..retarget.process import load_or_process
+from ..retarget.retarget import RetargetConfig
+from .demos import build_bank
+from .inspire import joint_names
+from .tracking_env import EnvConfig, HandObjectTrackingEnv
+from .transforms import observation_transforms
+
+log = logging.getLogger(__name__)
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+SIDE_CODE = {("right",): "RH", ("left",): "LH", ("right", "left"): "BiH"}
+
+
+def compose_config(overrides=None) -> DictConfig:
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides or []))
+
+
+def env_config(cfg: DictConfig) -> EnvConfig:
+    allowed = {f.name for f in fields(EnvConfig)}
+    raw = OmegaConf.to_container(cfg.env, resolve=True)
+    unknown = set(raw) - allowed - {"num_envs", "num_threads"}
+    if unknown:
+        raise KeyError(f"env: unknown option(s) {sorted(unknown)}; known: {sorted(allowed)}")
+    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in raw.items() if k in allowed}
+    return EnvConfig(**kw)
+
+
+def dataset_root(cfg: DictConfig) -> Path:
+    d = cfg.dataset
+    return Path(d.root) if d.root else ensure_default_dataset(int(d.num_sequences), int(d.seed))
+
+
+def load_demos(cfg: DictConfig, split: str | None = None):
+    """Processed demos of the split whose hands match the robot (RH/LH single, BiH bimanual)."""
+    d = cfg.dataset
+    root = dataset_root(cfg)
+    ds = TactiDexDataset(root, split=split or d.split)
+    want = SIDE_CODE[tuple(cfg.robot.hands)]
+    ids = list(d.sequences) if d.sequences else [e["id"] for e in ds.entries if e["side"] == want]
+    if d.max_sequences:
+        ids = ids[: int(d.max_sequences)]
+    if not ids:
+        raise ValueError(f"dataset: no {want} sequences in split {split or d.split!r} of {root}")
+    rcfg = RetargetConfig(**OmegaConf.to_container(d.retarget, resolve=True))
+    demos = [load_or_process(ds, sid, rcfg)[0] for sid in ids]
+    return ds, demos
+
+
+def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None = None, split: str | None = None,
+             eval_mode: bool = False, seed: int | None = None) -> TransformedEnv:
+    """Build the transformed env from the composed config (``overrides`` are Hydra override strings)."""
+    cfg = cfg if cfg is not None else compose_config(overrides)
+    ds, demos = load_demos(cfg, split)
+    sides = tuple(cfg.robot.hands)
+    bank = build_bank(demos, sides, joint_names(), mesh_root=ds.root)
+    reward = RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True))
+    ecfg = env_config(cfg)
+    if eval_mode:
+        ecfg.rsi = False
+    n = int(num_envs or cfg.env.num_envs)
+    base = HandObjectTrackingEnv(bank, n, reward, ecfg, seed=int(cfg.seed if seed is None else seed),
+                                 num_threads=cfg.env.get("num_threads"))
+    obs = cfg.obs
+    env = TransformedEnv(base, Compose(*observation_transforms(bank, obs.actor, obs.critic, int(obs.future_horizon))))
+    env.mj_model = base.mj_model
+    return env

@@ -1,0 +1,426 @@
+"""``HandObjectTrackingEnv``: one TorchRL ``EnvBase`` with batch size ``[N]`` over the batched backend.
+
+Each world tracks one processed demonstration of a :class:`~.demos.DemoBank`. Episodes start at a
+random frame (reference state initialisation) in training and at frame 0 in evaluation, and end at the
+demo's end (``truncated``, a success) or on failure (``terminated``): the kinematic baseline's
+thresholds on fingertip, joint-level, object position and rotation errors (tightened by a curriculum),
+its missed-contact rule, or a physics blow-up.
+
+Action per hand: 12 finger joint targets in [-1, 1] (mapped linearly onto the joint limits) and a
+6-D wrist command in [-1, 1]: a position offset (``wrist_pos_range`` m) and a rotation vector
+(``wrist_rot_range`` rad) applied to the reference wrist pose of the next frame, so that a base policy
+(e.g. PD replay: fingers = reference, wrist = 0) and a residual add up at the policy level. The env
+emits raw leaves (see :mod:`tactiskill.keys`); observation features are built by transforms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from .. import keys as K
+from ..rewards.composer import RewardComposer
+from .demos import LEVEL1, LEVEL2, TRACKED_FRAMES, DemoBank
+from .inspire import FINGERS
+from .objects import ObjectSpec
+from .physics import MujocoBackend
+from .scene import HAND_PREFIX, SceneConfig, WristServo, build_scene
+
+FINGER_PADS = {f: (f"{f}_tip", f"{f}_middle", f"{f}_proximal") for f in FINGERS}
+DISTAL = {"thumb": "thumb_distal", **{f: f"{f}_intermediate" for f in FINGERS[1:]}}
+TIP_THRESH = (0.04, 0.045, 0.05, 0.06, 0.06)  # thumb, index, middle, ring, pinky (m, at s = 0.7)
+FAILURE_CAUSES = ("none", "tip", "joints", "object_pos", "object_rot", "missed_contact", "physics")
+
+
+@dataclass
+class EnvConfig:
+    substeps: int = 2
+    rsi: bool = True  # random start frame (training); False: frame 0 (evaluation)
+    rsi_max_fraction: float = 0.98
+    grace_steps: int = 8
+    tip_threshold: tuple = TIP_THRESH
+    level1_threshold: float = 0.07
+    level2_threshold: float = 0.08
+    obj_pos_threshold: float = 0.02
+    obj_rot_threshold_deg: float = 30.0
+    terminate_on_hand: bool = True
+    terminate_on_object: bool = True
+    missed_contact: bool = True
+    missed_contact_distance: float = 0.005
+    missed_contact_steps: int = 3
+    curriculum_start: float = 1.0
+    curriculum_end: float = 0.7
+    curriculum_steps: float = 3200.0  # env steps (per world) of exponential tightening
+    wrist_pos_range: float = 0.04
+    wrist_rot_range: float = 0.3
+    wrist_lead: bool = True  # feed the reference velocity forward through the servo lag
+    contact_threshold: float = 0.3
+    finger_segments: tuple = ("tip", "middle", "proximal")
+    garage: tuple = (3.0, 0.0, 0.0)
+    wrist: WristServo = field(default_factory=WristServo)
+
+
+def _quat_conj(q):
+    return q * torch.tensor([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+
+
+def _quat_mul(a, b):
+    aw, ax, ay, az = a.unbind(-1)
+    bw, bx, by, bz = b.unbind(-1)
+    return torch.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                        aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
+
+
+def quat_angle(a, b):
+    return 2.0 * torch.arccos(torch.clamp((a * b).sum(-1).abs(), max=1.0))
+
+
+def quat_from_rotvec(v):
+    theta = torch.linalg.norm(v, dim=-1, keepdim=True)
+    half = 0.5 * theta
+    scale = torch.where(theta > 1e-8, torch.sin(half) / theta.clamp(min=1e-8), 0.5 * torch.ones_like(theta))
+    return torch.cat([torch.cos(half), v * scale], -1)
+
+
+class HandObjectTrackingEnv(EnvBase):
+    def __init__(self, bank: DemoBank, num_envs: int, reward: RewardComposer, cfg: EnvConfig | None = None,
+                 seed: int = 0, num_threads: int | None = None):
+        super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
+        self.bank, self.cfg, self.reward = bank, cfg or EnvConfig(), reward
+        self.sides = bank.sides
+        self.num_hands = h = len(self.sides)
+        self.num_worlds = num_envs
+        self._build_model()
+        self.backend = MujocoBackend(self.mj_model, num_envs, self.cfg.substeps, num_threads,
+                                     contact_bodies=self._distal_ids.reshape(-1))
+        self.demo_idx = torch.arange(num_envs) % bank.num_demos
+        self.frame = torch.zeros(num_envs, dtype=torch.long)
+        self.steps = torch.zeros(num_envs, dtype=torch.long)
+        self.missed = torch.zeros(num_envs, h, 5, dtype=torch.long)
+        self._prev_body = None
+        self.env_steps = 0
+        self.eval_mode = not self.cfg.rsi
+        self._rng = torch.Generator().manual_seed(seed)
+        self._make_specs()
+
+    # -- model -------------------------------------------------------------------------------
+    def _build_model(self):
+        cfg, bank = self.cfg, self.bank
+        objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=self._garage(k))
+                for k, n in enumerate(bank.all_objects)]
+        spec = build_scene(SceneConfig(hands=self.sides, actuation="independent", objects=objs, wrist=cfg.wrist))
+        spec.worldbody.add_geom(name="garage", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.2 * len(objs) + 0.3, 0.3, 0.01],
+                                pos=[cfg.garage[0] + 0.2 * len(objs) / 2, cfg.garage[1], cfg.garage[2] - 0.01])
+        m = self.mj_model = spec.compile()
+        self.joint_names = [m.joint(i).name for i in range(m.njnt)]
+        jn = [n for n in self.joint_names if n.startswith(HAND_PREFIX[self.sides[0]]) and "wrist" not in n]
+        self.finger_joints = [n[len(HAND_PREFIX[self.sides[0]]):] for n in jn]
+        H = self.num_hands
+        self._free_q = np.zeros((H, 7), int)
+        self._free_v = np.zeros((H, 6), int)
+        self._finger_q = np.zeros((H, 12), int)
+        self._finger_v = np.zeros((H, 12), int)
+        self._finger_act = np.zeros((H, 12), int)
+        self._wrist_act = np.zeros((H, 6), int)
+        self._mocap = np.zeros(H, int)
+        self._tip_sites = np.zeros((H, 5), int)
+        self._tracked = np.zeros((H, len(TRACKED_FRAMES)), int)
+        self._base = np.zeros(H, int)
+        self._distal_ids = np.zeros((H, 5), int)
+        self._pad_adr = np.zeros((H, 5, len(cfg.finger_segments)), int)
+        for hi, s in enumerate(self.sides):
+            p = HAND_PREFIX[s]
+            fj = m.joint(f"{p}wrist_free")
+            self._free_q[hi] = fj.qposadr[0] + np.arange(7)
+            self._free_v[hi] = fj.dofadr[0] + np.arange(6)
+            for j, name in enumerate(self.finger_joints):
+                jj = m.joint(p + name)
+                self._finger_q[hi, j], self._finger_v[hi, j] = jj.qposadr[0], jj.dofadr[0]
+                self._finger_act[hi, j] = m.actuator(f"{p}act_{name}").id
+            for k, ax in enumerate(("x", "y", "z", "rx", "ry", "rz")):
+                self._wrist_act[hi, k] = m.actuator(f"{p}wrist_{ax}").id
+            self._mocap[hi] = m.body(f"{p}wrist_target").mocapid[0]
+            self._base[hi] = m.body(f"{p}base").id
+            for f, finger in enumerate(FINGERS):
+                self._tip_sites[hi, f] = m.site(f"{p}{finger}_tip").id
+                self._distal_ids[hi, f] = m.body(p + DISTAL[finger]).id
+                for g, seg in enumerate(cfg.finger_segments):
+                    self._pad_adr[hi, f, g] = m.sensor(f"{p}touch_{finger}_{seg}").adr[0]
+            for b, name in enumerate(TRACKED_FRAMES):
+                try:
+                    self._tracked[hi, b] = m.body(p + name).id
+                except KeyError:  # tips are sites; their body index is replaced by the site below
+                    self._tracked[hi, b] = -1 - m.site(p + name).id
+        self._obj_q = {n: m.joint(f"{n}_free").qposadr[0] + np.arange(7) for n in self.bank.all_objects}
+        self._obj_v = {n: m.joint(f"{n}_free").dofadr[0] + np.arange(6) for n in self.bank.all_objects}
+        self._obj_body = {n: m.body(n).id for n in self.bank.all_objects}
+        lo = np.array([m.joint(f"{HAND_PREFIX[self.sides[0]]}{n}").range[0] for n in self.finger_joints])
+        hi_ = np.array([m.joint(f"{HAND_PREFIX[self.sides[0]]}{n}").range[1] for n in self.finger_joints])
+        self.q_lower, self.q_upper = torch.tensor(lo, dtype=torch.float32), torch.tensor(hi_, dtype=torch.float32)
+        self._lead = (cfg.wrist.kv_pos / cfg.wrist.kp_pos, cfg.wrist.kv_rot / cfg.wrist.kp_rot)
+
+    def _garage(self, k):
+        g = self.cfg.garage
+        return (g[0] + 0.2 * k, g[1], g[2] + 0.05)
+
+    # -- specs -------------------------------------------------------------------------------
+    def _make_specs(self):
+        n, h = self.num_worlds, self.num_hands
+        u = lambda *shape: Unbounded(shape=(n, *shape), dtype=torch.float32)  # noqa: E731
+        self.observation_spec = Composite(
+            {K.JOINT_POS: u(12 * h), K.JOINT_VEL: u(12 * h), K.WRIST_QUAT: u(4 * h), K.WRIST_LINVEL: u(3 * h),
+             K.WRIST_ANGVEL: u(3 * h), K.WRIST_POS: u(3 * h), K.TIP_POS: u(h, 5, 3), K.BODY_POS: u(h, len(TRACKED_FRAMES), 3),
+             K.BODY_VEL: u(h, len(TRACKED_FRAMES), 3),
+             K.OBJ_POS: u(3 * h), K.OBJ_QUAT: u(4 * h), K.OBJ_LINVEL: u(3 * h), K.OBJ_ANGVEL: u(3 * h),
+             K.OBJ_COM: u(3 * h), K.OBJ_WEIGHT: u(h), K.F_SIM: u(5 * h), K.TIP_FORCE: u(h, 5, 3),
+             K.DEMO_INDEX: Unbounded(shape=(n,), dtype=torch.int64), K.FRAME: Unbounded(shape=(n,), dtype=torch.int64),
+             K.SUCCESS: Unbounded(shape=(n, 1), dtype=torch.bool),
+             K.FAILURE_CAUSE: Unbounded(shape=(n,), dtype=torch.int64)},
+            shape=(n,))
+        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, 18 * h), dtype=torch.float32)
+        self.reward_spec = Composite({K.REWARD: u(1), **{K.reward_key(t): u(1) for t in self.reward.active_terms}},
+                                     shape=(n,))
+
+    # -- reference access ------------------------------------------------------------------
+    def ref(self, name: str, offset: int = 0, idx=None):
+        """Reference field at frame + offset (clamped to the demo's last frame), [M, H, ...]."""
+        idx = slice(None) if idx is None else idx
+        d = self.demo_idx[idx]
+        t = torch.minimum(self.frame[idx] + offset, self.bank.length[d] - 1)
+        return getattr(self.bank, name)[d, t]
+
+    def base_action(self) -> torch.Tensor:
+        """The PD-replay base command: reference finger targets of the next frame, zero wrist offset."""
+        q = self.ref("q", 1)
+        a = 2.0 * (q - self.q_lower) / (self.q_upper - self.q_lower) - 1.0
+        out = torch.zeros(self.num_worlds, self.num_hands, 18)
+        out[..., :12] = a.clamp(-1, 1)
+        return out.reshape(self.num_worlds, -1)
+
+    # -- TorchRL API -------------------------------------------------------------------------
+    def _set_seed(self, seed):
+        self._rng.manual_seed(int(seed) if seed is not None else 0)
+
+    def _reset(self, tensordict=None, **kwargs):
+        n = self.num_worlds
+        mask = torch.ones(n, dtype=torch.bool)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(n)
+        idx = torch.nonzero(mask).flatten()
+        if len(idx):
+            self._reset_worlds(idx)
+        td = self._observe(reset=idx)
+        td.set(K.SUCCESS, torch.zeros(n, 1, dtype=torch.bool))
+        td.set(K.FAILURE_CAUSE, torch.zeros(n, dtype=torch.long))
+        td.set(K.DONE, torch.zeros(n, 1, dtype=torch.bool))
+        td.set(K.TERMINATED, torch.zeros(n, 1, dtype=torch.bool))
+        td.set(K.TRUNCATED, torch.zeros(n, 1, dtype=torch.bool))
+        return td
+
+    def _reset_worlds(self, idx: torch.Tensor):
+        b, m = self.bank, self.mj_model
+        length = b.length[self.demo_idx[idx]]
+        if not self.eval_mode:
+            hi = (length.float() * self.cfg.rsi_max_fraction).clamp(min=1).long()
+            start = (torch.rand(len(idx), generator=self._rng) * hi.float()).long()
+        else:
+            start = torch.zeros(len(idx), dtype=torch.long)
+        self.frame[idx] = start
+        self.steps[idx] = 0
+        self.missed[idx] = 0
+        qpos = np.tile(m.qpos0, (len(idx), 1))
+        qvel = np.zeros((len(idx), m.nv))
+        ctrl = np.zeros((len(idx), m.nu))
+        mpos = self.backend.mocap_pos[idx.numpy()].copy()
+        mquat = self.backend.mocap_quat[idx.numpy()].copy()
+        wp, wq = self.ref("wrist_pos", 0, idx).numpy(), self.ref("wrist_quat", 0, idx).numpy()
+        wv, ww = self.ref("wrist_linvel", 0, idx).numpy(), self.ref("wrist_angvel", 0, idx).numpy()
+        q, dq = self.ref("q", 0, idx).numpy(), self.ref("dq", 0, idx).numpy()
+        for hi in range(self.num_hands):
+            qpos[:, self._free_q[hi]] = np.concatenate([wp[:, hi], wq[:, hi]], 1)
+            qvel[:, self._free_v[hi]] = np.concatenate([wv[:, hi], _world_to_body(wq[:, hi], ww[:, hi])], 1)
+            qpos[:, self._finger_q[hi]] = q[:, hi]
+            qvel[:, self._finger_v[hi]] = dq[:, hi]
+            ctrl[:, self._finger_act[hi]] = q[:, hi]
+            mpos[:, self._mocap[hi]] = wp[:, hi]
+            mquat[:, self._mocap[hi]] = wq[:, hi]
+        for r, (w, d, t) in enumerate(zip(idx.tolist(), self.demo_idx[idx].tolist(), start.tolist())):
+            present = b.demo_objects[d]
+            for k, name in enumerate(b.all_objects):
+                if name in present:
+                    pos, quat = present[name]
+                    qpos[r, self._obj_q[name]] = np.concatenate([pos[t], quat[t]])
+                else:
+                    qpos[r, self._obj_q[name]] = np.concatenate([self._garage(k), [1.0, 0.0, 0.0, 0.0]])
+        for hi in range(self.num_hands):  # object velocity of each hand's object
+            for r, d in enumerate(self.demo_idx[idx].tolist()):
+                name = b.obj_names[d][hi]
+                qvel[r, self._obj_v[name][:3]] = self.ref("obj_linvel", 0, idx[r:r + 1])[0, hi].numpy()
+        self.backend.reset(idx.numpy(), qpos=qpos, qvel=qvel, ctrl=ctrl, mocap_pos=mpos, mocap_quat=mquat)
+
+    def _step(self, tensordict):
+        cfg, n, h = self.cfg, self.num_worlds, self.num_hands
+        a = tensordict.get(K.ACTION).reshape(n, h, 18).clamp(-1.0, 1.0)
+        q_target = self.q_lower + 0.5 * (a[..., :12] + 1.0) * (self.q_upper - self.q_lower)
+        ref_p, ref_q = self.ref("wrist_pos", 1), self.ref("wrist_quat", 1)
+        tgt_p = ref_p + cfg.wrist_pos_range * a[..., 12:15]
+        tgt_q = _quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
+        if cfg.wrist_lead:
+            tgt_p = tgt_p + self._lead[0] * self.ref("wrist_linvel", 1)
+            tgt_q = _quat_mul(quat_from_rotvec(self._lead[1] * self.ref("wrist_angvel", 1)), tgt_q)
+        ctrl = self.backend.ctrl.copy()
+        mpos, mquat = self.backend.mocap_pos.copy(), self.backend.mocap_quat.copy()
+        for hi in range(h):
+            ctrl[:, self._finger_act[hi]] = q_target[:, hi].numpy()
+            ctrl[:, self._wrist_act[hi]] = 0.0
+            mpos[:, self._mocap[hi]] = tgt_p[:, hi].numpy()
+            mquat[:, self._mocap[hi]] = tgt_q[:, hi].numpy()
+        bad = torch.as_tensor(self.backend.step(ctrl, mpos, mquat))
+        self.frame += 1
+        self.steps += 1
+        self.env_steps += 1
+        td = self._observe()
+        ctx = self._reward_context(td)
+        reward, terms = self.reward(ctx)
+        cause = self._failures(td, ctx, bad)
+        terminated = cause > 0
+        at_end = self.frame >= self.bank.length[self.demo_idx] - 1
+        truncated = at_end & ~terminated
+        td.set(K.REWARD, reward.unsqueeze(-1))
+        for name, val in terms.items():
+            td.set(K.reward_key(name), val.unsqueeze(-1))
+        td.set(K.SUCCESS, truncated.unsqueeze(-1))
+        td.set(K.FAILURE_CAUSE, cause)
+        td.set(K.TERMINATED, terminated.unsqueeze(-1))
+        td.set(K.TRUNCATED, truncated.unsqueeze(-1))
+        td.set(K.DONE, (terminated | truncated).unsqueeze(-1))
+        return td
+
+    # -- observation and reward context -----------------------------------------------------
+    def _observe(self, reset: torch.Tensor | None = None) -> TensorDict:
+        be, n, h = self.backend, self.num_worlds, self.num_hands
+        qpos, qvel = torch.as_tensor(be.qpos, dtype=torch.float32), torch.as_tensor(be.qvel, dtype=torch.float32)
+        xpos = torch.as_tensor(be.xpos, dtype=torch.float32)
+        sites = torch.as_tensor(be.site_xpos, dtype=torch.float32)
+        sens = torch.as_tensor(be.sensordata, dtype=torch.float32)
+        wq = torch.stack([qpos[:, self._free_q[i][3:]] for i in range(h)], 1)
+        wv = torch.stack([qvel[:, self._free_v[i][:3]] for i in range(h)], 1)
+        ww_body = torch.stack([qvel[:, self._free_v[i][3:]] for i in range(h)], 1)
+        ww = _rotate(wq, ww_body)
+        tracked = []
+        for i in range(h):
+            ids = self._tracked[i]
+            cols = [xpos[:, j] if j >= 0 else sites[:, -1 - j] for j in ids]
+            tracked.append(torch.stack(cols, 1))
+        body = torch.stack(tracked, 1)
+        if self._prev_body is None or reset is not None:
+            prev = body.clone() if self._prev_body is None else self._prev_body.clone()
+            if reset is not None:
+                prev[reset] = body[reset]
+            self._prev_body = prev
+        body_vel = (body - self._prev_body) * (1.0 / (self.mj_model.opt.timestep * self.cfg.substeps))
+        self._prev_body = body.clone()
+        obj = [self._hand_objects(i) for i in range(h)]
+        obj_pos = torch.stack([torch.as_tensor(be.xpos[np.arange(n), o], dtype=torch.float32) for o in obj], 1)
+        obj_quat = torch.stack([torch.as_tensor(be.xquat[np.arange(n), o], dtype=torch.float32) for o in obj], 1)
+        obj_v, obj_w, obj_com, obj_mass = [], [], [], []
+        for i in range(h):
+            names = [self.bank.obj_names[d][i] for d in self.demo_idx.tolist()]
+            vq = np.stack([be.qvel[w, self._obj_v[nm]] for w, nm in enumerate(names)])
+            obj_v.append(torch.as_tensor(vq[:, :3], dtype=torch.float32))
+            obj_w.append(_rotate(obj_quat[:, i], torch.as_tensor(vq[:, 3:], dtype=torch.float32)))
+            ipos = torch.as_tensor(self.mj_model.body_ipos[obj[i]], dtype=torch.float32)
+            obj_com.append(obj_pos[:, i] + _rotate(obj_quat[:, i], ipos))
+            obj_mass.append(torch.as_tensor(self.mj_model.body_mass[obj[i]], dtype=torch.float32) * 9.81)
+        f_sim = sens[:, self._pad_adr.reshape(-1)].reshape(n, h, 5, -1).sum(-1)
+        tip_force = torch.as_tensor(be.contact_force, dtype=torch.float32).reshape(n, h, 5, 3)
+        return TensorDict({
+            K.JOINT_POS: torch.cat([qpos[:, self._finger_q[i]] for i in range(h)], -1),
+            K.JOINT_VEL: torch.cat([qvel[:, self._finger_v[i]] for i in range(h)], -1),
+            K.WRIST_QUAT: wq.reshape(n, -1), K.WRIST_LINVEL: wv.reshape(n, -1), K.WRIST_ANGVEL: ww.reshape(n, -1),
+            K.WRIST_POS: torch.stack([qpos[:, self._free_q[i][:3]] for i in range(h)], 1).reshape(n, -1),
+            K.TIP_POS: torch.stack([sites[:, self._tip_sites[i]] for i in range(h)], 1),
+            K.BODY_POS: body, K.BODY_VEL: body_vel,
+            K.OBJ_POS: obj_pos.reshape(n, -1), K.OBJ_QUAT: obj_quat.reshape(n, -1),
+            K.OBJ_LINVEL: torch.stack(obj_v, 1).reshape(n, -1), K.OBJ_ANGVEL: torch.stack(obj_w, 1).reshape(n, -1),
+            K.OBJ_COM: torch.stack(obj_com, 1).reshape(n, -1), K.OBJ_WEIGHT: torch.stack(obj_mass, 1).reshape(n, -1),
+            K.F_SIM: f_sim.reshape(n, -1), K.TIP_FORCE: tip_force,
+            K.DEMO_INDEX: self.demo_idx.clone(), K.FRAME: self.frame.clone(),
+        }, batch_size=[n])
+
+    def _hand_objects(self, hi: int) -> np.ndarray:
+        return np.array([self._obj_body[self.bank.obj_names[d][hi]] for d in self.demo_idx.tolist()])
+
+    def _reward_context(self, td: TensorDict) -> TensorDict:
+        n, h = self.num_worlds, self.num_hands
+        force = torch.as_tensor(self.backend.actuator_force, dtype=torch.float32)
+        tau = torch.stack([force[:, self._finger_act[i]] for i in range(h)], 1)
+        wrench = torch.stack([force[:, self._wrist_act[i]] for i in range(h)], 1)
+        return TensorDict({
+            "tip_pos": td[K.TIP_POS], "ref_tip_pos": self.ref("tips"),
+            "body_pos": td[K.BODY_POS], "ref_body_pos": self.ref("bodies"),
+            "wrist_pos": td[K.WRIST_POS].reshape(n, h, 3), "ref_wrist_pos": self.ref("wrist_pos"),
+            "wrist_quat": td[K.WRIST_QUAT].reshape(n, h, 4), "ref_wrist_quat": self.ref("wrist_quat"),
+            "wrist_linvel": td[K.WRIST_LINVEL].reshape(n, h, 3), "ref_wrist_linvel": self.ref("wrist_linvel"),
+            "wrist_angvel": td[K.WRIST_ANGVEL].reshape(n, h, 3), "ref_wrist_angvel": self.ref("wrist_angvel"),
+            "joint_vel": td[K.JOINT_VEL].reshape(n, h, 12), "joint_torque": tau, "wrist_wrench": wrench,
+            "obj_pos": td[K.OBJ_POS].reshape(n, h, 3), "ref_obj_pos": self.ref("obj_pos"),
+            "obj_quat": td[K.OBJ_QUAT].reshape(n, h, 4), "ref_obj_quat": self.ref("obj_quat"),
+            "obj_linvel": td[K.OBJ_LINVEL].reshape(n, h, 3), "ref_obj_linvel": self.ref("obj_linvel"),
+            "obj_angvel": td[K.OBJ_ANGVEL].reshape(n, h, 3), "ref_obj_angvel": self.ref("obj_angvel"),
+            "f_sim": td[K.F_SIM].reshape(n, h, 5), "f_human": self.ref("f_human"),
+            "tip_force": td[K.TIP_FORCE], "ref_tip_distance": self.ref("tip_distance"),
+        }, batch_size=[n])
+
+    def curriculum_scale(self) -> float:
+        c = self.cfg
+        if self.eval_mode:
+            return c.curriculum_start
+        return float((2 * np.e) ** (-self.env_steps / c.curriculum_steps) * (c.curriculum_start - c.curriculum_end)
+                     + c.curriculum_end)
+
+    def _failures(self, td, ctx, bad) -> torch.Tensor:
+        c, n = self.cfg, self.num_worlds
+        s = self.curriculum_scale() / 0.7
+        cause = torch.zeros(n, dtype=torch.long)
+        tip_err = torch.linalg.norm(ctx["tip_pos"] - ctx["ref_tip_pos"], dim=-1)  # [n, h, 5]
+        body_err = torch.linalg.norm(ctx["body_pos"] - ctx["ref_body_pos"], dim=-1)
+        l1 = [TRACKED_FRAMES.index(f) for f in LEVEL1]
+        l2 = [TRACKED_FRAMES.index(f) for f in LEVEL2]
+        hand_fail = (tip_err > torch.tensor(c.tip_threshold) * s).any(-1).any(-1)
+        joint_fail = (body_err[..., l1].mean(-1) > c.level1_threshold * s).any(-1) | \
+                     (body_err[..., l2].mean(-1) > c.level2_threshold * s).any(-1)
+        s3 = (self.curriculum_scale() ** 3) / 0.343
+        obj_err = torch.linalg.norm(ctx["obj_pos"] - ctx["ref_obj_pos"], dim=-1).max(-1).values
+        rot_err = torch.rad2deg(quat_angle(ctx["obj_quat"], ctx["ref_obj_quat"])).max(-1).values
+        # missed contact: the human finger touches (< 5 mm) but the robot finger felt nothing for k steps
+        want = ctx["ref_tip_distance"] < c.missed_contact_distance
+        felt = ctx["f_sim"] > 1e-3
+        self.missed = torch.where(want & ~felt, self.missed + 1, torch.zeros_like(self.missed))
+        missed = (self.missed >= c.missed_contact_steps).any(-1).any(-1)
+        armed = self.steps >= c.grace_steps
+        for code, cond, on in ((1, hand_fail, c.terminate_on_hand), (2, joint_fail, c.terminate_on_hand),
+                               (3, obj_err > c.obj_pos_threshold * s3, c.terminate_on_object),
+                               (4, rot_err > c.obj_rot_threshold_deg * s3, c.terminate_on_object),
+                               (5, missed, c.missed_contact)):
+            if on:
+                cause = torch.where(armed & cond & (cause == 0), torch.full_like(cause, code), cause)
+        cause = torch.where(bad, torch.full_like(cause, 6), cause)
+        return cause
+
+
+def _rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    w, xyz = q[..., :1], q[..., 1:]
+    t = 2.0 * torch.cross(xyz, v, dim=-1)
+    return v + w * t + torch.cross(xyz, t, dim=-1)
+
+
+def _world_to_body(q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    qc = q * np.array([1.0, -1.0, -1.0, -1.0])
+    return _rotate(torch.as_tensor(qc), torch.as_tensor(w)).numpy()

@@ -1,0 +1,1 @@
+"""Human-to-Inspire retargeting, tactile-constrained refinement, processed-demonstration cache."""

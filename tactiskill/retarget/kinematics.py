@@ -1,0 +1,112 @@
+"""Differentiable Inspire forward kinematics with pytorch-kinematics, built from ``hand_spec`` MJCF.
+
+One source of truth: the chain is parsed from the same MjSpec the simulator compiles. Points are
+returned in the world frame given a wrist (base) pose, batched over frames.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+import pytorch_kinematics as pk
+import pytorch_kinematics.mjcf as pk_mjcf
+import torch
+
+from ..envs.inspire import FINGERS, hand_spec
+
+# pytorch-kinematics 0.10 keys its joint-type map by mjtJoint enum members, which MuJoCo 4 no longer
+# hashes like the numpy ints its model views return: give it plain-int keys.
+pk_mjcf.JOINT_TYPE_MAP = {int(mujoco.mjtJoint.mjJNT_HINGE): "revolute", int(mujoco.mjtJoint.mjJNT_SLIDE): "prismatic"}
+
+# Human 21-keypoint index -> robot frame (ManipTrans' MANO -> Inspire body mapping, see the fact sheet)
+KEYPOINT_FRAMES = {
+    1: "thumb_proximal_base", 2: "thumb_intermediate", 3: "thumb_distal", 4: "thumb_tip",
+    5: "index_proximal", 6: "index_intermediate", 8: "index_tip",
+    9: "middle_proximal", 10: "middle_intermediate", 12: "middle_tip",
+    13: "ring_proximal", 14: "ring_intermediate", 16: "ring_tip",
+    17: "pinky_proximal", 18: "pinky_intermediate", 20: "pinky_tip",
+}
+TIP_WEIGHTS = {"thumb": 25.0, "index": 20.0, "middle": 10.0, "ring": 7.0, "pinky": 5.0}
+TIP_KEYPOINTS = (4, 8, 12, 16, 20)
+PAD_DEPTH = 0.005  # m from a tip site to the pad surface (fingers 5.1 mm, thumb ~5 mm)
+
+# Sample points on the palm-facing surfaces of the distal links, for penetration checks (link frame, m)
+_FINGER_PAD_SAMPLES = [(-0.0059, y, -0.005) for y in (0.005, 0.015, 0.025, 0.035)]
+SURFACE_SAMPLES = {
+    **{f"{f}_intermediate": _FINGER_PAD_SAMPLES for f in FINGERS[1:]},
+    **{f"{f}_proximal": [(-0.0101, y, -0.006) for y in (0.008, 0.02, 0.03)] for f in FINGERS[1:]},
+    "thumb_distal": [(0.008, 0.004, -0.006 - 0.007), (0.014, 0.008, -0.006 - 0.007)],
+}
+
+
+class HandKinematics:
+    """FK of one Inspire hand: joint order ``joint_names``; all outputs in metres."""
+
+    def __init__(self, side: str, dtype=torch.float32, device="cpu"):
+        self.side = side
+        self.chain = pk.build_chain_from_mjcf(hand_spec(side).to_xml()).to(dtype=dtype, device=device)
+        self.joint_names = self.chain.get_joint_parameter_names()
+        lo, hi = self.chain.get_joint_limits()
+        self.lower = torch.tensor(lo, dtype=dtype, device=device)
+        self.upper = torch.tensor(hi, dtype=dtype, device=device)
+        self.keypoints = sorted(KEYPOINT_FRAMES)
+        w = []
+        for k in self.keypoints:
+            name = KEYPOINT_FRAMES[k]
+            w.append(TIP_WEIGHTS[name.split("_")[0]] if name.endswith("_tip") else 1.0)
+        self.keypoint_weights = torch.tensor(w, dtype=dtype, device=device)
+        self.tip_frames = [f"{f}_tip" for f in FINGERS]
+        self.samples = [(link, torch.tensor(pts, dtype=dtype, device=device)) for link, pts in SURFACE_SAMPLES.items()
+                        if (link if side == "right" else link) in self.chain.get_frame_names()]
+        if side == "left":  # link-local y mirrors on the left hand
+            self.samples = [(link, pts * torch.tensor([1.0, -1.0, 1.0], dtype=dtype, device=device)) for link, pts in self.samples]
+        self.dtype, self.device = dtype, device
+
+    def local(self, q: torch.Tensor, frames: list[str]) -> torch.Tensor:
+        """Frame origins in the base frame, [B, len(frames), 3]."""
+        fk = self.chain.forward_kinematics(q, frame_indices=self.chain.get_frame_indices(*frames))
+        return torch.stack([fk[f].get_matrix()[:, :3, 3] for f in frames], 1)
+
+    def local_all(self, q: torch.Tensor) -> dict:
+        frames = list({*(KEYPOINT_FRAMES[k] for k in self.keypoints), *self.tip_frames, *(s for s, _ in self.samples)})
+        fk = self.chain.forward_kinematics(q, frame_indices=self.chain.get_frame_indices(*frames))
+        return {f: fk[f].get_matrix() for f in frames}
+
+    def world_points(self, q, wrist_pos, wrist_rot):
+        """Keypoint-mapped frames [B, K, 3], tips [B, 5, 3] and surface samples [B, S, 3] in world."""
+        mats = self.local_all(q)
+
+        def to_world(p):
+            return wrist_pos[:, None] + torch.einsum("bij,bkj->bki", wrist_rot, p)
+
+        kp = torch.stack([mats[KEYPOINT_FRAMES[k]][:, :3, 3] for k in self.keypoints], 1)
+        tips = torch.stack([mats[f][:, :3, 3] for f in self.tip_frames], 1)
+        samples = [torch.einsum("bij,kj->bki", mats[link][:, :3, :3], pts) + mats[link][:, None, :3, 3]
+                   for link, pts in self.samples]
+        samples = torch.cat(samples, 1) if samples else tips[:, :0]
+        return to_world(kp), to_world(tips), to_world(samples)
+
+
+@lru_cache(maxsize=4)
+def hand_kinematics(side: str) -> HandKinematics:
+    return HandKinematics(side)
+
+
+def rot6d_to_matrix(x: torch.Tensor) -> torch.Tensor:
+    """Continuous 6D rotation (two columns) to a rotation matrix [..., 3, 3] (Zhou et al.)."""
+    a, b = x[..., :3], x[..., 3:]
+    e1 = torch.nn.functional.normalize(a, dim=-1)
+    e2 = torch.nn.functional.normalize(b - (e1 * b).sum(-1, keepdim=True) * e1, dim=-1)
+    e3 = torch.cross(e1, e2, dim=-1)
+    return torch.stack([e1, e2, e3], -1)
+
+
+def matrix_to_rot6d(m: torch.Tensor) -> torch.Tensor:
+    return torch.cat([m[..., :, 0], m[..., :, 1]], -1)
+
+
+def keypoint_targets(keypoints: np.ndarray) -> np.ndarray:
+    """The human keypoints that have a robot counterpart, in :data:`KEYPOINT_FRAMES` order."""
+    return keypoints[:, sorted(KEYPOINT_FRAMES)]

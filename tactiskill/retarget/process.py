@@ -1,0 +1,229 @@
+"""Processed demonstrations: what the env tracks, on the 60 Hz control clock, cached on disk.
+
+Per hand: robot wrist pose and velocities, 12 joint targets and velocities, reference fingertip and
+body positions, human fingertip positions and fingertip-to-object distances, F_human [T, 5] and
+contact flags. Per object: 6D trajectory, velocities, and its BPS shape code. The cache key is the
+SHA-256 of the sequence file, the calibration file(s), the retargeting config and the code version;
+entries are written atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import trimesh
+from scipy.ndimage import gaussian_filter1d
+
+from .. import geometry as G
+from ..data.dataset import TactiDexDataset
+from ..data.io import atomic_path
+from ..envs.objects import cache_dir
+from .geometry import bps_code, object_sdf
+from .kinematics import TIP_KEYPOINTS, hand_kinematics
+from .retarget import (HandSolution, RetargetConfig, _t, kinematic_retarget, object_frame, pad_distance,
+                       scaled_keypoints, tactile_refine)
+
+log = logging.getLogger(__name__)
+PROCESS_VERSION = 1
+SMOOTH_SIGMA = 2.0  # frames, the kinematic baseline's Gaussian filter
+
+
+@dataclass
+class ProcessedHand:
+    object: str
+    wrist_pos: np.ndarray
+    wrist_quat: np.ndarray
+    wrist_linvel: np.ndarray
+    wrist_angvel: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tips: np.ndarray
+    bodies: np.ndarray
+    human_tips: np.ndarray
+    tip_distance: np.ndarray
+    f_human: np.ndarray
+    contact: np.ndarray
+
+
+@dataclass
+class ProcessedObject:
+    pos: np.ndarray
+    quat: np.ndarray
+    linvel: np.ndarray
+    angvel: np.ndarray
+    bps: np.ndarray
+    mass: float
+    mesh: str
+
+
+@dataclass
+class ProcessedDemo:
+    sequence_id: str
+    task: str
+    side: str
+    rate_hz: float
+    time: np.ndarray
+    joint_names: list[str]
+    hands: dict[str, ProcessedHand]
+    objects: dict[str, ProcessedObject]
+    quality: dict = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.time)
+
+    # -- storage -----------------------------------------------------------------------------
+    def save(self, path: Path) -> None:
+        arrays = {"time": self.time}
+        meta = {"sequence_id": self.sequence_id, "task": self.task, "side": self.side, "rate_hz": self.rate_hz,
+                "joint_names": self.joint_names, "quality": self.quality, "hands": {}, "objects": {}}
+        for s, h in self.hands.items():
+            meta["hands"][s] = {"object": h.object}
+            for k, v in h.__dict__.items():
+                if k != "object":
+                    arrays[f"hand/{s}/{k}"] = v
+        for n, o in self.objects.items():
+            meta["objects"][n] = {"mass": o.mass, "mesh": o.mesh}
+            for k in ("pos", "quat", "linvel", "angvel", "bps"):
+                arrays[f"object/{n}/{k}"] = getattr(o, k)
+        arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+        with atomic_path(Path(path), ".npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+
+    @classmethod
+    def load(cls, path: Path) -> ProcessedDemo:
+        with np.load(path) as z:
+            meta = json.loads(bytes(z["meta"]).decode())
+            hands = {}
+            for s, hm in meta["hands"].items():
+                kw = {k.split("/")[-1]: z[k] for k in z.files if k.startswith(f"hand/{s}/")}
+                hands[s] = ProcessedHand(object=hm["object"], **kw)
+            objects = {n: ProcessedObject(**{k: z[f"object/{n}/{k}"] for k in ("pos", "quat", "linvel", "angvel", "bps")},
+                                          mass=om["mass"], mesh=om["mesh"]) for n, om in meta["objects"].items()}
+            return cls(meta["sequence_id"], meta["task"], meta["side"], meta["rate_hz"], z["time"],
+                       meta["joint_names"], hands, objects, meta["quality"])
+
+
+# ---------------------------------------------------------------------------------------------
+
+def velocities(pos: np.ndarray, quat: np.ndarray, dt: float):
+    lin = gaussian_filter1d(np.gradient(pos, dt, axis=0), SMOOTH_SIGMA, axis=0, mode="nearest")
+    dq = G.mul(quat[np.r_[1:len(quat), len(quat) - 1]], G.conj(quat[np.r_[0, 0:len(quat) - 1]]))
+    dq = np.where(dq[:, :1] < 0, -dq, dq)
+    ang = 2.0 * dq[:, 1:] / (2 * dt)
+    ang[0] *= 2.0
+    ang[-1] *= 2.0
+    return lin, gaussian_filter1d(ang, SMOOTH_SIGMA, axis=0, mode="nearest")
+
+
+def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig) -> str:
+    h = hashlib.sha256()
+    entry = ds.entry(seq_id)
+    h.update((ds.root / entry["file"]).read_bytes())
+    seq = ds[seq_id]
+    for hand in seq.hands.values():
+        h.update((ds.root / ds.manifest["calibrations"][hand.calibration_id]).read_bytes())
+    for name in seq.objects:
+        h.update(ds.object_mesh(name).read_bytes())
+    h.update(json.dumps(cfg.to_dict(), sort_keys=True).encode())
+    h.update(f"process-v{PROCESS_VERSION}".encode())
+    return h.hexdigest()[:24]
+
+
+def cache_path(key: str) -> Path:
+    return cache_dir() / "processed" / f"{key}.npz"
+
+
+def load_or_process(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None = None) -> tuple[ProcessedDemo, bool]:
+    """Returns (demo, from_cache)."""
+    cfg = cfg or RetargetConfig()
+    path = cache_path(cache_key(ds, seq_id, cfg))
+    if path.is_file():
+        try:
+            return ProcessedDemo.load(path), True
+        except Exception:  # a damaged entry is recomputed (and atomically replaced)
+            log.warning("cache entry %s unreadable; recomputing", path)
+    demo = process_sequence(ds, seq_id, cfg)
+    demo.save(path)
+    return demo, False
+
+
+def _hand_quality(sol: HandSolution, human_tips, active, sdf, o_pos, o_rot, kin, cfg) -> dict:
+    err = np.linalg.norm(sol.tips - human_tips, axis=-1)
+    with torch.no_grad():
+        _, tips, samples = kin.world_points(_t(sol.q), _t(sol.wrist_pos), _t(G.to_matrix(sol.wrist_quat)))
+        phi_tip = pad_distance(sdf, tips, o_pos, o_rot).numpy()
+        phi_s = sdf(object_frame(samples, o_pos, o_rot)).numpy()
+    pen = max(float(np.max(np.maximum(-phi_tip, 0.0))), float(np.max(np.maximum(-phi_s, 0.0))) if phi_s.size else 0.0)
+    near = np.abs(phi_tip) <= cfg.consistency_distance
+    consistency = float(near[active].mean()) if active.any() else 1.0
+    return {"tip_err_mean_cm": 100 * float(err.mean()), "tip_err_max_cm": 100 * float(err.max()),
+            "max_penetration_mm": 1000 * pen, "contact_consistency": consistency}
+
+
+def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None = None) -> ProcessedDemo:
+    cfg = cfg or RetargetConfig()
+    seq = ds[seq_id]
+    al = ds.aligned(seq_id, tau=cfg.force_threshold)
+    dt = 1.0 / al.rate_hz
+    objects = {}
+    sdfs = {}
+    for name, track in al.objects.items():
+        mesh_path = ds.object_mesh(name)
+        mesh = trimesh.load(mesh_path, force="mesh")
+        sdfs[name] = object_sdf(mesh_path)
+        lin, ang = velocities(track.pos, track.quat, dt)
+        objects[name] = ProcessedObject(track.pos, track.quat, lin, ang, bps_code(mesh),
+                                        float(ds.objects[name]["mass"]), str(ds.objects[name]["mesh"]))
+    hands, quality = {}, {}
+    joint_names = None
+    for side, h in al.hands.items():
+        kin = hand_kinematics(side)
+        joint_names = list(kin.joint_names)
+        human_tips = scaled_keypoints(h.keypoints, h.wrist_pos, cfg.keypoint_scale)[:, list(TIP_KEYPOINTS)]
+        # the object this hand works with: the nearest to its fingertips while it presses
+        dists = {}
+        for name, track in al.objects.items():
+            local = G.rotate(G.conj(track.quat)[:, None], h.keypoints[:, list(TIP_KEYPOINTS)] - track.pos[:, None])
+            dists[name] = sdfs[name].numpy(local)
+        pressing = h.f_human > cfg.force_threshold
+        obj = min(dists, key=lambda n: float(np.mean(np.where(pressing, dists[n], 0.0))) if pressing.any()
+                  else float(dists[n].min()))
+        tip_d = dists[obj]
+        active = pressing & (tip_d < cfg.contact_distance)
+        track = al.objects[obj]
+        o_pos, o_rot = _t(track.pos), _t(G.to_matrix(track.quat))
+        stage1 = kinematic_retarget(kin, h.keypoints, h.wrist_pos, h.wrist_quat, cfg)
+        q_before = _hand_quality(stage1, human_tips, active, sdfs[obj], o_pos, o_rot, kin, cfg)
+        sol = tactile_refine(kin, stage1, h.keypoints, h.wrist_pos, active, sdfs[obj], track.pos, track.quat, cfg) \
+            if cfg.refine else stage1
+        q_after = _hand_quality(sol, human_tips, active, sdfs[obj], o_pos, o_rot, kin, cfg)
+        quality[side] = {"before": q_before, "after": q_after, "object": obj, "active_frames": int(active.any(1).sum())}
+        lin, ang = velocities(sol.wrist_pos, sol.wrist_quat, dt)
+        dq = gaussian_filter1d(np.gradient(sol.q, dt, axis=0), SMOOTH_SIGMA, axis=0, mode="nearest")
+        hands[side] = ProcessedHand(obj, sol.wrist_pos, sol.wrist_quat, lin, ang, sol.q, dq, sol.tips, sol.bodies,
+                                    human_tips, tip_d.astype(np.float64), h.f_human, active)
+    return ProcessedDemo(seq_id, seq.annotations.task_id, seq.annotations.side, al.rate_hz, al.time,
+                         joint_names, hands, objects, quality)
+
+
+def process_dataset(ds: TactiDexDataset, cfg: RetargetConfig | None = None, ids=None, progress=True):
+    """Process (or load from cache) every sequence; yields (demo, from_cache, seconds)."""
+    ids = list(ids or ds.ids)
+    t0 = time.perf_counter()
+    for i, sid in enumerate(ids):
+        t = time.perf_counter()
+        demo, hit = load_or_process(ds, sid, cfg)
+        if progress:
+            rate = (i + 1) / (time.perf_counter() - t0)
+            print(f"[process] {i + 1}/{len(ids)} {sid} {'(cache)' if hit else ''} "
+                  f"{time.perf_counter() - t:.1f}s  ETA {(len(ids) - i - 1) / rate:.0f}s", flush=True)
+        yield demo, hit, time.perf_counter() - t

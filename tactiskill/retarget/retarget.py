@@ -1,0 +1,251 @@
+"""Human hand -> Inspire retargeting and the tactile-constrained refinement (paper §3.2, §4.2).
+
+Stage 1, kinematic (all frames jointly, Adam): minimise over the robot wrist pose (position, 6D
+rotation) and the 12 joints (a sigmoid keeps each inside its limits)
+
+    L = Σ_k w_k ||FK_k(q_t, W_t) - s·x_{t,k}||²      keypoint-to-link, tips weighted 25/20/10/7/5
+      + λ_q Σ_t ||q_{t+1} - q_t||² + λ_p Σ_t ||p_{t+1} - p_t||²   temporal smoothness
+      + λ_R Σ_t ||R_t - R_t^human||²                  wrist orientation prior
+
+where the human keypoints x are scaled by ``s`` about the human wrist and the robot base starts at a
+fixed offset from the human wrist (same axes: fingers +z, palm normal +x).
+
+Stage 2, tactile-constrained (per contact interval = frames where a human fingertip is within
+``contact_distance`` of the object surface AND that finger's measured force exceeds ``force_threshold``):
+(a) pick the interval's most stable frame (most active fingers, least hand-object motion) and optimise
+it with per-finger weights: active fingers' pads are pulled onto the surface (phi = -pad_squeeze),
+inactive fingers are down-weighted and pushed off it; (b) express the refined fingertips in the object
+frame, carry them along the interval with the object, and solve a warm-started temporal IK; frames
+outside intervals keep stage 1. (c) Finally every frame is nudged out of residual penetration of the
+object's signed distance field.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+
+from .. import geometry as G
+from .geometry import ObjectSDF
+from .kinematics import PAD_DEPTH, HandKinematics, keypoint_targets, matrix_to_rot6d, rot6d_to_matrix
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RetargetConfig:
+    keypoint_scale: float = 1.0
+    wrist_offset: tuple[float, float, float] = (0.0, 0.0, -0.045)
+    iters: int = 250
+    lr: float = 0.02
+    smooth_q: float = 1e-3
+    smooth_p: float = 1.0
+    rot_prior: float = 1e-3
+    contact_distance: float = 0.015
+    force_threshold: float = 0.3
+    refine: bool = True
+    refine_iters: int = 150
+    surface_weight: float = 30.0
+    pad_squeeze: float = 0.0005
+    inactive_weight: float = 0.3
+    clearance: float = 0.004
+    penetration_weight: float = 300.0
+    penetration_iters: int = 60
+    consistency_distance: float = 0.005
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class HandSolution:
+    wrist_pos: np.ndarray  # [T, 3]
+    wrist_quat: np.ndarray  # [T, 4] wxyz
+    q: np.ndarray  # [T, 12] in HandKinematics.joint_names order
+    tips: np.ndarray  # [T, 5, 3]
+    bodies: np.ndarray  # [T, K, 3] keypoint-mapped frames
+
+
+def _t(x):
+    return torch.as_tensor(np.asarray(x), dtype=torch.float32)
+
+
+class _Params(torch.nn.Module):
+    def __init__(self, kin: HandKinematics, p0, r0, q0=None):
+        super().__init__()
+        n = p0.shape[0]
+        self.kin = kin
+        self.p0, self.r6_0 = p0, matrix_to_rot6d(r0)
+        self.dp = torch.nn.Parameter(torch.zeros(n, 3))
+        self.r6 = torch.nn.Parameter(self.r6_0.clone())
+        if q0 is None:
+            theta = torch.full((n, 12), -1.5)  # start near the open hand
+        else:
+            frac = ((q0 - kin.lower) / (kin.upper - kin.lower)).clamp(1e-4, 1 - 1e-4)
+            theta = torch.log(frac / (1 - frac))
+        self.theta = torch.nn.Parameter(theta)
+
+    def q(self):
+        return self.kin.lower + (self.kin.upper - self.kin.lower) * torch.sigmoid(self.theta)
+
+    def pose(self):
+        return self.p0 + self.dp, rot6d_to_matrix(self.r6)
+
+    def points(self):
+        p, r = self.pose()
+        return self.kin.world_points(self.q(), p, r)
+
+
+def _optimise(params: _Params, loss_fn, iters: int, lr: float):
+    opt = torch.optim.Adam([{"params": [params.theta], "lr": lr * 5}, {"params": [params.r6], "lr": lr},
+                            {"params": [params.dp], "lr": lr * 0.1}])
+    for _ in range(iters):
+        opt.zero_grad()
+        loss = loss_fn()
+        loss.backward()
+        opt.step()
+    return float(loss.detach())
+
+
+def _solution(params: _Params) -> HandSolution:
+    with torch.no_grad():
+        p, r = params.pose()
+        kp, tips, _ = params.points()
+        return HandSolution(p.numpy().astype(np.float64), G.from_matrix(r.numpy().astype(np.float64)),
+                            params.q().numpy().astype(np.float64), tips.numpy(), kp.numpy())
+
+
+def scaled_keypoints(keypoints: np.ndarray, wrist_pos: np.ndarray, scale: float) -> np.ndarray:
+    return wrist_pos[:, None] + scale * (keypoints - wrist_pos[:, None])
+
+
+def kinematic_retarget(kin: HandKinematics, keypoints, wrist_pos, wrist_quat, cfg: RetargetConfig) -> HandSolution:
+    """Stage 1 over all frames jointly."""
+    target = _t(keypoint_targets(scaled_keypoints(keypoints, wrist_pos, cfg.keypoint_scale)))
+    r_h = _t(G.to_matrix(wrist_quat))
+    p0 = _t(wrist_pos) + torch.einsum("tij,j->ti", r_h, _t(cfg.wrist_offset))
+    params = _Params(kin, p0, r_h)
+    w = kin.keypoint_weights
+
+    def loss():
+        kp, _, _ = params.points()
+        q = params.q()
+        p, r = params.pose()
+        fit = (((kp - target) ** 2).sum(-1) * w).sum(-1).mean()
+        smooth = cfg.smooth_q * ((q[1:] - q[:-1]) ** 2).sum(-1).mean() + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()
+        return fit + smooth + cfg.rot_prior * ((r - r_h) ** 2).sum((-1, -2)).mean()
+
+    _optimise(params, loss, cfg.iters, cfg.lr)
+    return _solution(params)
+
+
+def object_frame(points: torch.Tensor, obj_pos: torch.Tensor, obj_rot: torch.Tensor) -> torch.Tensor:
+    """World points [T, N, 3] into the object frame (obj_rot [T, 3, 3])."""
+    return torch.einsum("tji,tnj->tni", obj_rot, points - obj_pos[:, None])
+
+
+def pad_distance(sdf: ObjectSDF, tips_world, obj_pos, obj_rot) -> torch.Tensor:
+    """Signed distance (m) from each fingertip pad to the object surface, [T, 5]."""
+    return sdf(object_frame(tips_world, obj_pos, obj_rot)) - PAD_DEPTH
+
+
+def contact_intervals(active: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs [a, b) of frames where any finger is in tactile contact."""
+    any_c = active.any(1).astype(int)
+    edges = np.flatnonzero(np.diff(np.r_[0, any_c, 0]))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_pos, active: np.ndarray,
+                   sdf: ObjectSDF, obj_pos, obj_quat, cfg: RetargetConfig) -> HandSolution:
+    """Stage 2: contact intervals -> reference grasp -> propagation -> penetration removal."""
+    target = _t(keypoint_targets(scaled_keypoints(keypoints, wrist_pos, cfg.keypoint_scale)))
+    o_pos, o_rot = _t(obj_pos), _t(G.to_matrix(obj_quat))
+    w = kin.keypoint_weights.clone()
+    n = len(target)
+    q1 = _t(stage1.q)
+    r1 = _t(G.to_matrix(stage1.wrist_quat))
+    p1 = _t(stage1.wrist_pos)
+    out = HandSolution(stage1.wrist_pos.copy(), stage1.wrist_quat.copy(), stage1.q.copy(), stage1.tips.copy(),
+                       stage1.bodies.copy())
+    tip_kp = [kin.keypoints.index(k) for k in (4, 8, 12, 16, 20)]
+    for a, b in contact_intervals(active):
+        act = torch.as_tensor(active[a:b])
+        # (a) the reference frame: most active fingers, then the least fingertip motion in the object frame
+        tips_obj = object_frame(_t(stage1.tips[a:b]), o_pos[a:b], o_rot[a:b])
+        motion = torch.zeros(b - a)
+        if b - a > 1:
+            motion[1:] = torch.linalg.norm(tips_obj[1:] - tips_obj[:-1], dim=-1).sum(-1)
+            motion[0] = motion[1]
+        score = act.sum(1).float() * 10.0 - motion * 100.0
+        ref = a + int(torch.argmax(score))
+        fw = torch.where(torch.as_tensor(active[ref]), torch.tensor(1.0), torch.tensor(cfg.inactive_weight))
+        wk = w.clone()
+        wk[tip_kp] = w[tip_kp] * fw
+        prm = _Params(kin, p1[ref:ref + 1], r1[ref:ref + 1], q1[ref:ref + 1])
+        act_ref = torch.as_tensor(active[ref:ref + 1]).float()
+
+        def ref_loss():
+            kp, tips, samples = prm.points()
+            phi = pad_distance(sdf, tips, o_pos[ref:ref + 1], o_rot[ref:ref + 1])
+            fit = (((kp - target[ref:ref + 1]) ** 2).sum(-1) * wk).sum(-1).mean()
+            attract = (act_ref * (phi + cfg.pad_squeeze) ** 2).sum()
+            repel = ((1 - act_ref) * torch.relu(cfg.clearance - phi) ** 2).sum()
+            pen = torch.relu(-sdf(object_frame(samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1]))).pow(2).sum()
+            return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen
+
+        _optimise(prm, ref_loss, cfg.refine_iters, cfg.lr)
+        with torch.no_grad():
+            _, tips_ref, _ = prm.points()
+            anchor = object_frame(tips_ref, o_pos[ref:ref + 1], o_rot[ref:ref + 1])[0]  # [5, 3]
+        # (b) carry the refined fingertips with the object over the interval; temporal IK
+        seg = slice(a, b)
+        prm_i = _Params(kin, p1[seg], r1[seg], q1[seg])
+        goal = o_pos[seg][:, None] + torch.einsum("tij,nj->tni", o_rot[seg], anchor)
+        act_i = act.float()
+
+        def prop_loss():
+            kp, tips, samples = prm_i.points()
+            q = prm_i.q()
+            p, _ = prm_i.pose()
+            fit = (((kp - target[seg]) ** 2).sum(-1) * w * 0.2).sum(-1).mean()
+            follow = (act_i * ((tips - goal) ** 2).sum(-1)).sum(-1).mean() * 50.0
+            phi = pad_distance(sdf, tips, o_pos[seg], o_rot[seg])
+            stick = (act_i * (phi + cfg.pad_squeeze) ** 2).sum(-1).mean() * cfg.surface_weight * 100
+            smooth = cfg.smooth_q * 10 * ((q[1:] - q[:-1]) ** 2).sum(-1).mean() + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()
+            return fit + follow + stick + smooth
+
+        _optimise(prm_i, prop_loss, cfg.refine_iters, cfg.lr)
+        sol = _solution(prm_i)
+        ramp = _edge_ramp(b - a, 4)[:, None]
+        out.q[seg] = ramp * sol.q + (1 - ramp) * stage1.q[seg]
+        out.wrist_pos[seg] = ramp * sol.wrist_pos + (1 - ramp) * stage1.wrist_pos[seg]
+        out.wrist_quat[seg] = G.slerp(stage1.wrist_quat[seg], sol.wrist_quat, ramp[:, 0])
+    # (c) residual penetration against the SDF, all frames
+    prm = _Params(kin, _t(out.wrist_pos), _t(G.to_matrix(out.wrist_quat)), _t(out.q))
+    q_ref = _t(out.q)
+    act_all = _t(active).float()
+
+    def pen_loss():
+        _, tips, samples = prm.points()
+        phi_s = sdf(object_frame(samples, o_pos, o_rot))
+        phi_t = pad_distance(sdf, tips, o_pos, o_rot)
+        pen = torch.relu(-phi_s).pow(2).sum(-1).mean() + torch.relu(-phi_t - cfg.pad_squeeze).pow(2).sum(-1).mean()
+        keep = ((prm.q() - q_ref) ** 2).sum(-1).mean() * 1e-3 + (prm.dp ** 2).sum(-1).mean() * 10.0
+        stick = (act_all * (phi_t + cfg.pad_squeeze) ** 2).sum(-1).mean()
+        return cfg.penetration_weight * 100 * pen + keep + cfg.surface_weight * 10 * stick
+
+    _optimise(prm, pen_loss, cfg.penetration_iters, cfg.lr * 0.5)
+    return _solution(prm)
+
+
+def _edge_ramp(n: int, k: int) -> np.ndarray:
+    r = np.ones(n)
+    k = min(k, n // 2)
+    if k > 0:
+        r[:k] = np.linspace(0.5, 1.0, k, endpoint=False)
+        r[n - k:] = np.linspace(1.0, 0.5, k)
+    return r

@@ -1,0 +1,150 @@
+"""Registered, unweighted reward kernels.
+
+Each kernel takes the reward context (a TensorDict of simulated and reference quantities, hands along
+dim 1, see ``HandObjectTrackingEnv._reward_context``) and keyword parameters from YAML, and returns a
+finite ``[N]`` tensor: the per-hand value summed over hands (bimanual sums right and left, as the
+kinematic baseline does). Kernels never see their weight. Distances in m, angles in rad, forces in N.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+from ..envs.demos import LEVEL1, LEVEL2, TRACKED_FRAMES
+from . import tactile
+
+KERNELS: dict[str, Callable] = {}
+FINGER_INDEX = {"thumb": 0, "index": 1, "middle": 2, "ring": 3, "pinky": 4}
+
+
+def register(name: str):
+    def deco(fn):
+        if name in KERNELS:
+            raise ValueError(f"reward kernel {name!r} registered twice")
+        KERNELS[name] = fn
+        return fn
+    return deco
+
+
+def _angle(a, b):
+    return 2.0 * torch.arccos(torch.clamp((a * b).sum(-1).abs(), max=1.0))
+
+
+def _hsum(x: torch.Tensor) -> torch.Tensor:
+    return x.sum(-1)
+
+
+@register("wrist_pos")
+def wrist_pos(ctx, k: float):
+    """exp(-k·||p_wrist - p_ref||); range (0, 1] per hand."""
+    return _hsum(torch.exp(-k * torch.linalg.norm(ctx["wrist_pos"] - ctx["ref_wrist_pos"], dim=-1)))
+
+
+@register("wrist_rot")
+def wrist_rot(ctx, k: float):
+    """exp(-k·θ), θ the wrist rotation error angle (rad)."""
+    return _hsum(torch.exp(-k * _angle(ctx["wrist_quat"], ctx["ref_wrist_quat"])))
+
+
+@register("fingertip")
+def fingertip(ctx, k: float, finger: str):
+    """exp(-k·||tip_f - tip_ref_f||) for one finger."""
+    f = FINGER_INDEX[finger]
+    return _hsum(torch.exp(-k * torch.linalg.norm(ctx["tip_pos"][:, :, f] - ctx["ref_tip_pos"][:, :, f], dim=-1)))
+
+
+def _level(ctx, names, k):
+    idx = [TRACKED_FRAMES.index(n) for n in names]
+    err = torch.linalg.norm(ctx["body_pos"][:, :, idx] - ctx["ref_body_pos"][:, :, idx], dim=-1).mean(-1)
+    return _hsum(torch.exp(-k * err))
+
+
+@register("joints_level1")
+def joints_level1(ctx, k: float):
+    """exp(-k·mean error of the level-1 bodies: index/middle proximal, thumb intermediate)."""
+    return _level(ctx, LEVEL1, k)
+
+
+@register("joints_level2")
+def joints_level2(ctx, k: float):
+    """exp(-k·mean error of the remaining (level-2) tracked bodies, tips excluded)."""
+    return _level(ctx, LEVEL2, k)
+
+
+@register("wrist_linvel")
+def wrist_linvel(ctx, k: float):
+    """exp(-k·MAE of the wrist linear velocity, m/s)."""
+    return _hsum(torch.exp(-k * (ctx["wrist_linvel"] - ctx["ref_wrist_linvel"]).abs().mean(-1)))
+
+
+@register("wrist_angvel")
+def wrist_angvel(ctx, k: float):
+    """exp(-k·MAE of the wrist angular velocity, rad/s)."""
+    return _hsum(torch.exp(-k * (ctx["wrist_angvel"] - ctx["ref_wrist_angvel"]).abs().mean(-1)))
+
+
+@register("finger_power")
+def finger_power(ctx, k: float):
+    """exp(-k·Σ_j |τ_j q̇_j|), the finger servos' mechanical power (W)."""
+    return _hsum(torch.exp(-k * (ctx["joint_torque"] * ctx["joint_vel"]).abs().sum(-1)))
+
+
+@register("wrist_power")
+def wrist_power(ctx, k: float):
+    """exp(-k·(|F·v| + |T·ω|)) of the wrist servo wrench (W)."""
+    w = ctx["wrist_wrench"]
+    p = (w[..., :3] * ctx["wrist_linvel"]).sum(-1).abs() + (w[..., 3:] * ctx["wrist_angvel"]).sum(-1).abs()
+    return _hsum(torch.exp(-k * p))
+
+
+@register("object_pos")
+def object_pos(ctx, k: float):
+    """exp(-k·||p_obj - p_obj_ref||)."""
+    return _hsum(torch.exp(-k * torch.linalg.norm(ctx["obj_pos"] - ctx["ref_obj_pos"], dim=-1)))
+
+
+@register("object_rot")
+def object_rot(ctx, k: float):
+    """exp(-k·θ_obj) of the object rotation error angle (rad)."""
+    return _hsum(torch.exp(-k * _angle(ctx["obj_quat"], ctx["ref_obj_quat"])))
+
+
+@register("object_linvel")
+def object_linvel(ctx, k: float):
+    """exp(-k·MAE of the object linear velocity)."""
+    return _hsum(torch.exp(-k * (ctx["obj_linvel"] - ctx["ref_obj_linvel"]).abs().mean(-1)))
+
+
+@register("object_angvel")
+def object_angvel(ctx, k: float):
+    """exp(-k·MAE of the object angular velocity)."""
+    return _hsum(torch.exp(-k * (ctx["obj_angvel"] - ctx["ref_obj_angvel"]).abs().mean(-1)))
+
+
+@register("contact")
+def contact(ctx, near: float = 0.02, far: float = 0.03):
+    """The kinematic baseline's contact term: exp(-1 / (Σ_i ||w_i F_i|| + 1e-5)),
+    w_i = clamp((far - d_i) / (far - near), 0, 1) with d_i the human fingertip-object distance."""
+    w = torch.clamp((far - ctx["ref_tip_distance"]) / (far - near), 0.0, 1.0)
+    mag = torch.linalg.norm(ctx["tip_force"] * w[..., None], dim=-1).sum(-1)
+    return _hsum(torch.exp(-1.0 / (mag + 1e-5)))
+
+
+@register("guidance")
+def guidance(ctx, tau: float):
+    """Tactile guidance: mean_i 1[F_sim_i > tau]·1[F_human_i > tau] (per hand, in [0, 1])."""
+    return _hsum(tactile.guidance(ctx["f_sim"], ctx["f_human"], tau))
+
+
+@register("alignment")
+def alignment(ctx, sigma: float):
+    """Human-like alignment: mean_i (1 - tanh(|F_sim_i - F_human_i| / sigma))."""
+    return _hsum(tactile.alignment(ctx["f_sim"], ctx["f_human"], sigma))
+
+
+@register("safety")
+def safety(ctx, delta: float, lam: float, f_max: float):
+    """Contact safety: exp(-lam·Σ_i max(0, F_sim_i - min(F_human_i + delta, f_max))²)."""
+    return _hsum(tactile.safety(ctx["f_sim"], ctx["f_human"], delta, lam, f_max))

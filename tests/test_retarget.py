@@ -1,0 +1,81 @@
+"""Retargeting: FK consistency with the simulator, stage-1 accuracy, tactile refinement, the cache."""
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from tactiskill import geometry as G
+from tactiskill.envs.inspire import hand_spec
+from tactiskill.retarget.geometry import ObjectSDF, bps_code
+from tactiskill.retarget.kinematics import hand_kinematics
+from tactiskill.retarget.retarget import RetargetConfig, contact_intervals, kinematic_retarget
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_pytorch_kinematics_matches_mujoco(side):
+    kin = hand_kinematics(side)
+    model = hand_spec(side).compile()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(kin.lower.numpy(), kin.upper.numpy(), size=(8, 12))
+    p = rng.normal(0, 0.1, (8, 3))
+    quat = G.normalize(rng.normal(size=(8, 4)))
+    _, tips, _ = kin.world_points(torch.tensor(q, dtype=torch.float32), torch.tensor(p, dtype=torch.float32),
+                                  torch.tensor(G.to_matrix(quat), dtype=torch.float32))
+    for i in range(8):
+        for j, name in enumerate(kin.joint_names):
+            data.joint(name).qpos = q[i, j]
+        mujoco.mj_kinematics(model, data)
+        for f, finger in enumerate(["thumb", "index", "middle", "ring", "pinky"]):
+            ref = p[i] + G.rotate(quat[i], data.site(f"{finger}_tip").xpos)
+            assert np.linalg.norm(tips[i, f].numpy() - ref) < 1e-5
+
+
+def test_stage1_recovers_a_robot_trajectory_from_its_own_keypoints():
+    """Keypoints produced by the robot itself must be matched almost exactly."""
+    kin = hand_kinematics("right")
+    t = 40
+    rng = np.random.default_rng(1)
+    lo, hi = kin.lower.numpy(), kin.upper.numpy()
+    q = lo + (hi - lo) * (0.3 + 0.3 * np.sin(np.linspace(0, 2, t))[:, None] * rng.uniform(0.5, 1, 12))
+    wp = np.c_[np.linspace(0, 0.05, t), np.zeros(t), np.full(t, 0.2)]
+    wq = G.from_axis_angle(np.tile([0.0, 0.0, 1.0], (t, 1)), np.linspace(0, 0.3, t))
+    with torch.no_grad():
+        kp, tips, _ = kin.world_points(torch.tensor(q, dtype=torch.float32), torch.tensor(wp, dtype=torch.float32),
+                                       torch.tensor(G.to_matrix(wq), dtype=torch.float32))
+    human = np.zeros((t, 21, 3))
+    human[:, kin.keypoints] = kp.numpy()
+    human[:, 0] = wp
+    cfg = RetargetConfig(wrist_offset=(0.0, 0.0, 0.0), iters=400)
+    sol = kinematic_retarget(kin, human, wp, wq, cfg)
+    err = np.linalg.norm(sol.tips - tips.numpy(), axis=-1)
+    assert err.mean() < 0.004, err.mean()
+    # smoothness: no frame-to-frame jumps larger than the motion itself
+    assert np.abs(np.diff(sol.q, axis=0)).max() < 0.2
+
+
+def test_sdf_sign_and_gradient():
+    box = trimesh.creation.box([0.04, 0.04, 0.04])
+    sdf = ObjectSDF(box, resolution=0.002)
+    pts = torch.tensor([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.0, 0.0, 0.021], [0.2, 0.0, 0.0]], requires_grad=True)
+    phi = sdf(pts)
+    np.testing.assert_allclose(phi.detach().numpy(), [-0.02, 0.01, 0.001, 0.18], atol=1.5e-3)
+    phi[1].backward()
+    assert pts.grad[1, 0] > 0.5  # distance grows moving away from the face
+
+
+def test_bps_code_is_shape_only_and_deterministic():
+    a = bps_code(trimesh.creation.box([0.05, 0.05, 0.05]))
+    b = bps_code(trimesh.creation.box([0.05, 0.05, 0.05]))
+    c = bps_code(trimesh.creation.icosphere(3, radius=0.03))
+    assert a.shape == (128,) and np.allclose(a, b) and not np.allclose(a, c)
+
+
+def test_contact_intervals():
+    act = np.zeros((10, 5), bool)
+    act[2:5, 1] = True
+    act[4:6, 0] = True
+    act[8:9, 3] = True
+    assert contact_intervals(act) == [(2, 6), (8, 9)]
