@@ -50,6 +50,32 @@ def make_sequence(seq_id="seq0", sides=("right",), seconds=3.0, rng=None, gloves
     return Sequence(seq_id, t, hands, objects, ann, "s01", 1.0, debug=debug)
 
 
+@pytest.fixture(scope="session")
+def synth_root(tmp_path_factory):
+    """A small synthetic TactiDex dataset (8 accepted sequences, seed 3), shared by the session."""
+    from tactiskill.data.synthetic.generate import generate_synthetic
+
+    root = tmp_path_factory.mktemp("synth")
+    stats = generate_synthetic(root, 8, seed=3, workers=2, quiet=True)
+    print("generation stats:", stats)
+    assert stats["accepted"] == 8
+    return root
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _isolated_cache(tmp_path_factory):
+    """Processed demos and SDFs go to a per-session cache; the packaged grasp table is still used."""
+    import os
+
+    old = os.environ.get("TACTISKILL_CACHE")
+    os.environ["TACTISKILL_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    yield
+    if old is None:
+        os.environ.pop("TACTISKILL_CACHE", None)
+    else:
+        os.environ["TACTISKILL_CACHE"] = old
+
+
 @pytest.fixture
 def dataset_root(tmp_path):
     rng = np.random.default_rng(1)

@@ -13,15 +13,6 @@ from tactiskill.data.synthetic.generate import generate_synthetic
 from tactiskill.data.synthetic.hand import human_hand_spec
 
 
-@pytest.fixture(scope="module")
-def synth_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp("synth")
-    stats = generate_synthetic(root, 8, seed=3, workers=2, quiet=True)
-    print("generation stats:", stats)
-    assert stats["accepted"] == 8
-    return root
-
-
 def test_human_hand_has_20_dof_21_keypoints_and_132_taxels():
     for side in ("right", "left"):
         m = human_hand_spec(side, scale=1.05).compile()

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from .. import keys as K
@@ -60,6 +60,7 @@ class EnvConfig:
     wrist_pos_range: float = 0.04
     wrist_rot_range: float = 0.3
     wrist_lead: bool = True  # feed the reference velocity forward through the servo lag
+    replay_grip: float = 0.0  # rad/N of extra flexion in the replay base command (see base_action)
     contact_threshold: float = 0.3
     finger_segments: tuple = ("tip", "middle", "proximal")
     garage: tuple = (3.0, 0.0, 0.0)
@@ -164,6 +165,9 @@ class HandObjectTrackingEnv(EnvBase):
         hi_ = np.array([m.joint(f"{HAND_PREFIX[self.sides[0]]}{n}").range[1] for n in self.finger_joints])
         self.q_lower, self.q_upper = torch.tensor(lo, dtype=torch.float32), torch.tensor(hi_, dtype=torch.float32)
         self._lead = (cfg.wrist.kv_pos / cfg.wrist.kp_pos, cfg.wrist.kv_rot / cfg.wrist.kp_rot)
+        # which finger each of the 12 joints belongs to, and which joints flex (all but the thumb yaw)
+        self._joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in self.finger_joints])
+        self._flex_mask = torch.tensor([0.0 if "yaw" in n else 1.0 for n in self.finger_joints])
 
     def _garage(self, k):
         g = self.cfg.garage
@@ -183,6 +187,8 @@ class HandObjectTrackingEnv(EnvBase):
              K.SUCCESS: Unbounded(shape=(n, 1), dtype=torch.bool),
              K.FAILURE_CAUSE: Unbounded(shape=(n,), dtype=torch.int64)},
             shape=(n,))
+        b = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool)  # noqa: E731
+        self.full_done_spec = Composite({K.DONE: b(), K.TERMINATED: b(), K.TRUNCATED: b()}, shape=(n,))
         self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, 18 * h), dtype=torch.float32)
         self.reward_spec = Composite({K.REWARD: u(1), **{K.reward_key(t): u(1) for t in self.reward.active_terms}},
                                      shape=(n,))
@@ -195,9 +201,17 @@ class HandObjectTrackingEnv(EnvBase):
         t = torch.minimum(self.frame[idx] + offset, self.bank.length[d] - 1)
         return getattr(self.bank, name)[d, t]
 
-    def base_action(self) -> torch.Tensor:
-        """The PD-replay base command: reference finger targets of the next frame, zero wrist offset."""
+    def base_action(self, grip: float | None = None) -> torch.Tensor:
+        """The PD-replay base command: reference finger targets of the next frame, zero wrist offset.
+
+        ``grip`` (rad per N, default ``cfg.replay_grip``) closes each finger's flexion joints in
+        proportion to the human force F_human of the next frame, so that a replayed grasp squeezes
+        instead of only touching (0 gives the pure kinematic replay)."""
         q = self.ref("q", 1)
+        grip = self.cfg.replay_grip if grip is None else grip
+        if grip:
+            f = self.ref("f_human", 1)  # [n, h, 5]
+            q = q + grip * f[..., self._joint_finger] * self._flex_mask
         a = 2.0 * (q - self.q_lower) / (self.q_upper - self.q_lower) - 1.0
         out = torch.zeros(self.num_worlds, self.num_hands, 18)
         out[..., :12] = a.clamp(-1, 1)
@@ -423,4 +437,4 @@ def _rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
 
 def _world_to_body(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     qc = q * np.array([1.0, -1.0, -1.0, -1.0])
-    return _rotate(torch.as_tensor(qc), torch.as_tensor(w)).numpy()
+    return _rotate(torch.as_tensor(qc, dtype=torch.float64), torch.as_tensor(w, dtype=torch.float64)).numpy()

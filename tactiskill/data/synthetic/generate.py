@@ -165,7 +165,7 @@ def assign_splits(entries: list[dict], seed: int) -> None:
     rng = np.random.default_rng([seed, 99])
     for e in entries:
         e["split"] = "train"
-    for group in (("RH", "LH"), ("BiH",)):
+    for group in (("RH",), ("LH",), ("BiH",)):
         idx = [i for i, e in enumerate(entries) if e["side"] in group]
         k = max(1, int(round(EVAL_FRACTION * len(idx)))) if len(idx) >= 2 else 0
         for i in rng.permutation(idx)[:k]:

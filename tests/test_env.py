@@ -1,0 +1,96 @@
+"""The tracking env: specs, transform contracts, observation sizes, reward options, replay."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
+
+from tactiskill import keys as K
+from tactiskill.envs.factory import compose_config, make_env
+from tactiskill.envs.transforms import observation_transforms
+
+CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "+dataset.retarget.penetration_iters=10"]
+ROBOTS = {"inspire": (376, 425), "inspire_bimanual": (752, 850)}
+
+
+def _cfg(synth_root, robot, *extra):
+    return compose_config([f"dataset.root={synth_root}", "dataset.split=null", "dataset.max_sequences=2",
+                           f"robot={robot}", *CHEAP, *extra])
+
+
+@pytest.fixture(scope="module", params=sorted(ROBOTS))
+def env(request, synth_root):
+    return request.param, make_env(cfg=_cfg(synth_root, request.param), num_envs=4)
+
+
+def test_check_env_specs_and_paper_observation_sizes(env):
+    robot, e = env
+    check_env_specs(e)
+    td = e.reset()
+    actor, critic = ROBOTS[robot]
+    assert td[K.OBSERVATION].shape == (4, actor)
+    assert td[K.CRITIC_OBSERVATION].shape == (4, critic)
+    assert e.action_spec.shape == (4, 18 * (2 if "bimanual" in robot else 1))
+    assert e.mj_model.nu == e.action_spec.shape[-1]
+
+
+def test_transforms_add_their_keys_at_reset_and_work_on_a_bare_tensordict(env):
+    _, e = env
+    td = e.reset()
+    base = e.base_env
+    bare = TensorDict({k: v for k, v in td.items() if k in base.observation_spec.keys()}, batch_size=td.batch_size)
+    out = bare.clone()
+    cfg = e.base_env  # the default obs lists of conf/obs/default.yaml
+    for t in observation_transforms(base.bank, ["proprio", "future_ref", "bps", "tip_distance"],
+                                    ["proprio", "future_ref", "bps", "tip_distance", "privileged"]):
+        for k in t.out_keys:
+            assert k in td.keys(), k  # present right after reset
+            assert k not in out.keys()
+        out = t(out)  # each transform works on a plain TensorDict of raw leaves (plus upstream features)
+        for k in t.out_keys:
+            assert out[k].shape == (4, t.dims[k])
+            torch.testing.assert_close(out[k], td[k])
+    del cfg
+
+
+def test_actor_input_never_contains_privileged_keys(synth_root):
+    with pytest.raises(ValueError, match="privileged"):
+        make_env(cfg=_cfg(synth_root, "inspire", "obs.actor=[proprio,privileged]"), num_envs=2)
+    with pytest.raises(KeyError, match="unknown observation keys"):
+        make_env(cfg=_cfg(synth_root, "inspire", "obs.actor=[proprio,nonsense]"), num_envs=2)
+
+
+@pytest.mark.parametrize("reward", ["full", "no_bonus", "no_align", "no_safety", "kinematic"])
+def test_every_reward_option_composes_and_steps(synth_root, reward):
+    e = make_env(cfg=_cfg(synth_root, "inspire", f"reward={reward}"), num_envs=2)
+    td = e.reset()
+    td["action"] = e.base_env.base_action()
+    out = e.step(td)["next"]
+    terms = set(e.base_env.reward.active_terms)
+    assert ("guidance" in terms) == (reward in ("full", "no_align", "no_safety"))
+    assert ("alignment" in terms) == (reward in ("full", "no_bonus", "no_safety"))
+    assert ("safety" in terms) == (reward in ("full", "no_bonus", "no_align"))
+    assert ("contact" in terms) == (reward == "kinematic")
+    total = sum(out[K.reward_key(t)] for t in terms)
+    torch.testing.assert_close(total, out[K.REWARD])
+    assert torch.isfinite(out[K.REWARD]).all()
+
+
+def test_replay_follows_the_reference_hand(synth_root):
+    e = make_env(cfg=_cfg(synth_root, "inspire", "env.terminate_on_object=false", "env.missed_contact=false"),
+                 num_envs=2, eval_mode=True)
+    base = e.base_env
+    td = e.reset()
+    tip_err = []
+    for _ in range(40):
+        td["action"] = base.base_action()
+        td = e.step(td)
+        nxt = td["next"]
+        tip_err.append(torch.linalg.norm(nxt[K.TIP_POS] - base.ref("tips"), dim=-1).mean())
+        td = e.step_mdp(td)
+    assert torch.stack(tip_err).mean() < 0.02  # the replayed hand stays within 2 cm of the reference
+
+
+def test_unknown_env_option_is_named(synth_root):
+    with pytest.raises(KeyError, match="env: unknown option.*'bogus'"):
+        make_env(cfg=_cfg(synth_root, "inspire", "+env.bogus=1"), num_envs=2)

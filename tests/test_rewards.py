@@ -1,0 +1,93 @@
+"""Reward kernels on hand-computed cases (no simulator)."""
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from tactiskill.rewards import kernels, tactile
+from tactiskill.rewards.composer import RewardComposer
+
+
+def test_guidance_counts_shared_contacts():
+    f_sim = torch.tensor([[0.5, 0.0, 2.0, 0.31, 0.0]])
+    f_hum = torch.tensor([[1.0, 1.0, 0.2, 0.4, 0.0]])
+    # fingers 0 and 3 are in contact in both; finger 1 only human, finger 2 only sim
+    assert tactile.guidance(f_sim, f_hum, 0.3).item() == pytest.approx(2 / 5)
+
+
+def test_alignment_is_one_when_equal_and_tanh_otherwise():
+    f = torch.tensor([[1.0, 2.0, 3.0, 0.0, 0.0]])
+    assert tactile.alignment(f, f, 2.0).item() == pytest.approx(1.0)
+    g = f + torch.tensor([[2.0, 0.0, 0.0, 0.0, 0.0]])
+    assert tactile.alignment(g, f, 2.0).item() == pytest.approx((4 + 1 - math.tanh(1.0)) / 5)
+
+
+def test_safety_penalises_only_excess_over_the_dynamic_limit():
+    f_h = torch.tensor([[1.0, 1.0, 39.5, 0.0, 0.0]])
+    below = torch.tensor([[1.9, 0.0, 40.0, 0.9, 0.0]])
+    assert tactile.safety(below, f_h, delta=1.0, lam=0.5, f_max=40.0).item() == pytest.approx(1.0)
+    over = torch.tensor([[4.0, 0.0, 41.0, 0.0, 0.0]])  # excess 2 N on finger 0, 1 N over f_max on finger 2
+    assert tactile.safety(over, f_h, 1.0, 0.5, 40.0).item() == pytest.approx(math.exp(-0.5 * (4 + 1)))
+
+
+def test_tactile_functions_keep_leading_dims():
+    x = torch.rand(3, 2, 5)
+    assert tactile.alignment(x, x, 1.0).shape == (3, 2)
+
+
+def _ctx(n=2, h=1):
+    z = lambda *s: torch.zeros(n, h, *s)  # noqa: E731
+    q = torch.zeros(n, h, 4)
+    q[..., 0] = 1
+    return TensorDict({
+        "tip_pos": z(5, 3), "ref_tip_pos": z(5, 3), "body_pos": z(15, 3), "ref_body_pos": z(15, 3),
+        "wrist_pos": z(3), "ref_wrist_pos": z(3), "wrist_quat": q.clone(), "ref_wrist_quat": q.clone(),
+        "wrist_linvel": z(3), "ref_wrist_linvel": z(3), "wrist_angvel": z(3), "ref_wrist_angvel": z(3),
+        "joint_vel": z(12), "joint_torque": z(12), "wrist_wrench": z(6), "obj_pos": z(3), "ref_obj_pos": z(3),
+        "obj_quat": q.clone(), "ref_obj_quat": q.clone(), "obj_linvel": z(3), "ref_obj_linvel": z(3),
+        "obj_angvel": z(3), "ref_obj_angvel": z(3), "f_sim": z(5), "f_human": z(5), "tip_force": z(5, 3),
+        "ref_tip_distance": z(5) + 1.0}, batch_size=[n])
+
+
+def test_kinematic_kernels_on_hand_computed_cases():
+    ctx = _ctx()
+    assert kernels.wrist_pos(ctx, k=40.0).tolist() == [1.0, 1.0]
+    ctx["wrist_pos"][0, 0, 0] = 0.01
+    assert kernels.wrist_pos(ctx, k=40.0)[0].item() == pytest.approx(math.exp(-0.4))
+    ctx["tip_pos"][1, 0, 0, 2] = 0.02  # thumb tip 2 cm off in world 1
+    assert kernels.fingertip(ctx, k=100.0, finger="thumb")[1].item() == pytest.approx(math.exp(-2.0))
+    assert kernels.fingertip(ctx, k=100.0, finger="index")[1].item() == pytest.approx(1.0)
+    half = torch.tensor([math.cos(0.25), math.sin(0.25), 0.0, 0.0])  # a 0.5 rad rotation about x
+    ctx["obj_quat"][0, 0] = half
+    assert kernels.object_rot(ctx, k=3.0)[0].item() == pytest.approx(math.exp(-1.5), rel=1e-5)
+    ctx["joint_torque"][0, 0, 0], ctx["joint_vel"][0, 0, 0] = 0.5, -2.0
+    assert kernels.finger_power(ctx, k=10.0)[0].item() == pytest.approx(math.exp(-10.0))
+
+
+def test_contact_kernel_rewards_force_only_near_the_reference_object():
+    ctx = _ctx()
+    ctx["tip_force"][:, 0, 1] = torch.tensor([0.0, 0.0, 2.0])
+    assert kernels.contact(ctx)[0].item() == pytest.approx(math.exp(-1 / 1e-5), abs=1e-12)  # human far: w = 0
+    ctx["ref_tip_distance"][:, 0, 1] = 0.01  # human index within 2 cm: w = 1
+    assert kernels.contact(ctx)[0].item() == pytest.approx(math.exp(-1 / (2.0 + 1e-5)))
+
+
+def test_bimanual_kernels_sum_the_hands():
+    ctx = _ctx(h=2)
+    assert kernels.object_pos(ctx, k=80.0).tolist() == [2.0, 2.0]
+
+
+def test_composer_applies_weights_and_skips_null_and_zero_terms():
+    comp = RewardComposer({"a": {"kernel": "wrist_pos", "weight": 2.0, "k": 40.0}, "b": None,
+                           "c": {"kernel": "object_pos", "weight": 0.0, "k": 80.0},
+                           "g": {"kernel": "guidance", "weight": 0.6, "tau": 0.3}})
+    assert comp.active_terms == ["a", "g"]
+    total, terms = comp(_ctx())
+    assert terms["a"].tolist() == [2.0, 2.0] and terms["g"].tolist() == [0.0, 0.0]
+    assert total.tolist() == [2.0, 2.0]
+    with pytest.raises(KeyError, match="unknown kernel 'nope'"):
+        RewardComposer({"x": {"kernel": "nope", "weight": 1.0}})
+    with pytest.raises(KeyError, match="missing 'weight'"):
+        RewardComposer({"x": {"kernel": "wrist_pos", "k": 1.0}})
