@@ -107,6 +107,7 @@ class HandObjectTrackingEnv(EnvBase):
         self._prev_body = None
         self.env_steps = 0
         self.eval_mode = not self.cfg.rsi
+        self._assign_objects()
         self._rng = torch.Generator().manual_seed(seed)
         self._make_specs()
 
@@ -272,10 +273,9 @@ class HandObjectTrackingEnv(EnvBase):
                     qpos[r, self._obj_q[name]] = np.concatenate([pos[t], quat[t]])
                 else:
                     qpos[r, self._obj_q[name]] = np.concatenate([self._garage(k), [1.0, 0.0, 0.0, 0.0]])
-        for hi in range(self.num_hands):  # object velocity of each hand's object
-            for r, d in enumerate(self.demo_idx[idx].tolist()):
-                name = b.obj_names[d][hi]
-                qvel[r, self._obj_v[name][:3]] = self.ref("obj_linvel", 0, idx[r:r + 1])[0, hi].numpy()
+        ov = self.ref("obj_linvel", 0, idx).numpy()  # object velocity of each hand's object
+        for hi in range(self.num_hands):
+            qvel[np.arange(len(idx)), self._w_obj_v[idx.numpy(), hi, :3].T] = ov[:, hi].T
         self.backend.reset(idx.numpy(), qpos=qpos, qvel=qvel, ctrl=ctrl, mocap_pos=mpos, mocap_quat=mquat)
 
     def _step(self, tensordict):
@@ -340,18 +340,13 @@ class HandObjectTrackingEnv(EnvBase):
             self._prev_body = prev
         body_vel = (body - self._prev_body) * (1.0 / (self.mj_model.opt.timestep * self.cfg.substeps))
         self._prev_body = body.clone()
-        obj = [self._hand_objects(i) for i in range(h)]
-        obj_pos = torch.stack([torch.as_tensor(be.xpos[np.arange(n), o], dtype=torch.float32) for o in obj], 1)
-        obj_quat = torch.stack([torch.as_tensor(be.xquat[np.arange(n), o], dtype=torch.float32) for o in obj], 1)
-        obj_v, obj_w, obj_com, obj_mass = [], [], [], []
-        for i in range(h):
-            names = [self.bank.obj_names[d][i] for d in self.demo_idx.tolist()]
-            vq = np.stack([be.qvel[w, self._obj_v[nm]] for w, nm in enumerate(names)])
-            obj_v.append(torch.as_tensor(vq[:, :3], dtype=torch.float32))
-            obj_w.append(_rotate(obj_quat[:, i], torch.as_tensor(vq[:, 3:], dtype=torch.float32)))
-            ipos = torch.as_tensor(self.mj_model.body_ipos[obj[i]], dtype=torch.float32)
-            obj_com.append(obj_pos[:, i] + _rotate(obj_quat[:, i], ipos))
-            obj_mass.append(torch.as_tensor(self.mj_model.body_mass[obj[i]], dtype=torch.float32) * 9.81)
+        rows = np.arange(n)[:, None]
+        obj_pos = torch.as_tensor(be.xpos[rows, self._w_obj_body], dtype=torch.float32)  # [n, h, 3]
+        obj_quat = torch.as_tensor(be.xquat[rows, self._w_obj_body], dtype=torch.float32)
+        vq = torch.as_tensor(be.qvel[rows[..., None], self._w_obj_v], dtype=torch.float32)  # [n, h, 6]
+        obj_v = vq[..., :3]
+        obj_w = _rotate(obj_quat, vq[..., 3:])
+        obj_com = obj_pos + _rotate(obj_quat, self._w_obj_ipos)
         f_sim = sens[:, self._pad_adr.reshape(-1)].reshape(n, h, 5, -1).sum(-1)
         tip_force = torch.as_tensor(be.contact_force, dtype=torch.float32).reshape(n, h, 5, 3)
         return TensorDict({
@@ -362,14 +357,19 @@ class HandObjectTrackingEnv(EnvBase):
             K.TIP_POS: torch.stack([sites[:, self._tip_sites[i]] for i in range(h)], 1),
             K.BODY_POS: body, K.BODY_VEL: body_vel,
             K.OBJ_POS: obj_pos.reshape(n, -1), K.OBJ_QUAT: obj_quat.reshape(n, -1),
-            K.OBJ_LINVEL: torch.stack(obj_v, 1).reshape(n, -1), K.OBJ_ANGVEL: torch.stack(obj_w, 1).reshape(n, -1),
-            K.OBJ_COM: torch.stack(obj_com, 1).reshape(n, -1), K.OBJ_WEIGHT: torch.stack(obj_mass, 1).reshape(n, -1),
+            K.OBJ_LINVEL: obj_v.reshape(n, -1), K.OBJ_ANGVEL: obj_w.reshape(n, -1),
+            K.OBJ_COM: obj_com.reshape(n, -1), K.OBJ_WEIGHT: self._w_obj_mass.clone(),
             K.F_SIM: f_sim.reshape(n, -1), K.TIP_FORCE: tip_force,
             K.DEMO_INDEX: self.demo_idx.clone(), K.FRAME: self.frame.clone(),
         }, batch_size=[n])
 
-    def _hand_objects(self, hi: int) -> np.ndarray:
-        return np.array([self._obj_body[self.bank.obj_names[d][hi]] for d in self.demo_idx.tolist()])
+    def _assign_objects(self) -> None:
+        """Per world and hand: the body id and free-joint dof indices of the object it tracks."""
+        names = [[self.bank.obj_names[d][hi] for hi in range(self.num_hands)] for d in self.demo_idx.tolist()]
+        self._w_obj_body = np.array([[self._obj_body[n] for n in row] for row in names])  # [N, H]
+        self._w_obj_v = np.array([[self._obj_v[n] for n in row] for row in names])  # [N, H, 6]
+        self._w_obj_mass = torch.tensor(self.mj_model.body_mass[self._w_obj_body] * 9.81, dtype=torch.float32)
+        self._w_obj_ipos = torch.tensor(self.mj_model.body_ipos[self._w_obj_body], dtype=torch.float32)
 
     def _reward_context(self, td: TensorDict) -> TensorDict:
         n, h = self.num_worlds, self.num_hands

@@ -34,14 +34,18 @@ def _mesh_hash(mesh: trimesh.Trimesh, *extra) -> str:
 
 
 class ObjectSDF:
-    def __init__(self, mesh: trimesh.Trimesh, resolution: float = 0.002, margin: float = 0.03):
+    def __init__(self, mesh: trimesh.Trimesh, resolution: float = 0.0025, margin: float = 0.02):
         self.mesh = mesh
         key = _mesh_hash(mesh, resolution, margin)
         path = cache_dir() / "sdf" / f"{key}.npz"
+        grid = None
         if path.is_file():
-            z = np.load(path)
-            self.lo, self.res, grid = z["lo"], float(z["res"]), z["grid"]
-        else:
+            try:
+                with np.load(path) as z:
+                    self.lo, self.res, grid = z["lo"], float(z["res"]), z["grid"]
+            except (OSError, ValueError, EOFError, KeyError):
+                grid = None  # a damaged cache entry is recomputed and atomically replaced
+        if grid is None:
             lo = mesh.bounds[0] - margin
             hi = mesh.bounds[1] + margin
             n = np.ceil((hi - lo) / resolution).astype(int) + 1
@@ -49,8 +53,8 @@ class ObjectSDF:
             pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
             grid = -trimesh.proximity.signed_distance(mesh, pts).reshape(n)  # trimesh: + inside
             self.lo, self.res = lo, resolution
-            with atomic_path(path, ".npz") as tmp:
-                np.savez(tmp, lo=lo, res=resolution, grid=grid)
+            with atomic_path(path, ".npz") as tmp, open(tmp, "wb") as f:
+                np.savez(f, lo=lo, res=resolution, grid=grid)
         self.grid = torch.tensor(grid, dtype=torch.float32)
         self.shape = torch.tensor(self.grid.shape, dtype=torch.float32)
         self.lo_t = torch.tensor(self.lo, dtype=torch.float32)

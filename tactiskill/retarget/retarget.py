@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 class RetargetConfig:
     keypoint_scale: float = 1.0
     wrist_offset: tuple[float, float, float] = (0.0, 0.0, -0.045)
-    iters: int = 250
+    iters: int = 150
     lr: float = 0.02
     smooth_q: float = 1e-3
     smooth_p: float = 1.0
@@ -47,13 +47,15 @@ class RetargetConfig:
     contact_distance: float = 0.015
     force_threshold: float = 0.3
     refine: bool = True
-    refine_iters: int = 150
+    refine_iters: int = 80
+    anchor_weight: float = 25.0  # pull of the reference grasp's fingertips (object frame) during propagation
+    propagation_fit: float = 0.5  # weight of the human keypoints during propagation (relative to stage 1)
     surface_weight: float = 30.0
     pad_squeeze: float = 0.0005
     inactive_weight: float = 0.3
     clearance: float = 0.004
     penetration_weight: float = 300.0
-    penetration_iters: int = 60
+    penetration_iters: int = 40
     consistency_distance: float = 0.005
 
     def to_dict(self) -> dict:
@@ -211,8 +213,8 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             kp, tips, samples = prm_i.points()
             q = prm_i.q()
             p, _ = prm_i.pose()
-            fit = (((kp - target[seg]) ** 2).sum(-1) * w * 0.2).sum(-1).mean()
-            follow = (act_i * ((tips - goal) ** 2).sum(-1)).sum(-1).mean() * 50.0
+            fit = (((kp - target[seg]) ** 2).sum(-1) * w * cfg.propagation_fit).sum(-1).mean()
+            follow = (act_i * ((tips - goal) ** 2).sum(-1)).sum(-1).mean() * cfg.anchor_weight
             phi = pad_distance(sdf, tips, o_pos[seg], o_rot[seg])
             stick = (act_i * (phi + cfg.pad_squeeze) ** 2).sum(-1).mean() * cfg.surface_weight * 100
             smooth = cfg.smooth_q * 10 * ((q[1:] - q[:-1]) ** 2).sum(-1).mean() + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()
