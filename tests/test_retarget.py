@@ -79,3 +79,65 @@ def test_contact_intervals():
     act[4:6, 0] = True
     act[8:9, 3] = True
     assert contact_intervals(act) == [(2, 6), (8, 9)]
+
+
+def _rh_sequence(ds):
+    return next(e["id"] for e in ds.entries if e["side"] == "RH")
+
+
+def test_refinement_removes_penetration_and_restores_contact(synth_root):
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget.process import process_sequence
+
+    ds = TactiDexDataset(synth_root)
+    demo = process_sequence(ds, _rh_sequence(ds))
+    q = demo.quality["right"]
+    print("retarget quality", q)
+    assert q["after"]["max_penetration_mm"] <= 2.0 < q["before"]["max_penetration_mm"]
+    assert q["after"]["contact_consistency"] >= 0.9
+    assert q["after"]["contact_consistency"] > q["before"]["contact_consistency"]
+    assert q["after"]["tip_err_mean_cm"] <= 2.5
+    h = demo.hands["right"]
+    n = demo.num_frames
+    assert h.q.shape == (n, 12) and h.f_human.shape == (n, 5) and h.contact.dtype == bool
+    assert next(iter(demo.objects.values())).bps.shape == (128,)
+    np.testing.assert_allclose(np.diff(demo.time), 1 / 60.0, atol=1e-9)
+
+
+def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
+    import shutil
+
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget import process as P
+
+    monkeypatch.setenv("TACTISKILL_CACHE", str(tmp_path / "cache"))
+    root = tmp_path / "ds"
+    shutil.copytree(synth_root, root)
+    ds = TactiDexDataset(root)
+    sid = _rh_sequence(ds)
+    cheap = RetargetConfig(iters=20, refine_iters=5, penetration_iters=5)
+    _, hit = P.load_or_process(ds, sid, cheap)
+    assert not hit
+    _, hit = P.load_or_process(ds, sid, cheap)
+    assert hit
+    _, hit = P.load_or_process(ds, sid, RetargetConfig(iters=21, refine_iters=5, penetration_iters=5))
+    assert not hit  # another config is another entry
+    # changing the input sequence invalidates it
+    import h5py
+
+    with h5py.File(root / ds.entry(sid)["file"], "r+") as f:
+        f["hands/right/wrist_pos"][0, 0] += 1e-4
+    _, hit = P.load_or_process(TactiDexDataset(root), sid, cheap)
+    assert not hit
+    # a crash while writing leaves no entry behind (atomic write), and the old one survives
+    key = P.cache_key(TactiDexDataset(root), sid, cheap)
+    before = P.cache_path(key).read_bytes()
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(P.np, "savez", boom)
+    with pytest.raises(KeyboardInterrupt):
+        P.ProcessedDemo.load(P.cache_path(key)).save(P.cache_path(key))
+    assert P.cache_path(key).read_bytes() == before
+    assert not [p for p in P.cache_path(key).parent.iterdir() if p.name.startswith(".")]

@@ -38,7 +38,7 @@ GLOVES = {"right": "glove_R01", "left": "glove_L01"}
 MOCAP_NOISE_M = 0.0003
 TACTILE_JITTER_S = 0.004
 EVAL_FRACTION = 0.1
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 
 
 @dataclass

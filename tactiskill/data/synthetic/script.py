@@ -49,7 +49,7 @@ class Program:
     rest_closure: float = 0.35
 
 
-def run(sim: DemoSim, prog: Program, check: Callable[[float, str], str | None] | None = None):
+def run(sim: DemoSim, prog: Program, check: Callable[[float, Segment], str | None] | None = None):
     """Execute a program, recording every 120 Hz frame. Returns (phases, reason or None)."""
     t, dt = 0.0, 1.0 / 120.0
     target = {s: (sim.data.mocap_pos[sim.ids[s]["mocap"]].copy(), sim.data.mocap_quat[sim.ids[s]["mocap"]].copy())
@@ -91,7 +91,7 @@ def run(sim: DemoSim, prog: Program, check: Callable[[float, str], str | None] |
             t += dt
             sim.record(t)
             if check is not None:
-                reason = check(t, seg.phase)
+                reason = check(t, seg)
                 if reason:
                     return [tuple(p) for p in phases], reason
     return [tuple(p) for p in phases], None

@@ -26,7 +26,7 @@ TASK_OBJECTS = {
     "lift_inspect": ("cube", "can", "mug", "bottle", "ball", "egg", "mallet", "cone"),
     "shake": ("can", "bottle", "slim_cylinder", "cube", "small_ball"),
     "press": ("cube", "long_box", "can", "plate", "bowl", "pot"),
-    "tilt_pour": ("mug", "bottle", "can", "bowl"),
+    "tilt_pour": ("mug", "bottle", "can", "cone", "slim_cylinder", "stamp"),
     "slide": ("cube", "long_box", "can", "plate", "bowl"),
     "carry": ("big_box",),
     "handover": ("cube", "can", "slim_cylinder", "ball"),
@@ -110,7 +110,7 @@ def _plan_single(task, rng, scale, side):
     wrist = wrist_for(grasp, side, scale, name, opos, oquat)
     p, q = wrist
     segs, pre = _approach_segments(side, grasp, wrist)
-    fd = _fdes(name, grasp, rng) * (1.4 if task in ("shake", "tilt_pour", "lift_inspect") else 1.0)
+    fd = _fdes(name, grasp, rng) * {"shake": 1.4, "lift_inspect": 1.4, "tilt_pour": 1.7}.get(task, 1.0)
     segs.append(Segment("grasp", GRASP_S, fingers={side: "close"}))
     up = np.array([0.0, 0.0, rng.uniform(0.08, 0.13)])
     desc_kw = {"o": name.replace("_", " ")}
@@ -142,11 +142,14 @@ def _plan_single(task, rng, scale, side):
         end = (p, q)
     elif task == "tilt_pour":
         ax = np.array([1.0, 0.0, 0.0]) if side == "right" else np.array([-1.0, 0.0, 0.0])
-        qt = G.mul(G.from_axis_angle(ax, rng.uniform(0.45, 0.8)), q)
+        tilt = G.from_axis_angle(ax, rng.uniform(0.3, 0.6))
+        qt = G.mul(tilt, q)
+        c = np.asarray(opos) + G.rotate(np.asarray(oquat), grasp_center(obj)) + up  # tilt about the object
+        pt = c + G.rotate(tilt, p + up - c)
         segs += [Segment("manipulate", 0.8, wrist={side: (p + up, q)}),
-                 Segment("manipulate", 1.0, wrist={side: (p + up, qt)}),
-                 Segment("manipulate", 0.6, wrist={side: (p + up, qt)}),
-                 Segment("manipulate", 1.0, wrist={side: (p + up, q)}),
+                 Segment("manipulate", 1.4, wrist={side: (pt, qt)}),
+                 Segment("manipulate", 0.6, wrist={side: (pt, qt)}),
+                 Segment("manipulate", 1.4, wrist={side: (p + up, q)}),
                  Segment("manipulate", 0.8, wrist={side: (p + [0, 0, 0.004], q)})]
         end = (p, q)
     elif task == "slide":
@@ -262,7 +265,7 @@ def _plan_handover(rng, scale):
     init = {"right": (wr[0] - 0.1 * dr + [0, 0, 0.12], wr[1]),
             "left": (wl_mid[0] - 0.12 * dl + [0, 0.05, 0.0], wl_mid[1])}
     return TaskPlan("handover", ("right", "left"), [(obj, tuple(opos), oquat)], init,
-                    Program(segs, fd, {"right": gr.digits, "left": gl.digits}), {"right": name}, 0.16,
+                    Program(segs, fd, {"right": gr.digits, "left": gl.digits}), {"right": name, "left": name}, 0.16,
                     DESCRIPTIONS["handover"].format(o=name.replace("_", " ")))
 
 
@@ -311,14 +314,21 @@ def _plan_lid(rng, scale):
 
 
 def make_checker(sim: DemoSim, plan_: TaskPlan):
-    """A per-frame checker that rejects drops and slips during the manipulate phase."""
+    """A per-frame checker that rejects drops and slips during the manipulate phase.
+
+    A hand is checked while it holds (finger mode ``hold``) the object it grasps; its reference is
+    the object's pose in the hand frame when it started holding, so a handover is judged per hand.
+    """
     ref = {}
     state = {"grasp_checked": False}
 
-    def check(t: float, phase: str):
+    def check(t: float, seg):
+        phase = seg.phase
         if phase == "manipulate" and not state["grasp_checked"]:
             state["grasp_checked"] = True
-            for side, name in plan_.grasping.items():
+            for side in plan_.grasping:
+                if seg.fingers.get(side, "hold") != "hold":
+                    continue
                 touching = int(np.sum(sim.finger_force(side) > 0.2))
                 palm = float(sim.taxel_force(side)[60:132].sum())
                 if touching < 2 and palm < 0.5:
@@ -326,6 +336,9 @@ def make_checker(sim: DemoSim, plan_: TaskPlan):
         if phase != "manipulate":
             return None
         for side, name in plan_.grasping.items():
+            if seg.fingers.get(side, "hold") != "hold":
+                ref.pop(side, None)
+                continue
             wp, wq = sim.wrist_pose(side)
             op, _ = sim.obj_pose(name)
             local = G.rotate(G.conj(wq), op - wp)
