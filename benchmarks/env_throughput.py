@@ -2,8 +2,8 @@
 
     python benchmarks/env_throughput.py [--worlds 64 256 1024] [--steps 30] [--root <dataset>]
 
-Raw physics is a plain Python loop of ``mj_step(m, d, nstep=substeps)`` over the same number of
-``MjData`` of the env's compiled model, with the same controls; the pipeline is
+Raw physics is a plain Python loop of ``mj_step(m, d, nstep=substeps)`` over copies of the env's own
+``MjData`` (same states and contacts) with the same controls; the pipeline is
 ``TransformedEnv.step`` (PD-replay actions, all observation transforms, every reward term) followed by
 ``step_mdp``. Episodes that end are reset as in training (partial resets).
 """
@@ -20,8 +20,14 @@ import torch
 from tactiskill.envs.factory import compose_config, make_env
 
 
-def raw_physics(model, n: int, substeps: int, steps: int, ctrl: np.ndarray) -> float:
-    datas = [mujoco.MjData(model) for _ in range(n)]
+def raw_physics(model, states, substeps: int, steps: int, ctrl: np.ndarray) -> float:
+    """Plain loop over copies of the env's own worlds (same contacts), same controls."""
+    datas = []
+    for src in states:
+        d = mujoco.MjData(model)
+        mujoco.mj_copyData(d, model, src)
+        datas.append(d)
+    n = len(datas)
     t = time.perf_counter()
     for _ in range(steps):
         for i, d in enumerate(datas):
@@ -66,7 +72,7 @@ def main() -> None:
             env = make_env(cfg=cfg, num_envs=n)
             fast = pipeline(env, args.steps)
             ctrl = env.base_env.backend.ctrl.copy()
-            raw = raw_physics(env.mj_model, n, env.base_env.cfg.substeps, args.steps, ctrl)
+            raw = raw_physics(env.mj_model, env.base_env.backend.datas, env.base_env.cfg.substeps, args.steps, ctrl)
             env.base_env.backend.close()
             print(f"{robot:<18}{n:>6}{fast:>22.0f}{raw:>21.0f}{fast / raw:>7.2f}", flush=True)
 

@@ -87,22 +87,20 @@ class MujocoBackend:
     def _contact_forces(self, i: int, d: mujoco.MjData, chunk: int) -> None:
         out = self.contact_force[i]
         out[:] = 0.0
+        if d.ncon == 0:
+            return
+        con = d.contact
+        body = self.model.geom_bodyid
+        s1, s2 = self._body_slot[body[con.geom1]], self._body_slot[body[con.geom2]]
         f6 = self._f6[chunk]
-        geom_body, slot = self.model.geom_bodyid, self._body_slot
-        for c in range(d.ncon):
-            con = d.contact[c]
-            if con.efc_address < 0:
-                continue
-            s1, s2 = slot[geom_body[con.geom1]], slot[geom_body[con.geom2]]
-            if s1 < 0 and s2 < 0:
-                continue
-            mujoco.mj_contactForce(self.model, d, c, f6)
+        for c in np.flatnonzero(((s1 >= 0) | (s2 >= 0)) & (con.efc_address >= 0)):
+            mujoco.mj_contactForce(self.model, d, int(c), f6)
             # contact frame rows are (normal, t1, t2) in world; force acts on geom2, -force on geom1
-            fw = con.frame.reshape(3, 3).T @ f6[:3]
-            if s1 >= 0:
-                out[s1] -= fw
-            if s2 >= 0:
-                out[s2] += fw
+            fw = con.frame[c].reshape(3, 3).T @ f6[:3]
+            if s1[c] >= 0:
+                out[s1[c]] -= fw
+            if s2[c] >= 0:
+                out[s2[c]] += fw
 
     def _check(self, i: int, d: mujoco.MjData) -> None:
         # MuJoCo's own checks flag NaN, inf and huge values in qpos/qvel/qacc (and auto-reset the
