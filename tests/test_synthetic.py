@@ -48,7 +48,7 @@ def test_forces_rise_at_grasp_and_fall_at_release(synth_root):
             tt = h.tactile_time
             during = f[(tt > man[0]) & (tt < man[1])]
             before = f[tt < app[1] - 0.3]
-            after = f[tt > rel[1] - 0.1]
+            after = f[tt >= min(rel[1] - 0.25, tt[-3])]  # end of the release (the tactile stream may stop early)
             if during.max() < 0.5:  # the idle hand of a bimanual handover phase
                 continue
             assert during.mean() > 5 * max(before.mean(), 0.05), seq.sequence_id
@@ -59,25 +59,26 @@ def test_pressing_fingertips_touch_the_object_surface(synth_root):
     ds = TactiDexDataset(synth_root)
     dists = []
     for seq in ds:
+        meshes = {n: trimesh.load(ds.object_mesh(n), force="mesh") for n in seq.objects}
         for side, h in seq.hands.items():
-            f = seq.debug[f"{side}/finger_force"]
             tips = h.keypoints[:, [4, 8, 12, 16, 20]]
-            for name, track in seq.objects.items():
-                mesh = trimesh.load(ds.object_mesh(name), force="mesh")
-                for k in np.linspace(0, len(h.tactile_time) - 1, 25).astype(int):
-                    frame = int(np.argmin(np.abs(seq.time - h.tactile_time[k])))
-                    pressing = np.flatnonzero(seq.debug[f"{side}/taxel_force"][k][[L.finger_taxels(i, ('tip',)) for i in range(5)]].sum(-1) > 1.0)
-                    if not len(pressing):
-                        continue
+            tip_force = seq.debug[f"{side}/taxel_force"][:, [L.finger_taxels(i, ("tip",)) for i in range(5)]].sum(-1)
+            for k in np.linspace(0, len(h.tactile_time) - 1, 25).astype(int):
+                pressing = np.flatnonzero(tip_force[k] > 1.0)
+                if not len(pressing):
+                    continue
+                frame = int(np.argmin(np.abs(seq.time - h.tactile_time[k])))
+                per_obj = []
+                for name, track in seq.objects.items():  # the object a fingertip presses is the nearest
                     local = G.rotate(G.conj(track.quat[frame]), tips[frame, pressing] - track.pos[frame])
-                    d = np.abs(trimesh.proximity.signed_distance(mesh, local))
-                    dists.extend(d.tolist())
-                del f
+                    per_obj.append(np.abs(trimesh.proximity.signed_distance(meshes[name], local)))
+                dists.extend(np.min(per_obj, axis=0).tolist())
     dists = np.array(dists)
     print(f"fingertip-to-surface distance while the tip presses: median {1e3 * np.median(dists):.1f} mm, "
           f"90th pct {1e3 * np.percentile(dists, 90):.1f} mm over {len(dists)} samples")
     assert len(dists) > 20
-    assert np.median(dists) < 0.005
+    assert np.median(dists) < 0.004
+    assert np.percentile(dists, 90) < 0.01
 
 
 def test_calibration_recovers_ground_truth_finger_forces(synth_root):

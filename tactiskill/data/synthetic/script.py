@@ -7,8 +7,9 @@ pose (or holds it), optionally adds an oscillation, and gives each hand a finger
 * ``close`` - digits in use close until their glove force rises, then an integral loop holds the
   task's grip force ``f_des`` (N per digit); unused digits rest half-curled;
 * ``hold``  - keep regulating ``f_des`` (the grip during task motion);
-* ``press`` - only the index is used (others curled away) and the *wrist* presses down until the
-  index force reaches ``f_des``.
+* ``point`` - the index extended, the other digits curled away (approaching a press);
+* ``press`` - the ``point`` posture while the *wrist* presses down until the index force reaches
+  ``f_des``.
 """
 
 from __future__ import annotations
@@ -102,7 +103,7 @@ def _fingers(sim: DemoSim, side: str, mode: str, c: np.ndarray, prog: Program, d
     used = np.asarray(prog.digits[side], bool)
     if mode == "open":
         c = np.maximum(c - RELEASE_RATE * dt, 0.0)
-    elif mode == "press":
+    elif mode in ("press", "point"):
         c = np.array([0.55, 0.0, 0.8, 0.8, 0.8])
     elif mode in ("close", "hold"):
         f = sim.finger_force(side)

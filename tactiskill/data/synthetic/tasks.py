@@ -179,8 +179,8 @@ def _plan_press(name, opos, oquat, rng, scale, side):
     p = top - r @ tip + np.array([0.0, 0.0, 0.012])
     f = rng.uniform(2.5, 6.0)
     fd = np.array([0.0, f, 0.0, 0.0, 0.0])
-    segs = [Segment("approach", 0.8, wrist={side: (p + [0, 0, 0.03], q)}, fingers={side: "press"}),
-            Segment("approach", 0.5, wrist={side: (p, q)}, fingers={side: "press"}),
+    segs = [Segment("approach", 0.8, wrist={side: (p + [0, 0, 0.03], q)}, fingers={side: "point"}),
+            Segment("approach", 0.5, wrist={side: (p, q)}, fingers={side: "point"}),
             Segment("grasp", 0.6, fingers={side: "press"}),
             Segment("manipulate", 1.5, fingers={side: "press"}),
             Segment("release", 0.8, wrist={side: (p + [0, 0, 0.06], q)}, fingers={side: "open"})]
