@@ -94,3 +94,15 @@ def test_replay_follows_the_reference_hand(synth_root):
 def test_unknown_env_option_is_named(synth_root):
     with pytest.raises(KeyError, match="env: unknown option.*'bogus'"):
         make_env(cfg=_cfg(synth_root, "inspire", "+env.bogus=1"), num_envs=2)
+
+
+def test_physics_blow_up_terminates_only_that_world(synth_root):
+    e = make_env(cfg=_cfg(synth_root, "inspire"), num_envs=3)
+    base = e.base_env
+    td = e.reset()
+    name = base.bank.obj_names[int(base.demo_idx[1])][0]
+    base.backend.datas[1].qvel[base._obj_v[name][:3]] = [80.0, 0.0, 0.0]  # an object launched at 80 m/s
+    td["action"] = base.base_action()
+    nxt = e.step(td)["next"]
+    assert nxt[K.TERMINATED][1].item() and nxt[K.FAILURE_CAUSE][1].item() == 6
+    assert not nxt[K.TERMINATED][[0, 2]].any()

@@ -20,6 +20,9 @@ curriculum_steps: 3200.0
 wrist_pos_range: 0.04
 wrist_rot_range: 0.3
 wrist_lead: true
+replay_grip: 0.0            # rad/N extra flexion of the PD-replay base command (0: pure kinematic replay)
 contact_threshold: 0.3
 finger_segments: [tip, middle, proximal]
 num_threads: null
+max_linvel: 20.0             # m/s, faster wrists/objects end the episode as a physics failure
+max_angvel: 200.0            # rad/s

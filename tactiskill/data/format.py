@@ -192,20 +192,28 @@ class _Reader:
         return q
 
 
-def read_sequence(path: Path, known_objects=None) -> Sequence:
-    """Read and validate one sequence file. ``known_objects``: names from the manifest, if any."""
+def _open(path: Path, what: str = "file") -> tuple[h5py.File, _Reader, str]:
+    """Open a format file for reading and check its version (errors name the file)."""
     path = Path(path)
     if not path.is_file():
-        raise DataError(f"{path}: file does not exist")
+        raise DataError(f"{path}: {what} does not exist")
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
         raise DataError(f"{path}: corrupt or truncated HDF5 file ({exc})") from exc
+    r = _Reader(f, path)
+    version = str(r.attr(f, "format_version", ""))
+    if version not in SUPPORTED_VERSIONS:
+        f.close()
+        r.fail("@format_version", f"unknown format version {version!r} (supported: {SUPPORTED_VERSIONS})")
+    return f, r, version
+
+
+def read_sequence(path: Path, known_objects=None) -> Sequence:
+    """Read and validate one sequence file. ``known_objects``: names from the manifest, if any."""
+    path = Path(path)
+    f, r, version = _open(path)
     with f:
-        r = _Reader(f, path)
-        version = str(r.attr(f, "format_version", ""))
-        if version not in SUPPORTED_VERSIONS:
-            r.fail("@format_version", f"unknown format version {version!r} (supported: {SUPPORTED_VERSIONS})")
         kin_rate = float(r.attr(f, "kin_rate_hz", ""))
         tac_rate = float(r.attr(f, "tactile_rate_hz", ""))
         t = r.timestamps("time", kin_rate, RATE_TOLERANCE["kinematics"])
@@ -263,18 +271,8 @@ def read_sequence(path: Path, known_objects=None) -> Sequence:
 
 
 def read_calibration_records(path: Path) -> CalibrationRecords:
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path}: calibration file does not exist")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise DataError(f"{path}: corrupt or truncated HDF5 file ({exc})") from exc
+    f, r, _ = _open(Path(path), "calibration file")
     with f:
-        r = _Reader(f, path)
-        version = str(r.attr(f, "format_version", ""))
-        if version not in SUPPORTED_VERSIONS:
-            r.fail("@format_version", f"unknown format version {version!r}")
         taxel = r.array("taxel", (None,), "iu").astype(int)
         rec = CalibrationRecords(str(r.attr(f, "glove_id", "")), taxel,
                                  r.array("force", (len(taxel),), "f"), r.array("adc", (len(taxel),), "iu"))

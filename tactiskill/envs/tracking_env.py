@@ -64,6 +64,8 @@ class EnvConfig:
     contact_threshold: float = 0.3
     finger_segments: tuple = ("tip", "middle", "proximal")
     garage: tuple = (3.0, 0.0, 0.0)
+    max_linvel: float = 20.0  # m/s; faster wrists or objects end the episode as a physics failure
+    max_angvel: float = 200.0  # rad/s
     wrist: WristServo = field(default_factory=WristServo)
 
 
@@ -425,7 +427,11 @@ class HandObjectTrackingEnv(EnvBase):
                                (5, missed, c.missed_contact)):
             if on:
                 cause = torch.where(armed & cond & (cause == 0), torch.full_like(cause, code), cause)
-        cause = torch.where(bad, torch.full_like(cause, 6), cause)
+        # the kinematic baseline's sanity check: implausible speeds mean the physics blew up
+        v = lambda key, h=self.num_hands: torch.linalg.norm(td[key].reshape(n, h, 3), dim=-1).max(-1).values  # noqa: E731
+        wild = (v(K.WRIST_LINVEL) > c.max_linvel) | (v(K.WRIST_ANGVEL) > c.max_angvel) | \
+               (v(K.OBJ_LINVEL) > c.max_linvel) | (v(K.OBJ_ANGVEL) > c.max_angvel)
+        cause = torch.where(bad | wild, torch.full_like(cause, 6), cause)
         return cause
 
 
