@@ -141,3 +141,20 @@ def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
         P.ProcessedDemo.load(P.cache_path(key)).save(P.cache_path(key))
     assert P.cache_path(key).read_bytes() == before
     assert not [p for p in P.cache_path(key).parent.iterdir() if p.name.startswith(".")]
+
+
+def test_show_overlays_human_keypoints_on_the_retargeted_robot(synth_root, tmp_path):
+    from tactiskill.data.__main__ import main
+
+    from tactiskill.data.dataset import TactiDexDataset
+
+    sid = _rh_sequence(TactiDexDataset(synth_root))
+    out = tmp_path / "s.png"
+    assert main(["show", str(synth_root), sid, "--out", str(out), "--retarget"]) == 0
+    import imageio.v2 as imageio
+
+    img = imageio.imread(tmp_path / "s_retarget.png")
+    assert img.shape[0] == 400 and img.shape[1] == 1600
+    red = (img[..., 0] > 150) & (img[..., 1] < 80) & (img[..., 2] < 80)
+    assert red.sum() > 20  # the human fingertip markers are drawn
+    assert img.std() > 10

@@ -23,6 +23,14 @@ def _cmd_show(args) -> int:
     al = ds.aligned(args.sequence, method=args.method)
     out = Path(args.out or f"outputs/show/{args.sequence}.png")
     render_sequence(al, out, at=args.at)
+    if args.retarget:
+        from ..retarget.process import load_or_process
+        from ..retarget.show import render_overlay
+
+        demo, _ = load_or_process(ds, args.sequence)
+        frames = None if not args.at else [int(round((t - demo.time[0]) * demo.rate_hz)) for t in args.at]
+        over = render_overlay(demo, ds.root, out.with_name(out.stem + "_retarget.png"), frames)
+        print(f"wrote {over} (robot posed from the processed demo; red spheres: human fingertips)")
     for side in al.hands:
         cal = ds.calibration(ds[args.sequence].hands[side].calibration_id, args.method)
         print(f"{side}: glove {cal.glove_id} ({cal.method})")
@@ -88,6 +96,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None)
     p.add_argument("--at", type=float, nargs="*", default=None, help="heat-map instants (s)")
     p.add_argument("--method", default="piezo", choices=("piezo", "linear"))
+    p.add_argument("--retarget", action="store_true", help="also render the retargeted robot over the human")
     p.set_defaults(fn=_cmd_show)
     p = sub.add_parser("generate", help="generate a synthetic TactiDex dataset (resumable)")
     p.add_argument("root")
