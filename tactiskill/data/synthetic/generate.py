@@ -38,7 +38,7 @@ GLOVES = {"right": "glove_R01", "left": "glove_L01"}
 MOCAP_NOISE_M = 0.0003
 TACTILE_JITTER_S = 0.004
 EVAL_FRACTION = 0.1
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 
 
 @dataclass
@@ -70,7 +70,7 @@ def generate_one(root: Path, index: int, seed: int) -> Outcome:
     scale = float(SUBJECT_SCALES[subject])
     seq_id = f"{task}_{index:05d}"
     try:
-        plan = T.plan(task, rng, scale, "right" if side == "both" else side)
+        plan = T.plan(task, rng, scale, "right" if side == "both" else side, variant=index // 9 + seed)
         sim = DemoSim(plan.sides, plan.objects, scale, plan.hand_init)
         phases, reason = run(sim, plan.program, T.make_checker(sim, plan))
     except LookupError:

@@ -86,18 +86,24 @@ def _approach_segments(side, grasp, wrist, hold_open=0.3):
             Segment("approach", 0.15, fingers={side: "open"})], pre
 
 
-def plan(task: str, rng: np.random.Generator, scale: float, side: str = "right") -> TaskPlan:
+def plan(task: str, rng: np.random.Generator, scale: float, side: str = "right", variant: int | None = None) -> TaskPlan:
+    """Plan one demonstration; ``variant`` picks the task's object round-robin (else at random)."""
+    if task not in SINGLE_TASKS + BIMANUAL_TASKS:
+        raise ValueError(f"unknown task {task!r}; choose one of {SINGLE_TASKS + BIMANUAL_TASKS}")
+    choices = TASK_OBJECTS[task]
+    name = choices[variant % len(choices)] if variant is not None else str(rng.choice(choices))
     if task in SINGLE_TASKS:
-        return _plan_single(task, rng, scale, side)
-    return {"carry": _plan_carry, "handover": _plan_handover, "lid_on_pot": _plan_lid}[task](rng, scale)
+        return _plan_single(task, rng, scale, side, name)
+    if task == "handover":
+        return _plan_handover(rng, scale, name)
+    return {"carry": _plan_carry, "lid_on_pot": _plan_lid}[task](rng, scale)
 
 
 def _rand_yaw(rng):
     return G.from_axis_angle(np.array([0.0, 0.0, 1.0]), rng.uniform(-0.4, 0.4))
 
 
-def _plan_single(task, rng, scale, side):
-    name = str(rng.choice(TASK_OBJECTS[task]))
+def _plan_single(task, rng, scale, side, name):
     obj = CATALOG[name]
     y0 = -0.12 if side == "right" else 0.12
     opos = np.array([rng.uniform(-0.03, 0.03), y0 + rng.uniform(-0.03, 0.03), 0.0])
@@ -224,8 +230,7 @@ def _plan_carry(rng, scale):
                     float(up[2]), DESCRIPTIONS["carry"].format(o="big box"))
 
 
-def _plan_handover(rng, scale):
-    name = str(rng.choice(TASK_OBJECTS["handover"]))
+def _plan_handover(rng, scale, name):
     obj = CATALOG[name]
     opos = np.array([rng.uniform(-0.02, 0.02), -0.14, 0.0])
     oquat = (1.0, 0.0, 0.0, 0.0)
