@@ -5,7 +5,7 @@
 Scenes: single right hand and bimanual, each with an object squeezed by the closing fingers so the
 solver works on real contacts. Both paths step the same ``MjData`` copies with the same controls
 (2 substeps per control step) and read out the same arrays (qpos, qvel, sensordata, body and site
-poses); the batched path adds its blow-up check and runs on a thread pool. Prints env-steps/s (x2 for physics steps/s) and the ratio batched / loop.
+poses, actuator forces); the batched path adds its blow-up check and runs on a thread pool. Prints env-steps/s (x2 for physics steps/s) and the ratio batched / loop.
 """
 
 from __future__ import annotations
@@ -62,13 +62,14 @@ def time_loop(model: mujoco.MjModel, datas, ctrl: np.ndarray, steps: int, subste
     n, m = len(datas), model
     qpos, qvel, sens = np.zeros((n, m.nq)), np.zeros((n, m.nv)), np.zeros((n, m.nsensordata))
     xpos, xquat, sites = np.zeros((n, m.nbody, 3)), np.zeros((n, m.nbody, 4)), np.zeros((n, m.nsite, 3))
+    force = np.zeros((n, m.nu))
     t = time.perf_counter()
     for _ in range(steps):
         for i, d in enumerate(datas):
             d.ctrl[:] = ctrl[i]
             mujoco.mj_step(model, d, nstep=substeps)
             qpos[i], qvel[i], sens[i] = d.qpos, d.qvel, d.sensordata
-            xpos[i], xquat[i], sites[i] = d.xpos, d.xquat, d.site_xpos
+            xpos[i], xquat[i], sites[i], force[i] = d.xpos, d.xquat, d.site_xpos, d.actuator_force
     return n * steps / (time.perf_counter() - t)
 
 

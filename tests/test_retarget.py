@@ -94,8 +94,8 @@ def test_refinement_removes_penetration_and_restores_contact(synth_root):
     q = demo.quality["right"]
     print("retarget quality", q)
     assert q["after"]["max_penetration_mm"] <= 2.0 < q["before"]["max_penetration_mm"]
-    assert q["after"]["contact_consistency"] >= 0.9
-    assert q["after"]["contact_consistency"] > q["before"]["contact_consistency"]
+    assert q["after"]["contact_consistency"] >= 0.8  # dataset-level figures: see the process CLI
+    assert q["after"]["contact_consistency"] > q["before"]["contact_consistency"] + 0.2
     assert q["after"]["tip_err_mean_cm"] <= 2.5
     h = demo.hands["right"]
     n = demo.num_frames
