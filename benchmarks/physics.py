@@ -5,7 +5,8 @@
 Scenes: single right hand and bimanual, each with an object squeezed by the closing fingers so the
 solver works on real contacts. Both paths step the same ``MjData`` copies with the same controls
 (2 substeps per control step) and read out the same arrays (qpos, qvel, sensordata, body and site
-poses, actuator forces); the batched path adds its blow-up check and runs on a thread pool. Prints env-steps/s (x2 for physics steps/s) and the ratio batched / loop.
+poses, actuator forces); the batched path adds its blow-up check and runs on a thread pool.
+Prints env-steps/s (x2 for physics steps/s) and the ratio batched / loop.
 """
 
 from __future__ import annotations

@@ -52,7 +52,7 @@ def main() -> None:
             td.pop(K.DONE, None)
         m = torch.stack(alive).float()
         ob, tp, s, h = (torch.stack(x) for x in (obj, tip, fs, fh))
-        mean = lambda x: (x * m).sum(0) / m.sum(0)  # noqa: E731
+        mean = lambda x: (x * m).sum(0) / m.sum(0)
         print(f"replay grip={grip} ({args.robot}, {n} demos): object error mean {1e3 * mean(ob).mean():.1f} mm, "
               f"max {1e3 * (ob * m).max():.1f} mm; fingertip error {1e3 * mean(tp).mean():.1f} mm; "
               f"mean finger force sim {mean(s).mean():.2f} N vs human {mean(h).mean():.2f} N")

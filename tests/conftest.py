@@ -6,16 +6,23 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (as the Makefile sets it)
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import trimesh  # noqa: E402
+import numpy as np
+import pytest
+import trimesh
 
-from tactiskill import geometry as G  # noqa: E402
-from tactiskill.data import layout as L  # noqa: E402
-from tactiskill.data.calibration import CalibrationRecords  # noqa: E402
-from tactiskill.data.format import Annotations, HandStream, ObjectTrack, Sequence, write_calibration_records  # noqa: E402
-from tactiskill.data.format import write_manifest, write_sequence  # noqa: E402
-from tactiskill.data.glove import GloveModel, press_protocol  # noqa: E402
+from tactiskill import geometry as G
+from tactiskill.data import layout as L
+from tactiskill.data.calibration import CalibrationRecords
+from tactiskill.data.format import (
+    Annotations,
+    HandStream,
+    ObjectTrack,
+    Sequence,
+    write_calibration_records,
+    write_manifest,
+    write_sequence,
+)
+from tactiskill.data.glove import GloveModel, press_protocol
 
 
 def finger_forces_to_taxels(f: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -40,7 +40,6 @@ def test_transforms_add_their_keys_at_reset_and_work_on_a_bare_tensordict(env):
     base = e.base_env
     bare = TensorDict({k: v for k, v in td.items() if k in base.observation_spec.keys()}, batch_size=td.batch_size)
     out = bare.clone()
-    cfg = e.base_env  # the default obs lists of conf/obs/default.yaml
     for t in observation_transforms(base.bank, ["proprio", "future_ref", "bps", "tip_distance"],
                                     ["proprio", "future_ref", "bps", "tip_distance", "privileged"]):
         for k in t.out_keys:
@@ -50,7 +49,6 @@ def test_transforms_add_their_keys_at_reset_and_work_on_a_bare_tensordict(env):
         for k in t.out_keys:
             assert out[k].shape == (4, t.dims[k])
             torch.testing.assert_close(out[k], td[k])
-    del cfg
 
 
 def test_actor_input_never_contains_privileged_keys(synth_root):

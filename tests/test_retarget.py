@@ -145,7 +145,6 @@ def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
 
 def test_show_overlays_human_keypoints_on_the_retargeted_robot(synth_root, tmp_path):
     from tactiskill.data.__main__ import main
-
     from tactiskill.data.dataset import TactiDexDataset
 
     sid = _rh_sequence(TactiDexDataset(synth_root))

@@ -38,7 +38,7 @@ def test_tactile_functions_keep_leading_dims():
 
 
 def _ctx(n=2, h=1):
-    z = lambda *s: torch.zeros(n, h, *s)  # noqa: E731
+    z = lambda *s: torch.zeros(n, h, *s)
     q = torch.zeros(n, h, 4)
     q[..., 0] = 1
     return TensorDict({

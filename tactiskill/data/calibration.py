@@ -89,7 +89,7 @@ class Calibration:
     @classmethod
     def from_json(cls, text: str) -> Calibration:
         d = json.loads(text)
-        arr = lambda k: np.array([np.nan if v is None else v for v in d[k]], dtype=float)  # noqa: E731
+        arr = lambda k: np.array([np.nan if v is None else v for v in d[k]], dtype=float)
         return cls(d["method"], d["glove_id"], arr("p0"), arr("p1"), arr("a_on"), d["quality"], tuple(d["segments"]))
 
     def save(self, path: Path) -> None:

@@ -123,12 +123,11 @@ def write_sequence(path: Path, seq: Sequence) -> None:
 
 
 def write_calibration_records(path: Path, rec: CalibrationRecords) -> None:
-    with atomic_path(Path(path), ".h5") as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update({"format_version": FORMAT_VERSION, "glove_id": rec.glove_id, "adc_max": ADC_MAX})
-            f.create_dataset("taxel", data=rec.taxel.astype(np.int16))
-            f.create_dataset("force", data=rec.force.astype(np.float64))
-            f.create_dataset("adc", data=rec.adc.astype(np.uint16))
+    with atomic_path(Path(path), ".h5") as tmp, h5py.File(tmp, "w") as f:
+        f.attrs.update({"format_version": FORMAT_VERSION, "glove_id": rec.glove_id, "adc_max": ADC_MAX})
+        f.create_dataset("taxel", data=rec.taxel.astype(np.int16))
+        f.create_dataset("force", data=rec.force.astype(np.float64))
+        f.create_dataset("adc", data=rec.adc.astype(np.uint16))
 
 
 def write_manifest(root: Path, manifest: dict) -> None:

@@ -15,9 +15,9 @@ from torchrl.envs import Compose, TransformedEnv
 
 from ..data.dataset import TactiDexDataset
 from ..data.default import ensure_default_dataset
-from ..rewards.composer import RewardComposer
 from ..retarget.process import load_or_process
 from ..retarget.retarget import RetargetConfig
+from ..rewards.composer import RewardComposer
 from .demos import build_bank
 from .inspire import joint_names
 from .tracking_env import EnvConfig, HandObjectTrackingEnv

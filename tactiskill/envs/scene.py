@@ -162,10 +162,8 @@ def add_object(spec: mujoco.MjSpec, obj: ObjectSpec):
         body.add_geom(name=f"{name}_col{k}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mname,
                       contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY, group=3,
                       friction=[obj.friction, 0.005, 0.0001], rgba=[0.3, 0.6, 0.9, 0.4])
-    vis = spec.add_mesh(name=f"{name}_visual",
-                        uservert=np.asarray(prep.mesh.vertices, np.float32).ravel().tolist(),
-                        userface=np.asarray(prep.mesh.faces, np.int32).ravel().tolist())
-    del vis
+    spec.add_mesh(name=f"{name}_visual", uservert=np.asarray(prep.mesh.vertices, np.float32).ravel().tolist(),
+                  userface=np.asarray(prep.mesh.faces, np.int32).ravel().tolist())
     body.add_geom(name=f"{name}_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_visual",
                   contype=0, conaffinity=0, group=1, rgba=list(obj.rgba), mass=0.0)
     body.add_site(name=f"{name}_com", pos=prep.com.tolist(), size=[0.004, 0, 0], group=3)

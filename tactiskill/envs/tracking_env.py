@@ -179,7 +179,7 @@ class HandObjectTrackingEnv(EnvBase):
     # -- specs -------------------------------------------------------------------------------
     def _make_specs(self):
         n, h = self.num_worlds, self.num_hands
-        u = lambda *shape: Unbounded(shape=(n, *shape), dtype=torch.float32)  # noqa: E731
+        u = lambda *shape: Unbounded(shape=(n, *shape), dtype=torch.float32)
         self.observation_spec = Composite(
             {K.JOINT_POS: u(12 * h), K.JOINT_VEL: u(12 * h), K.WRIST_QUAT: u(4 * h), K.WRIST_LINVEL: u(3 * h),
              K.WRIST_ANGVEL: u(3 * h), K.WRIST_POS: u(3 * h), K.TIP_POS: u(h, 5, 3), K.BODY_POS: u(h, len(TRACKED_FRAMES), 3),
@@ -190,7 +190,7 @@ class HandObjectTrackingEnv(EnvBase):
              K.SUCCESS: Unbounded(shape=(n, 1), dtype=torch.bool),
              K.FAILURE_CAUSE: Unbounded(shape=(n,), dtype=torch.int64)},
             shape=(n,))
-        b = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool)  # noqa: E731
+        b = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool)
         self.full_done_spec = Composite({K.DONE: b(), K.TERMINATED: b(), K.TRUNCATED: b()}, shape=(n,))
         self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, 18 * h), dtype=torch.float32)
         self.reward_spec = Composite({K.REWARD: u(1), **{K.reward_key(t): u(1) for t in self.reward.active_terms}},
@@ -267,7 +267,7 @@ class HandObjectTrackingEnv(EnvBase):
             ctrl[:, self._finger_act[hi]] = q[:, hi]
             mpos[:, self._mocap[hi]] = wp[:, hi]
             mquat[:, self._mocap[hi]] = wq[:, hi]
-        for r, (w, d, t) in enumerate(zip(idx.tolist(), self.demo_idx[idx].tolist(), start.tolist())):
+        for r, (d, t) in enumerate(zip(self.demo_idx[idx].tolist(), start.tolist())):
             present = b.demo_objects[d]
             for k, name in enumerate(b.all_objects):
                 if name in present:
@@ -428,7 +428,7 @@ class HandObjectTrackingEnv(EnvBase):
             if on:
                 cause = torch.where(armed & cond & (cause == 0), torch.full_like(cause, code), cause)
         # the kinematic baseline's sanity check: implausible speeds mean the physics blew up
-        v = lambda key, h=self.num_hands: torch.linalg.norm(td[key].reshape(n, h, 3), dim=-1).max(-1).values  # noqa: E731
+        v = lambda key, h=self.num_hands: torch.linalg.norm(td[key].reshape(n, h, 3), dim=-1).max(-1).values
         wild = (v(K.WRIST_LINVEL) > c.max_linvel) | (v(K.WRIST_ANGVEL) > c.max_angvel) | \
                (v(K.OBJ_LINVEL) > c.max_linvel) | (v(K.OBJ_ANGVEL) > c.max_angvel)
         cause = torch.where(bad | wild, torch.full_like(cause, 6), cause)

@@ -101,9 +101,7 @@ def bps_basis(seed: int = 0) -> np.ndarray:
 
 def bps_code(mesh: trimesh.Trimesh, seed: int = 0) -> np.ndarray:
     """[128] float32 distances (m) from the fixed basis to the object's surface (object frame)."""
-    pts, _ = trimesh.sample.sample_surface_even(mesh, 2048, seed=seed) if hasattr(trimesh.sample, "sample_surface_even") else (None, None)
-    if pts is None or len(pts) < 256:
-        pts, _ = trimesh.sample.sample_surface(mesh, 2048, seed=seed)
+    pts, _ = trimesh.sample.sample_surface(mesh, 2048, seed=seed)
     basis = bps_basis(seed)
     d = np.linalg.norm(basis[:, None] - pts[None], axis=-1).min(1)
     return d.astype(np.float32)

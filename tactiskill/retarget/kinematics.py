@@ -58,10 +58,10 @@ class HandKinematics:
             w.append(TIP_WEIGHTS[name.split("_")[0]] if name.endswith("_tip") else 1.0)
         self.keypoint_weights = torch.tensor(w, dtype=dtype, device=device)
         self.tip_frames = [f"{f}_tip" for f in FINGERS]
-        self.samples = [(link, torch.tensor(pts, dtype=dtype, device=device)) for link, pts in SURFACE_SAMPLES.items()
-                        if (link if side == "right" else link) in self.chain.get_frame_names()]
+        self.samples = [(link, torch.tensor(pts, dtype=dtype, device=device)) for link, pts in SURFACE_SAMPLES.items()]
         if side == "left":  # link-local y mirrors on the left hand
-            self.samples = [(link, pts * torch.tensor([1.0, -1.0, 1.0], dtype=dtype, device=device)) for link, pts in self.samples]
+            mirror = torch.tensor([1.0, -1.0, 1.0], dtype=dtype, device=device)
+            self.samples = [(link, pts * mirror) for link, pts in self.samples]
         self.dtype, self.device = dtype, device
 
     def local(self, q: torch.Tensor, frames: list[str]) -> torch.Tensor:

@@ -27,8 +27,16 @@ from ..data.io import atomic_path
 from ..envs.objects import cache_dir
 from .geometry import bps_code, object_sdf
 from .kinematics import TIP_KEYPOINTS, hand_kinematics
-from .retarget import (HandSolution, RetargetConfig, _t, kinematic_retarget, object_frame, pad_distance,
-                       scaled_keypoints, tactile_refine)
+from .retarget import (
+    HandSolution,
+    RetargetConfig,
+    _t,
+    kinematic_retarget,
+    object_frame,
+    pad_distance,
+    scaled_keypoints,
+    tactile_refine,
+)
 
 log = logging.getLogger(__name__)
 PROCESS_VERSION = 1
@@ -94,9 +102,8 @@ class ProcessedDemo:
             for k in ("pos", "quat", "linvel", "angvel", "bps"):
                 arrays[f"object/{n}/{k}"] = getattr(o, k)
         arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-        with atomic_path(Path(path), ".npz") as tmp:
-            with open(tmp, "wb") as f:
-                np.savez(f, **arrays)
+        with atomic_path(Path(path), ".npz") as tmp, open(tmp, "wb") as f:
+            np.savez(f, **arrays)
 
     @classmethod
     def load(cls, path: Path) -> ProcessedDemo:

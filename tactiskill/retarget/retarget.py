@@ -167,7 +167,6 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     target = _t(keypoint_targets(scaled_keypoints(keypoints, wrist_pos, cfg.keypoint_scale)))
     o_pos, o_rot = _t(obj_pos), _t(G.to_matrix(obj_quat))
     w = kin.keypoint_weights.clone()
-    n = len(target)
     q1 = _t(stage1.q)
     r1 = _t(G.to_matrix(stage1.wrist_quat))
     p1 = _t(stage1.wrist_pos)
@@ -217,7 +216,8 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             follow = (act_i * ((tips - goal) ** 2).sum(-1)).sum(-1).mean() * cfg.anchor_weight
             phi = pad_distance(sdf, tips, o_pos[seg], o_rot[seg])
             stick = (act_i * (phi + cfg.pad_squeeze) ** 2).sum(-1).mean() * cfg.surface_weight * 100
-            smooth = cfg.smooth_q * 10 * ((q[1:] - q[:-1]) ** 2).sum(-1).mean() + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()
+            smooth = (cfg.smooth_q * 10 * ((q[1:] - q[:-1]) ** 2).sum(-1).mean()
+                      + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean())
             return fit + follow + stick + smooth
 
         _optimise(prm_i, prop_loss, cfg.refine_iters, cfg.lr)

@@ -39,7 +39,7 @@ def render_overlay(demo: ProcessedDemo, mesh_root: Path, path: Path, frames=None
         renderer.update_scene(data, cam)
         scn = renderer.scene
         for h in demo.hands.values():
-            for t, pt in enumerate(h.human_tips[k]):
+            for pt in h.human_tips[k]:
                 if scn.ngeom >= scn.maxgeom:
                     break
                 g = scn.geoms[scn.ngeom]

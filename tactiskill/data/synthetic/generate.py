@@ -23,8 +23,15 @@ import numpy as np
 from ... import geometry as G
 from .. import layout as L
 from ..calibration import CalibrationRecords
-from ..format import Annotations, HandStream, ObjectTrack, Sequence, write_calibration_records, write_manifest
-from ..format import write_sequence
+from ..format import (
+    Annotations,
+    HandStream,
+    ObjectTrack,
+    Sequence,
+    write_calibration_records,
+    write_manifest,
+    write_sequence,
+)
 from ..glove import GloveModel, press_protocol
 from . import tasks as T
 from .objects import CATALOG

@@ -201,7 +201,7 @@ def _plan_carry(rng, scale):
     opos = np.array([rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0])
     half_y = 0.11
     wrists, digits, fd = {}, {}, {}
-    segs_a, segs_b, pres = [], [], {}
+    pres = {}
     squeeze = rng.uniform(0.006, 0.01)
     for side in ("right", "left"):
         sgn = -1.0 if side == "right" else 1.0  # right hand on the -y face, palm toward +y
@@ -217,7 +217,7 @@ def _plan_carry(rng, scale):
     up = np.array([0.0, 0.0, rng.uniform(0.08, 0.12)])
     d = np.array([rng.uniform(-0.1, 0.1), 0.0, 0.0])
     segs = [Segment("approach", 0.8, wrist={s: pres[s] for s in wrists}, fingers={s: "open" for s in wrists}),
-            Segment("approach", 0.6, wrist={s: (wrists[s][0] - 0.01 * grasp_rotation("side", 0, s)[:, 0] * 0, wrists[s][1]) for s in wrists}),
+            Segment("approach", 0.6, wrist=dict(wrists)),
             Segment("grasp", 0.6),
             Segment("manipulate", 1.0, wrist={s: (wrists[s][0] + up, wrists[s][1]) for s in wrists}),
             Segment("manipulate", 1.2, wrist={s: (wrists[s][0] + up + d, wrists[s][1]) for s in wrists}),

@@ -210,9 +210,8 @@ def _add_pads(spec: mujoco.MjSpec, bodies, side: str):
         shape = _mirror_box(shape, ax) if isinstance(shape, T.Box) else _mirror_capsule(shape, ax)
         _add_shape(bodies[link], shape, site=True, name=f"pad_{pad}", grow=grow,
                    rgba=[0.2, 0.5, 1.0, 0.25], group=4)
-        sensor = spec.add_sensor(name=f"touch_{pad}", type=mujoco.mjtSensor.mjSENS_TOUCH,
-                                 objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"pad_{pad}")
-        del sensor
+        spec.add_sensor(name=f"touch_{pad}", type=mujoco.mjtSensor.mjSENS_TOUCH,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"pad_{pad}")
 
 
 def joint_names(side: str | None = None) -> list[str]:
