@@ -113,3 +113,28 @@ def test_generation_is_deterministic_and_resumes(tmp_path, synth_root):
         assert (root / f"sequences/{sid}.h5").stat().st_mtime_ns == st  # not redone
     with pytest.raises(ValueError, match="seed 3"):
         generate_synthetic(root, 5, seed=4, workers=1, quiet=True)
+
+
+def test_a_killed_generation_resumes_without_redoing_finished_sequences(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "tactiskill.data", "generate", str(root), "-n", "4", "--seed", "5", "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=os.environ.copy())
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((root / "sequences").glob("*.h5")):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = {p.name: p.stat().st_mtime_ns for p in (root / "sequences").glob("*.h5")}
+    assert done, "nothing was written before the kill"
+    stats = generate_synthetic(root, 4, seed=5, workers=1, quiet=True)
+    assert not list(root.rglob(".*.tmp"))  # a temporary left by the kill is cleaned up
+    assert stats["accepted"] == 4
+    for name, st in done.items():
+        assert (root / "sequences" / name).stat().st_mtime_ns == st
+    assert TactiDexDataset(root).validate() == 4

@@ -191,6 +191,8 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
     """Generate ``num_sequences`` accepted sequences into ``root``; returns the run statistics."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
+    for stale in root.rglob(".*.tmp"):  # left by a run killed mid-write; never a finished file
+        stale.unlink()
     static = write_static_files(root, seed)
     state_path = root / "generate_state.json"
     state = json.loads(state_path.read_text()) if state_path.exists() else {}
