@@ -2,10 +2,11 @@
 
     python benchmarks/env_throughput.py [--worlds 64 256 1024] [--steps 30] [--root <dataset>]
 
-Raw physics is a plain Python loop of ``mj_step(m, d, nstep=substeps)`` over copies of the env's own
-``MjData`` (same states and contacts) with the same controls; the pipeline is
+Raw physics is a plain single-threaded Python loop of ``mj_step(m, d, nstep=substeps)`` started from the
+pipeline's own initial states and fed the controls and wrist targets the pipeline applied; the pipeline is
 ``TransformedEnv.step`` (PD-replay actions, all observation transforms, every reward term) followed by
-``step_mdp``. Episodes that end are reset as in training (partial resets).
+``step_mdp``, from frame 0 with terminations off (``--steps`` stays below the demos' length), so both
+paths integrate the same trajectories; reset cost is not part of either figure.
 """
 
 from __future__ import annotations
@@ -20,38 +21,48 @@ import torch
 from tactiskill.envs.factory import compose_config, make_env
 
 
-def raw_physics(model, states, substeps: int, steps: int, ctrl: np.ndarray) -> float:
-    """Plain loop over copies of the env's own worlds (same contacts), same controls."""
+def _state(model, d):
+    out = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
+    mujoco.mj_getState(model, d, out, mujoco.mjtState.mjSTATE_INTEGRATION)
+    return out
+
+
+def raw_physics(model, states, controls, substeps: int) -> float:
+    """A plain single-threaded ``mj_step`` loop from the same initial states with the same recorded
+    controls and wrist targets (no observation, reward or reset work)."""
     datas = []
-    for src in states:
+    for s in states:
         d = mujoco.MjData(model)
-        mujoco.mj_copyData(d, model, src)
+        mujoco.mj_setState(model, d, s, mujoco.mjtState.mjSTATE_INTEGRATION)
         datas.append(d)
-    n = len(datas)
     t = time.perf_counter()
-    for _ in range(steps):
+    for ctrl, mpos, mquat in controls:
         for i, d in enumerate(datas):
             d.ctrl[:] = ctrl[i]
+            d.mocap_pos[:] = mpos[i]
+            d.mocap_quat[:] = mquat[i]
             mujoco.mj_step(model, d, nstep=substeps)
-    return n * steps / (time.perf_counter() - t)
+    return len(datas) * len(controls) / (time.perf_counter() - t)
 
 
-def pipeline(env, steps: int) -> float:
+def pipeline(env, steps: int):
+    """Full env steps/s; also returns the initial states and the per-step controls it applied."""
     base = env.base_env
     td = env.reset()
     for _ in range(3):
         td["action"] = base.base_action()
         td = env.step_mdp(env.step(td))
+    be = base.backend
+    states = [_state(base.mj_model, d) for d in be.datas]
+    controls = []
     t = time.perf_counter()
     for _ in range(steps):
         td["action"] = base.base_action()
         td = env.step(td)
-        done = td["next", "done"]
+        controls.append((be.ctrl.copy(), be.mocap_pos.copy(), be.mocap_quat.copy()))
         td = env.step_mdp(td)
-        if done.any():
-            td["_reset"] = done
-            td = env.reset(td)
-    return base.num_worlds * steps / (time.perf_counter() - t)
+    rate = base.num_worlds * steps / (time.perf_counter() - t)
+    return rate, states, controls
 
 
 def main() -> None:
@@ -64,15 +75,16 @@ def main() -> None:
     torch.set_num_threads(1)
     print(f"{'robot':<18}{'N':>6}{'pipeline env-steps/s':>22}{'raw physics steps/s':>21}{'ratio':>7}")
     for robot in ("inspire", "inspire_bimanual"):
-        ov = [f"robot={robot}", f"dataset.max_sequences={args.max_sequences}", "dataset.split=null"]
+        # no terminations and a start at frame 0, so that the raw loop replays exactly the same motion
+        ov = [f"robot={robot}", f"dataset.max_sequences={args.max_sequences}", "dataset.split=null",
+              "env.terminate_on_hand=false", "env.terminate_on_object=false", "env.missed_contact=false"]
         if args.root:
             ov.append(f"dataset.root={args.root}")
         cfg = compose_config(ov)
         for n in args.worlds:
-            env = make_env(cfg=cfg, num_envs=n)
-            fast = pipeline(env, args.steps)
-            ctrl = env.base_env.backend.ctrl.copy()
-            raw = raw_physics(env.mj_model, env.base_env.backend.datas, env.base_env.cfg.substeps, args.steps, ctrl)
+            env = make_env(cfg=cfg, num_envs=n, eval_mode=True)
+            fast, states, controls = pipeline(env, args.steps)
+            raw = raw_physics(env.mj_model, states, controls, env.base_env.cfg.substeps)
             env.base_env.backend.close()
             print(f"{robot:<18}{n:>6}{fast:>22.0f}{raw:>21.0f}{fast / raw:>7.2f}", flush=True)
 

@@ -110,6 +110,7 @@ class HandObjectTrackingEnv(EnvBase):
         self.env_steps = 0
         self.eval_mode = not self.cfg.rsi
         self._assign_objects()
+        self._object_table()
         self._rng = torch.Generator().manual_seed(seed)
         self._make_specs()
 
@@ -267,14 +268,7 @@ class HandObjectTrackingEnv(EnvBase):
             ctrl[:, self._finger_act[hi]] = q[:, hi]
             mpos[:, self._mocap[hi]] = wp[:, hi]
             mquat[:, self._mocap[hi]] = wq[:, hi]
-        for r, (d, t) in enumerate(zip(self.demo_idx[idx].tolist(), start.tolist())):
-            present = b.demo_objects[d]
-            for k, name in enumerate(b.all_objects):
-                if name in present:
-                    pos, quat = present[name]
-                    qpos[r, self._obj_q[name]] = np.concatenate([pos[t], quat[t]])
-                else:
-                    qpos[r, self._obj_q[name]] = np.concatenate([self._garage(k), [1.0, 0.0, 0.0, 0.0]])
+        qpos[:, self._obj_cols] = self._obj_qpos_table[self.demo_idx[idx].numpy(), start.numpy()]
         ov = self.ref("obj_linvel", 0, idx).numpy()  # object velocity of each hand's object
         for hi in range(self.num_hands):
             qvel[np.arange(len(idx)), self._w_obj_v[idx.numpy(), hi, :3].T] = ov[:, hi].T
@@ -329,12 +323,9 @@ class HandObjectTrackingEnv(EnvBase):
         wv = torch.stack([qvel[:, self._free_v[i][:3]] for i in range(h)], 1)
         ww_body = torch.stack([qvel[:, self._free_v[i][3:]] for i in range(h)], 1)
         ww = _rotate(wq, ww_body)
-        tracked = []
-        for i in range(h):
-            ids = self._tracked[i]
-            cols = [xpos[:, j] if j >= 0 else sites[:, -1 - j] for j in ids]
-            tracked.append(torch.stack(cols, 1))
-        body = torch.stack(tracked, 1)
+        is_body = torch.as_tensor(self._tracked >= 0)  # tracked frames are bodies, or sites (the tips)
+        body = torch.where(is_body[None, ..., None], xpos[:, np.maximum(self._tracked, 0)],
+                           sites[:, np.maximum(-1 - self._tracked, 0)])
         if self._prev_body is None or reset is not None:
             prev = body.clone() if self._prev_body is None else self._prev_body.clone()
             if reset is not None:
@@ -364,6 +355,22 @@ class HandObjectTrackingEnv(EnvBase):
             K.F_SIM: f_sim.reshape(n, -1), K.TIP_FORCE: tip_force,
             K.DEMO_INDEX: self.demo_idx.clone(), K.FRAME: self.frame.clone(),
         }, batch_size=[n])
+
+    def _object_table(self) -> None:
+        """Free-joint qpos of every scene object for every (demo, frame): the demo's own objects follow
+        their trajectories, the others rest in the garage. Makes partial resets one gather."""
+        b = self.bank
+        self._obj_cols = np.concatenate([self._obj_q[n] for n in b.all_objects])
+        table = np.zeros((b.num_demos, b.max_len, len(self._obj_cols)))
+        for d in range(b.num_demos):
+            for k, name in enumerate(b.all_objects):
+                cols = slice(7 * k, 7 * k + 7)
+                if name in b.demo_objects[d]:
+                    pos, quat = b.demo_objects[d][name]
+                    table[d, :, cols] = np.concatenate([pos, quat], 1)[: b.max_len]
+                else:
+                    table[d, :, cols] = np.r_[self._garage(k), 1.0, 0.0, 0.0, 0.0]
+        self._obj_qpos_table = table
 
     def _assign_objects(self) -> None:
         """Per world and hand: the body id and free-joint dof indices of the object it tracks."""
