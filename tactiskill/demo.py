@@ -1,8 +1,8 @@
 """A short batched-physics demo: N worlds, each hand reaches over an object, closes and lifts.
 
 It exercises the whole foundation (hand model, scene builder, bounded wrist servo, batched backend,
-touch pads) and writes ``demo_forces.png`` (per-finger touch force of world 0) and, when rendering
-is available, ``demo_frames.png`` into the run directory.
+touch pads) and writes ``demo_forces.png`` (per-finger fingertip touch force of world 0) into the run
+directory.
 """
 
 from __future__ import annotations
@@ -38,17 +38,19 @@ def run_demo(cfg, run_dir: Path) -> dict:
     model = _scene(hands, cfg.robot.actuation, float(cfg.demo.object_mass))
     backend = MujocoBackend(model, n, substeps=2)
     rng = np.random.default_rng(int(cfg.seed))
+    qpos = backend.qpos.copy()
     for s in hands:  # each world starts its object at a slightly different place
         adr = model.joint(f"can_{s}_free").qposadr[0]
-        qpos = backend.qpos.copy()
         qpos[:, adr:adr + 2] += rng.uniform(-0.01, 0.01, size=(n, 2))
-        backend.reset(np.arange(n), qpos=qpos)
+    backend.reset(np.arange(n), qpos=qpos)
     names = [model.actuator(i).name for i in range(model.nu)]
     finger_act = [i for i, a in enumerate(names) if "wrist" not in a]
     rng_lo, rng_hi = model.actuator_ctrlrange[finger_act].T
     steps = int(cfg.demo.seconds * 60)
-    forces, heights = [], []
-    start = {s: backend.mocap_pos[:, model.body(f"{HAND_PREFIX[s]}wrist_target").mocapid[0]].copy() for s in hands}
+    forces = []
+    mocap = {s: model.body(f"{HAND_PREFIX[s]}wrist_target").mocapid[0] for s in hands}
+    start = {s: backend.mocap_pos[:, mocap[s]].copy() for s in hands}
+    tips = [model.sensor(f"{HAND_PREFIX[hands[0]]}touch_{f}_tip").adr[0] for f in FINGERS]
     thumb_yaw = [i for i, a in enumerate(names) if a.endswith("thumb_proximal_yaw_joint") or a.endswith("thumb_rotation")]
     t0 = time.perf_counter()
     for k in range(steps):
@@ -59,17 +61,13 @@ def run_demo(cfg, run_dir: Path) -> dict:
         ctrl[:, thumb_yaw] = model.actuator_ctrlrange[thumb_yaw, 1]
         mpos = backend.mocap_pos.copy()
         for s in hands:
-            mid = model.body(f"{HAND_PREFIX[s]}wrist_target").mocapid[0]
-            z = start[s][:, 2] - 0.065 * min(t, 1.0) + 0.06 * np.clip(t - 2.0, 0.0, 1.0)
-            mpos[:, mid, 2] = z
+            mpos[:, mocap[s], 2] = start[s][:, 2] - 0.065 * min(t, 1.0) + 0.06 * np.clip(t - 2.0, 0.0, 1.0)
         bad = backend.step(ctrl, mocap_pos=mpos)
         if bad.any():
             log.warning("worlds %s blew up: %s", np.flatnonzero(bad), [backend.bad_reason[i] for i in np.flatnonzero(bad)])
-        tips = [model.sensor(f"{HAND_PREFIX[hands[0]]}touch_{f}_tip").adr[0] for f in FINGERS]
         forces.append(backend.sensordata[0, tips].copy())
-        heights.append([backend.xpos[:, model.body(f"can_{s}").id, 2].copy() for s in hands])
     dt = time.perf_counter() - t0
-    lifted = {s: float(np.mean(heights[-1][j] > 0.0301 + 0.03)) for j, s in enumerate(hands)}
+    lifted = {s: float(np.mean(backend.xpos[:, model.body(f"can_{s}").id, 2] > 0.0301 + 0.03)) for s in hands}
     summary = {"worlds": n, "env_steps_per_s": n * steps / dt, "lifted_fraction": lifted,
                "peak_tip_force_N": dict(zip(FINGERS, np.max(forces, axis=0).round(2).tolist()))}
     log.info("demo: %d worlds x %d steps at %.0f env-steps/s; lifted fraction %s; peak tip forces (N) %s",

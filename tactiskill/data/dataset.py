@@ -87,7 +87,11 @@ class TactiDexDataset:
 
     def aligned(self, key: int | str, rate: float = CONTROL_RATE_HZ, method: str = "piezo",
                 tau: float = 0.3) -> AlignedSequence:
-        seq = self[key]
+        return self.align_sequence(self[key], rate, method, tau)
+
+    def align_sequence(self, seq: Sequence, rate: float = CONTROL_RATE_HZ, method: str = "piezo",
+                       tau: float = 0.3) -> AlignedSequence:
+        """:func:`~.align.align` with this dataset's fitted glove calibrations."""
         cals = {h.calibration_id: self.calibration(h.calibration_id, method) for h in seq.hands.values()}
         return align(seq, cals, rate, tau)
 

@@ -47,7 +47,7 @@ class DemoBank:
     obj_angvel: torch.Tensor
     bps: torch.Tensor  # [D, H, 128]
     obj_names: list[list[str]]  # [D][H]
-    all_objects: list[str]  # every object any demo uses, per demo the full set of names
+    all_objects: list[str]  # every object any demo of the bank uses (sorted)
     demo_objects: list[dict]  # [D] name -> (pos [T, 3], quat [T, 4]) of every object in the demo
     obj_mass: dict
     obj_mesh: dict  # name -> absolute mesh path
@@ -59,6 +59,10 @@ class DemoBank:
     @property
     def max_len(self) -> int:
         return int(self.length.max())
+
+    def at(self, name: str, demo: torch.Tensor, frame: torch.Tensor, offset: int = 0) -> torch.Tensor:
+        """Field ``name`` of each demo at frame + offset, clamped to that demo's last frame, [M, H, ...]."""
+        return getattr(self, name)[demo, torch.minimum(frame + offset, self.length[demo] - 1)]
 
 
 def _pad(x: np.ndarray, t: int) -> np.ndarray:

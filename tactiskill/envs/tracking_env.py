@@ -35,6 +35,8 @@ from .scene import HAND_PREFIX, SceneConfig, WristServo, build_scene
 FINGER_PADS = {f: (f"{f}_tip", f"{f}_middle", f"{f}_proximal") for f in FINGERS}
 DISTAL = {"thumb": "thumb_distal", **{f: f"{f}_intermediate" for f in FINGERS[1:]}}
 TIP_THRESH = (0.04, 0.045, 0.05, 0.06, 0.06)  # thumb, index, middle, ring, pinky (m, at s = 0.7)
+_L1 = [TRACKED_FRAMES.index(f) for f in LEVEL1]
+_L2 = [TRACKED_FRAMES.index(f) for f in LEVEL2]
 FAILURE_CAUSES = ("none", "tip", "joints", "object_pos", "object_rot", "missed_contact", "physics")
 
 
@@ -162,12 +164,14 @@ class HandObjectTrackingEnv(EnvBase):
                     self._tracked[hi, b] = m.body(p + name).id
                 except KeyError:  # tips are sites; their body index is replaced by the site below
                     self._tracked[hi, b] = -1 - m.site(p + name).id
+        self._tracked_is_body = torch.as_tensor(self._tracked >= 0)[None, ..., None]  # else a site (the tips)
         self._obj_q = {n: m.joint(f"{n}_free").qposadr[0] + np.arange(7) for n in self.bank.all_objects}
         self._obj_v = {n: m.joint(f"{n}_free").dofadr[0] + np.arange(6) for n in self.bank.all_objects}
         self._obj_body = {n: m.body(n).id for n in self.bank.all_objects}
         lo = np.array([m.joint(f"{HAND_PREFIX[self.sides[0]]}{n}").range[0] for n in self.finger_joints])
         hi_ = np.array([m.joint(f"{HAND_PREFIX[self.sides[0]]}{n}").range[1] for n in self.finger_joints])
         self.q_lower, self.q_upper = torch.tensor(lo, dtype=torch.float32), torch.tensor(hi_, dtype=torch.float32)
+        self._tip_threshold = torch.tensor(cfg.tip_threshold, dtype=torch.float32)
         self._lead = (cfg.wrist.kv_pos / cfg.wrist.kp_pos, cfg.wrist.kv_rot / cfg.wrist.kp_rot)
         # which finger each of the 12 joints belongs to, and which joints flex (all but the thumb yaw)
         self._joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in self.finger_joints])
@@ -201,9 +205,7 @@ class HandObjectTrackingEnv(EnvBase):
     def ref(self, name: str, offset: int = 0, idx=None):
         """Reference field at frame + offset (clamped to the demo's last frame), [M, H, ...]."""
         idx = slice(None) if idx is None else idx
-        d = self.demo_idx[idx]
-        t = torch.minimum(self.frame[idx] + offset, self.bank.length[d] - 1)
-        return getattr(self.bank, name)[d, t]
+        return self.bank.at(name, self.demo_idx[idx], self.frame[idx], offset)
 
     def base_action(self, grip: float | None = None) -> torch.Tensor:
         """The PD-replay base command: reference finger targets of the next frame, zero wrist offset.
@@ -323,8 +325,7 @@ class HandObjectTrackingEnv(EnvBase):
         wv = torch.stack([qvel[:, self._free_v[i][:3]] for i in range(h)], 1)
         ww_body = torch.stack([qvel[:, self._free_v[i][3:]] for i in range(h)], 1)
         ww = _rotate(wq, ww_body)
-        is_body = torch.as_tensor(self._tracked >= 0)  # tracked frames are bodies, or sites (the tips)
-        body = torch.where(is_body[None, ..., None], xpos[:, np.maximum(self._tracked, 0)],
+        body = torch.where(self._tracked_is_body, xpos[:, np.maximum(self._tracked, 0)],
                            sites[:, np.maximum(-1 - self._tracked, 0)])
         if self._prev_body is None or reset is not None:
             prev = body.clone() if self._prev_body is None else self._prev_body.clone()
@@ -414,11 +415,9 @@ class HandObjectTrackingEnv(EnvBase):
         cause = torch.zeros(n, dtype=torch.long)
         tip_err = torch.linalg.norm(ctx["tip_pos"] - ctx["ref_tip_pos"], dim=-1)  # [n, h, 5]
         body_err = torch.linalg.norm(ctx["body_pos"] - ctx["ref_body_pos"], dim=-1)
-        l1 = [TRACKED_FRAMES.index(f) for f in LEVEL1]
-        l2 = [TRACKED_FRAMES.index(f) for f in LEVEL2]
-        hand_fail = (tip_err > torch.tensor(c.tip_threshold) * s).any(-1).any(-1)
-        joint_fail = (body_err[..., l1].mean(-1) > c.level1_threshold * s).any(-1) | \
-                     (body_err[..., l2].mean(-1) > c.level2_threshold * s).any(-1)
+        hand_fail = (tip_err > self._tip_threshold * s).any(-1).any(-1)
+        joint_fail = (body_err[..., _L1].mean(-1) > c.level1_threshold * s).any(-1) | \
+                     (body_err[..., _L2].mean(-1) > c.level2_threshold * s).any(-1)
         s3 = (self.curriculum_scale() ** 3) / 0.343
         obj_err = torch.linalg.norm(ctx["obj_pos"] - ctx["ref_obj_pos"], dim=-1).max(-1).values
         rot_err = torch.rad2deg(quat_angle(ctx["obj_quat"], ctx["ref_obj_quat"])).max(-1).values

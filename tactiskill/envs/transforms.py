@@ -74,9 +74,7 @@ class _BankFeature(_Feature):
         self.h = len(bank.sides)
 
     def ref(self, td, name, offset=0):
-        d = td[K.DEMO_INDEX]
-        t = torch.minimum(td[K.FRAME] + offset, self.bank.length[d] - 1)
-        return getattr(self.bank, name)[d, t]
+        return self.bank.at(name, td[K.DEMO_INDEX], td[K.FRAME], offset)
 
 
 class TactileTargets(_BankFeature):

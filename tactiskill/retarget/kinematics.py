@@ -63,16 +63,14 @@ class HandKinematics:
             mirror = torch.tensor([1.0, -1.0, 1.0], dtype=dtype, device=device)
             self.samples = [(link, pts * mirror) for link, pts in self.samples]
         self.dtype, self.device = dtype, device
-
-    def local(self, q: torch.Tensor, frames: list[str]) -> torch.Tensor:
-        """Frame origins in the base frame, [B, len(frames), 3]."""
-        fk = self.chain.forward_kinematics(q, frame_indices=self.chain.get_frame_indices(*frames))
-        return torch.stack([fk[f].get_matrix()[:, :3, 3] for f in frames], 1)
+        self._frames = list(dict.fromkeys([*(KEYPOINT_FRAMES[k] for k in self.keypoints), *self.tip_frames,
+                                           *(s for s, _ in self.samples)]))
+        self._frame_indices = self.chain.get_frame_indices(*self._frames)
 
     def local_all(self, q: torch.Tensor) -> dict:
-        frames = list({*(KEYPOINT_FRAMES[k] for k in self.keypoints), *self.tip_frames, *(s for s, _ in self.samples)})
-        fk = self.chain.forward_kinematics(q, frame_indices=self.chain.get_frame_indices(*frames))
-        return {f: fk[f].get_matrix() for f in frames}
+        """Transforms (base frame) of every frame the points need, {name: [B, 4, 4]}."""
+        fk = self.chain.forward_kinematics(q, frame_indices=self._frame_indices)
+        return {f: fk[f].get_matrix() for f in self._frames}
 
     def world_points(self, q, wrist_pos, wrist_rot):
         """Keypoint-mapped frames [B, K, 3], tips [B, 5, 3] and surface samples [B, S, 3] in world."""

@@ -23,6 +23,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from .. import geometry as G
 from ..data.dataset import TactiDexDataset
+from ..data.format import Sequence
 from ..data.io import atomic_path
 from ..envs.objects import cache_dir
 from .geometry import bps_code, object_sdf
@@ -131,11 +132,11 @@ def velocities(pos: np.ndarray, quat: np.ndarray, dt: float):
     return lin, gaussian_filter1d(ang, SMOOTH_SIGMA, axis=0, mode="nearest")
 
 
-def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig) -> str:
+def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequence | None = None) -> str:
+    """SHA-256 over the sequence file, its gloves' calibration files, its meshes, the config and version."""
     h = hashlib.sha256()
-    entry = ds.entry(seq_id)
-    h.update((ds.root / entry["file"]).read_bytes())
-    seq = ds[seq_id]
+    h.update((ds.root / ds.entry(seq_id)["file"]).read_bytes())
+    seq = seq if seq is not None else ds[seq_id]
     for hand in seq.hands.values():
         h.update((ds.root / ds.manifest["calibrations"][hand.calibration_id]).read_bytes())
     for name in seq.objects:
@@ -152,13 +153,14 @@ def cache_path(key: str) -> Path:
 def load_or_process(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None = None) -> tuple[ProcessedDemo, bool]:
     """Returns (demo, from_cache)."""
     cfg = cfg or RetargetConfig()
-    path = cache_path(cache_key(ds, seq_id, cfg))
+    seq = ds[seq_id]
+    path = cache_path(cache_key(ds, seq_id, cfg, seq))
     if path.is_file():
         try:
             return ProcessedDemo.load(path), True
         except Exception:  # a damaged entry is recomputed (and atomically replaced)
             log.warning("cache entry %s unreadable; recomputing", path)
-    demo = process_sequence(ds, seq_id, cfg)
+    demo = process_sequence(ds, seq_id, cfg, seq)
     demo.save(path)
     return demo, False
 
@@ -176,10 +178,11 @@ def _hand_quality(sol: HandSolution, human_tips, active, sdf, o_pos, o_rot, kin,
             "max_penetration_mm": 1000 * pen, "contact_consistency": consistency}
 
 
-def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None = None) -> ProcessedDemo:
+def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None = None,
+                     seq: Sequence | None = None) -> ProcessedDemo:
     cfg = cfg or RetargetConfig()
-    seq = ds[seq_id]
-    al = ds.aligned(seq_id, tau=cfg.force_threshold)
+    seq = seq if seq is not None else ds[seq_id]
+    al = ds.align_sequence(seq, tau=cfg.force_threshold)
     dt = 1.0 / al.rate_hz
     objects = {}
     sdfs = {}

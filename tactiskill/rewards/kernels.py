@@ -55,8 +55,11 @@ def fingertip(ctx, k: float, finger: str):
     return _hsum(torch.exp(-k * torch.linalg.norm(ctx["tip_pos"][:, :, f] - ctx["ref_tip_pos"][:, :, f], dim=-1)))
 
 
-def _level(ctx, names, k):
-    idx = [TRACKED_FRAMES.index(n) for n in names]
+_LEVEL_INDEX = {"level1": [TRACKED_FRAMES.index(n) for n in LEVEL1], "level2": [TRACKED_FRAMES.index(n) for n in LEVEL2]}
+
+
+def _level(ctx, level, k):
+    idx = _LEVEL_INDEX[level]
     err = torch.linalg.norm(ctx["body_pos"][:, :, idx] - ctx["ref_body_pos"][:, :, idx], dim=-1).mean(-1)
     return _hsum(torch.exp(-k * err))
 
@@ -64,13 +67,13 @@ def _level(ctx, names, k):
 @register("joints_level1")
 def joints_level1(ctx, k: float):
     """exp(-k·mean error of the level-1 bodies: index/middle proximal, thumb intermediate)."""
-    return _level(ctx, LEVEL1, k)
+    return _level(ctx, "level1", k)
 
 
 @register("joints_level2")
 def joints_level2(ctx, k: float):
     """exp(-k·mean error of the remaining (level-2) tracked bodies, tips excluded)."""
-    return _level(ctx, LEVEL2, k)
+    return _level(ctx, "level2", k)
 
 
 @register("wrist_linvel")

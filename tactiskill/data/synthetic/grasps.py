@@ -138,7 +138,7 @@ def try_grasp(obj: CatalogObject, grasp: Grasp, side: str, scale: float, f_des: 
     n_grasp = int((0.5 + GRASP_S) * 120)
     rel = _relative_motion(rec, side, obj.name, n_grasp)
     lifted = z[-1] - z[0] > 0.06
-    contacts = int(np.sum(np.array(rec.taxel_force[side])[-1].reshape(-1)[:60].reshape(5, 12).sum(1) > 0.2))
+    contacts = int(np.sum(sim.finger_force(side) > 0.2))  # digits pressing at the end of the hold
     ok = lifted and rel < MAX_SLIP and contacts >= 2
     return ok, rel + (0 if lifted else 1.0), rel
 
