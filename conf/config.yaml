@@ -5,10 +5,15 @@ defaults:
   - env: default
   - obs: default
   - reward: full
+  - algo: residual
+  - base: replay
+  - logger: wandb
+  - experiment: quickstart
   - _self_
 
 seed: 0
-task: demo            # demo: short batched-physics demo (training lands with the training issue)
+task: train           # train: PPO + final evaluation (the quickstart) | demo: a short batched-physics demo
+resume: null          # a run directory to continue from its last checkpoint (its saved config is used)
 
 demo:
   num_worlds: 16

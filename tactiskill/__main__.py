@@ -1,27 +1,65 @@
-"""``python -m tactiskill``: the Hydra entry point (config in ``conf/``)."""
+"""``python -m tactiskill``: the Hydra entry point (config in ``conf/``).
+
+task=train (default): train (PPO, residual over the configured base, or stage 1 with algo=imitator),
+export the policy, evaluate it and its base on ``experiment.eval_splits``. ``resume=<run dir>``
+continues that run from its last checkpoint with its saved config. task=demo: a physics demo.
+"""
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from .data.io import atomic_write_text
+
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
-TASKS = ("demo",)
+TASKS = ("train", "demo")
+log = logging.getLogger("tactiskill")
+
+
+def _resume_config(run_dir: Path) -> DictConfig:
+    saved = run_dir / "config.yaml"
+    if not saved.is_file():
+        raise FileNotFoundError(f"resume: {saved} does not exist (is {run_dir} a tactiskill run directory?)")
+    cfg = OmegaConf.load(saved)
+    cfg.resume = str(run_dir)
+    return cfg
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
     if cfg.task not in TASKS:
         raise ValueError(f"unknown task={cfg.task!r}; choose one of {TASKS}")
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    if cfg.get("resume"):
+        run_dir = Path(cfg.resume)
+        cfg = _resume_config(run_dir)
+    else:
+        run_dir = Path(HydraConfig.get().runtime.output_dir)
+        atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     if cfg.task == "demo":
         from .demo import run_demo
 
         run_demo(cfg, run_dir)
+        return
+    from .evaluate import evaluate_run
+    from .train import train
+
+    out = train(cfg, run_dir)
+    res = evaluate_run(cfg, run_dir)
+    logger = out["logger"]
+    for method in ("policy", "base"):
+        for split, m in res[method].items():
+            logger.log({f"final/{method}/{split}/{k}": v for k, v in m.items()}, out["frames"])
+    frames = res["visuals"].get("frames")
+    if frames is not None:
+        logger.video("eval/rollout", frames, out["frames"])
+    logger.close()
+    print(f"run directory: {run_dir}")
+    print((run_dir / "eval" / "summary.md").read_text())
 
 
 if __name__ == "__main__":

@@ -46,6 +46,11 @@ PRIVILEGED = "privileged"  # [49 H]
 OBSERVATION = "observation"
 CRITIC_OBSERVATION = "critic_observation"
 
+# policy outputs
+BASE_ACTION = "base_action"  # [18 H] the frozen base's env command
+RESIDUAL = "residual"  # [12 H or 18 H] the learned residual (sampled in training)
+STATE_VALUE = "state_value"
+
 PRIVILEGED_KEYS = (WRIST_POS, OBJ_POS, OBJ_QUAT, OBJ_LINVEL, OBJ_ANGVEL, OBJ_COM, OBJ_WEIGHT, F_SIM, TIP_FORCE,
                    JOINT_VEL, PRIVILEGED, CRITIC_OBSERVATION)
 """Keys an actor (or a deployed policy) must never read."""

@@ -26,3 +26,4 @@ finger_segments: [tip, middle, proximal]
 num_threads: null
 max_linvel: 20.0             # m/s, faster wrists/objects end the episode as a physics failure
 max_angvel: 200.0            # rad/s
+hand_only: false             # stage 1 (algo=imitator): objects parked, hand tracking only

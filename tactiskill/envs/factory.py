@@ -65,17 +65,20 @@ def load_demos(cfg: DictConfig, split: str | None = None):
 
 
 def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None = None, split: str | None = None,
-             eval_mode: bool = False, seed: int | None = None) -> TransformedEnv:
-    """Build the transformed env from the composed config (``overrides`` are Hydra override strings)."""
+             eval_mode: bool = False, seed: int | None = None, per_demo: bool = False) -> TransformedEnv:
+    """Build the transformed env from the composed config (``overrides`` are Hydra override strings).
+
+    ``eval_mode``: every episode starts at frame 0 (no RSI); ``per_demo``: one world per sequence."""
     cfg = cfg if cfg is not None else compose_config(overrides)
     ds, demos = load_demos(cfg, split)
     sides = tuple(cfg.robot.hands)
     bank = build_bank(demos, sides, joint_names(), mesh_root=ds.root)
     reward = RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True))
     ecfg = env_config(cfg)
-    if eval_mode:
+    if eval_mode:  # frame 0; missed contact is a training-shaping rule, not an evaluation failure
         ecfg.rsi = False
-    n = int(num_envs or cfg.env.num_envs)
+        ecfg.missed_contact = False
+    n = bank.num_demos if per_demo else int(num_envs or cfg.env.num_envs)
     base = HandObjectTrackingEnv(bank, n, reward, ecfg, seed=int(cfg.seed if seed is None else seed),
                                  num_threads=cfg.env.get("num_threads"))
     obs = cfg.obs

@@ -60,6 +60,8 @@ class MujocoBackend:
         self.site_xpos = np.zeros((n, m.nsite, 3))
         self.sensordata = np.zeros((n, m.nsensordata))
         self.actuator_force = np.zeros((n, m.nu))
+        # per-world external body wrenches kept across resets (e.g. parked objects floated against gravity)
+        self.xfrc = np.zeros((n, m.nbody, 6))
         self.bad = np.zeros(n, dtype=bool)
         self.bad_reason = [""] * n
         # optional per-body net contact force (world frame), e.g. the fingertip links
@@ -163,6 +165,7 @@ class MujocoBackend:
         for r, i in enumerate(idx):
             d = self.datas[i]
             mujoco.mj_resetData(m, d)
+            d.xfrc_applied[:] = self.xfrc[i]
             if qpos is not None:
                 d.qpos[:] = qpos[r]
             if qvel is not None:
@@ -180,6 +183,12 @@ class MujocoBackend:
             mujoco.mj_forward(m, d)
             self.bad[i] = False
             self._gather(i, d, 0)
+
+    def set_xfrc(self, xfrc: np.ndarray) -> None:
+        """Per-world persistent ``xfrc_applied`` [n, nbody, 6] (re-applied after every reset)."""
+        self.xfrc[:] = xfrc
+        for i, d in enumerate(self.datas):
+            d.xfrc_applied[:] = xfrc[i]
 
     def close(self) -> None:
         if self._pool is not None:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -68,6 +67,7 @@ class EnvConfig:
     garage: tuple = (3.0, 0.0, 0.0)
     max_linvel: float = 20.0  # m/s; faster wrists or objects end the episode as a physics failure
     max_angvel: float = 200.0  # rad/s
+    hand_only: bool = False  # stage 1: every object stays parked; hand tracking only
     wrist: WristServo = field(default_factory=WristServo)
 
 
@@ -122,8 +122,6 @@ class HandObjectTrackingEnv(EnvBase):
         objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=self._garage(k))
                 for k, n in enumerate(bank.all_objects)]
         spec = build_scene(SceneConfig(hands=self.sides, actuation="independent", objects=objs, wrist=cfg.wrist))
-        spec.worldbody.add_geom(name="garage", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.2 * len(objs) + 0.3, 0.3, 0.01],
-                                pos=[cfg.garage[0] + 0.2 * len(objs) / 2, cfg.garage[1], cfg.garage[2] - 0.01])
         m = self.mj_model = spec.compile()
         self.joint_names = [m.joint(i).name for i in range(m.njnt)]
         jn = [n for n in self.joint_names if n.startswith(HAND_PREFIX[self.sides[0]]) and "wrist" not in n]
@@ -178,8 +176,11 @@ class HandObjectTrackingEnv(EnvBase):
         self._flex_mask = torch.tensor([0.0 if "yaw" in n else 1.0 for n in self.finger_joints])
 
     def _garage(self, k):
+        """Parking spot of object k: far from the hands and from each other, in the air. A parked object
+        floats (an external force cancels its weight, see ``_assign_objects``), so it makes no contacts
+        and costs the solver nothing."""
         g = self.cfg.garage
-        return (g[0] + 0.2 * k, g[1], g[2] + 0.05)
+        return (g[0] + 0.6 * k, g[1], g[2] + 1.0)
 
     # -- specs -------------------------------------------------------------------------------
     def _make_specs(self):
@@ -208,22 +209,16 @@ class HandObjectTrackingEnv(EnvBase):
         return self.bank.at(name, self.demo_idx[idx], self.frame[idx], offset)
 
     def base_action(self, grip: float | None = None) -> torch.Tensor:
-        """The PD-replay base command: reference finger targets of the next frame, zero wrist offset.
-
-        ``grip`` (rad per N, default ``cfg.replay_grip``) closes each finger's flexion joints in
-        proportion to the human force F_human of the next frame, so that a replayed grasp squeezes
-        instead of only touching (0 gives the pure kinematic replay)."""
-        q = self.ref("q", 1)
+        """The PD-replay base command of every world (see :func:`replay_command`)."""
         grip = self.cfg.replay_grip if grip is None else grip
-        if grip:
-            f = self.ref("f_human", 1)  # [n, h, 5]
-            q = q + grip * f[..., self._joint_finger] * self._flex_mask
-        a = 2.0 * (q - self.q_lower) / (self.q_upper - self.q_lower) - 1.0
-        out = torch.zeros(self.num_worlds, self.num_hands, 18)
-        out[..., :12] = a.clamp(-1, 1)
-        return out.reshape(self.num_worlds, -1)
+        return replay_command(self.ref("q", 1), self.ref("f_human", 1), self.q_lower, self.q_upper, grip,
+                              self._joint_finger, self._flex_mask)
 
     # -- TorchRL API -------------------------------------------------------------------------
+    def close(self, *, raise_if_closed: bool = True):
+        self.backend.close()
+        super().close(raise_if_closed=raise_if_closed)
+
     def _set_seed(self, seed):
         self._rng.manual_seed(int(seed) if seed is not None else 0)
 
@@ -254,7 +249,7 @@ class HandObjectTrackingEnv(EnvBase):
         self.frame[idx] = start
         self.steps[idx] = 0
         self.missed[idx] = 0
-        qpos = np.tile(m.qpos0, (len(idx), 1))
+        qpos = self.reference_qpos(idx)
         qvel = np.zeros((len(idx), m.nv))
         ctrl = np.zeros((len(idx), m.nu))
         mpos = self.backend.mocap_pos[idx.numpy()].copy()
@@ -263,18 +258,29 @@ class HandObjectTrackingEnv(EnvBase):
         wv, ww = self.ref("wrist_linvel", 0, idx).numpy(), self.ref("wrist_angvel", 0, idx).numpy()
         q, dq = self.ref("q", 0, idx).numpy(), self.ref("dq", 0, idx).numpy()
         for hi in range(self.num_hands):
-            qpos[:, self._free_q[hi]] = np.concatenate([wp[:, hi], wq[:, hi]], 1)
             qvel[:, self._free_v[hi]] = np.concatenate([wv[:, hi], _world_to_body(wq[:, hi], ww[:, hi])], 1)
-            qpos[:, self._finger_q[hi]] = q[:, hi]
             qvel[:, self._finger_v[hi]] = dq[:, hi]
             ctrl[:, self._finger_act[hi]] = q[:, hi]
             mpos[:, self._mocap[hi]] = wp[:, hi]
             mquat[:, self._mocap[hi]] = wq[:, hi]
-        qpos[:, self._obj_cols] = self._obj_qpos_table[self.demo_idx[idx].numpy(), start.numpy()]
         ov = self.ref("obj_linvel", 0, idx).numpy()  # object velocity of each hand's object
-        for hi in range(self.num_hands):
+        for hi in range(self.num_hands if not self.cfg.hand_only else 0):
             qvel[np.arange(len(idx)), self._w_obj_v[idx.numpy(), hi, :3].T] = ov[:, hi].T
         self.backend.reset(idx.numpy(), qpos=qpos, qvel=qvel, ctrl=ctrl, mocap_pos=mpos, mocap_quat=mquat)
+
+    def reference_qpos(self, idx: torch.Tensor | None = None) -> np.ndarray:
+        """qpos of the reference at each world's current frame: hands on the retargeted wrist pose and
+        joints, objects on their demo trajectories (or parked). Used for resets and reference renders."""
+        idx = torch.arange(self.num_worlds) if idx is None else idx
+        qpos = np.tile(self.mj_model.qpos0, (len(idx), 1))
+        wp, wq = self.ref("wrist_pos", 0, idx).numpy(), self.ref("wrist_quat", 0, idx).numpy()
+        q = self.ref("q", 0, idx).numpy()
+        for hi in range(self.num_hands):
+            qpos[:, self._free_q[hi]] = np.concatenate([wp[:, hi], wq[:, hi]], 1)
+            qpos[:, self._finger_q[hi]] = q[:, hi]
+        frame = torch.minimum(self.frame[idx], self.bank.length[self.demo_idx[idx]] - 1)
+        qpos[:, self._obj_cols] = self._obj_qpos_table[self.demo_idx[idx].numpy(), frame.numpy()]
+        return qpos
 
     def _step(self, tensordict):
         cfg, n, h = self.cfg, self.num_worlds, self.num_hands
@@ -366,7 +372,7 @@ class HandObjectTrackingEnv(EnvBase):
         for d in range(b.num_demos):
             for k, name in enumerate(b.all_objects):
                 cols = slice(7 * k, 7 * k + 7)
-                if name in b.demo_objects[d]:
+                if name in b.demo_objects[d] and not self.cfg.hand_only:
                     pos, quat = b.demo_objects[d][name]
                     table[d, :, cols] = np.concatenate([pos, quat], 1)[: b.max_len]
                 else:
@@ -380,6 +386,15 @@ class HandObjectTrackingEnv(EnvBase):
         self._w_obj_v = np.array([[self._obj_v[n] for n in row] for row in names])  # [N, H, 6]
         self._w_obj_mass = torch.tensor(self.mj_model.body_mass[self._w_obj_body] * 9.81, dtype=torch.float32)
         self._w_obj_ipos = torch.tensor(self.mj_model.body_ipos[self._w_obj_body], dtype=torch.float32)
+        m = self.mj_model
+        xfrc = np.zeros((self.num_worlds, m.nbody, 6))
+        g = -m.opt.gravity[2]
+        for w, d in enumerate(self.demo_idx.tolist()):
+            for name in self.bank.all_objects:
+                if self.cfg.hand_only or name not in self.bank.demo_objects[d]:
+                    b = self._obj_body[name]
+                    xfrc[w, b, 2] = m.body_mass[b] * g
+        self.backend.set_xfrc(xfrc)
 
     def _reward_context(self, td: TensorDict) -> TensorDict:
         n, h = self.num_worlds, self.num_hands
@@ -439,6 +454,17 @@ class HandObjectTrackingEnv(EnvBase):
                (v(K.OBJ_LINVEL) > c.max_linvel) | (v(K.OBJ_ANGVEL) > c.max_angvel)
         cause = torch.where(bad | wild, torch.full_like(cause, 6), cause)
         return cause
+
+
+def replay_command(q_next, f_next, q_lower, q_upper, grip, joint_finger, flex_mask) -> torch.Tensor:
+    """PD replay: finger targets = the reference joints of the next frame (normalised to [-1, 1] over
+    the joint limits), wrist offset 0. ``grip`` (rad per N) closes each finger's flexion joints in
+    proportion to the human force of the next frame, so that a replayed grasp squeezes instead of only
+    touching (0 gives the pure kinematic replay). q_next [..., H, 12], f_next [..., H, 5] -> [..., 18 H]."""
+    q = q_next + grip * f_next[..., joint_finger] * flex_mask if grip else q_next
+    a = (2.0 * (q - q_lower) / (q_upper - q_lower) - 1.0).clamp(-1, 1)
+    out = torch.cat([a, a.new_zeros(*a.shape[:-1], 6)], -1)
+    return out.flatten(-2)
 
 
 def _rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:

@@ -1,0 +1,28 @@
+# Stage 2 (default): PPO on a residual over a frozen base (paper §4.2), sized for a 2-core CPU.
+# The paper's sizes are algo=ppo_paper; stage 1 is algo=imitator.
+name: residual
+stage: residual            # residual (over base=...) | imitator (stage 1: no base, hand-only tracking)
+frames_per_batch: 2048     # frames per iteration = env.num_envs x horizon (horizon = 32 at 64 worlds)
+minibatch: 512
+epochs: 5
+lr: 3.0e-4
+lr_schedule: adaptive      # adaptive (KL target, as the kinematic baseline) | linear | constant
+kl_target: 0.008
+gamma: 0.99
+lmbda: 0.95
+clip_epsilon: 0.2
+clip_value: true
+critic_coef: 1.0
+entropy_coef: 0.0
+max_grad_norm: 1.0         # clipped separately for actor and critic
+reward_scale: 0.1          # rewards x this before GAE (values stay O(10))
+actor_cells: [512, 256, 128]
+critic_cells: [512, 256, 128]
+residual:
+  finger_scale: 1.0        # action units (joint range / 2) per residual unit (the baseline uses 2)
+  wrist: false             # also learn a wrist residual (6 per hand)
+  wrist_scale: 1.0
+  log_std_init: -1.6       # initial residual std 0.2 (x finger_scale)
+  init_gain: 0.01          # last actor layer: the policy starts as its base
+collector:
+  workers: 1               # > 1: a TorchRL MultiSyncCollector over that many env processes

@@ -1,0 +1,4 @@
+# A frozen stage-1 policy: base=imitator base.checkpoint=<stage-1 run dir or its policy.pt>
+kind: imitator
+grip: 0.0
+checkpoint: ???

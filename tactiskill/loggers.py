@@ -1,0 +1,70 @@
+"""Experiment loggers: TorchRL's W&B logger (offline by default) and/or its CSV logger, behind one
+``log(dict, step)`` call. The W&B run id is kept so a resumed run continues the same logged run.
+
+View an offline run with ``wandb sync <run>/wandb/offline-run-*`` (or a local W&B server); the CSV
+files are ``<run>/logs/csv/scalars/<name>.csv`` (one ``step,value`` row per log).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+BACKENDS = ("wandb", "csv")
+
+
+class RunLogger:
+    def __init__(self, cfg: DictConfig, run_dir: Path, run_id: str | None = None):
+        lc = cfg.logger
+        unknown = [b for b in lc.backends if b not in BACKENDS]
+        if unknown:
+            raise KeyError(f"logger.backends: unknown {unknown}; choose from {BACKENDS}")
+        self.loggers = []
+        self.run_id = run_id
+        logs = run_dir / "logs"
+        if "csv" in lc.backends:
+            from torchrl.record.loggers.csv import CSVLogger
+
+            self.loggers.append(CSVLogger(exp_name="csv", log_dir=str(logs)))
+        if "wandb" in lc.backends:
+            from torchrl.record.loggers.wandb import WandbLogger
+
+            logs.mkdir(parents=True, exist_ok=True)
+            name = f"{cfg.experiment.name}-{cfg.reward.name}-{cfg.robot.name}-s{cfg.seed}"
+            wb = WandbLogger(exp_name=name, offline=bool(lc.offline), save_dir=str(logs), project=lc.project,
+                             id=run_id, log_env_packages=False, group=lc.get("group"))
+            self.run_id = wb.experiment.id
+            self.loggers.append(wb)
+        if not self.run_id:
+            self.run_id = run_dir.name
+        self.csv_dir = logs / "csv" / "scalars"
+
+    def hparams(self, cfg: DictConfig) -> None:
+        flat = OmegaConf.to_container(cfg, resolve=True)
+        for lg in self.loggers:
+            try:
+                lg.log_hparams(flat)
+            except Exception as e:  # CSV logger writes text; never fail a run on hparams
+                log.debug("log_hparams failed on %s: %s", type(lg).__name__, e)
+
+    def log(self, values: dict[str, float], step: int) -> None:
+        for lg in self.loggers:
+            for k, v in values.items():
+                lg.log_scalar(k, float(v), step=int(step))
+
+    def video(self, name: str, frames, step: int) -> None:
+        import torch
+
+        vid = torch.as_tensor(frames).permute(0, 3, 1, 2)[None]  # [1, T, C, H, W] uint8
+        for lg in self.loggers:
+            if type(lg).__name__ == "WandbLogger":
+                lg.log_video(name, vid, step=int(step))
+
+    def close(self) -> None:
+        for lg in self.loggers:
+            exp = getattr(lg, "experiment", None)
+            if hasattr(exp, "finish"):
+                exp.finish()

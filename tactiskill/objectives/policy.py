@@ -1,0 +1,179 @@
+"""Policies: a frozen base command plus a learned, scaled residual (paper §4.2, ManipTrans §2b-2c).
+
+    base_action  = base(td)                                  # replay | imitator | zero (stage 1)
+    residual     ~ N(mu(norm(observation) ++ base_action), sigma)   # state-independent sigma
+    action       = [clip(base_fingers + s_f * residual_fingers, -1, 1),
+                    base_wrist + s_w * residual_wrist]        # wrist part only with residual.wrist
+
+The actor reads only ``observation`` (never a privileged key) and the base action; the critic reads
+``critic_observation``. Both are MLPs [512, 256, 128] with ELU (paper appendix). The residual head
+starts near zero (last layer gain ``init_gain``) so the composite policy starts as its base.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn.distributions import AddStateIndependentNormalScale
+from torch import nn
+from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, ValueOperator
+
+from .. import keys as K
+from ..envs.tracking_env import HandObjectTrackingEnv, replay_command
+from .normalizer import RunningNorm
+
+BASE_KINDS = ("replay", "imitator", "zero")
+
+
+def mlp(in_dim: int, out_dim: int, cells, init_gain: float | None = None) -> nn.Module:
+    net = MLP(in_features=in_dim, out_features=out_dim, num_cells=list(cells), activation_class=nn.ELU)
+    for m in net.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.orthogonal_(m.weight, gain=2 ** 0.5)
+            nn.init.zeros_(m.bias)
+    last = [m for m in net.modules() if isinstance(m, nn.Linear)][-1]
+    if init_gain is not None:
+        nn.init.orthogonal_(last.weight, gain=init_gain)
+    return net
+
+
+class ReplayBase(nn.Module):
+    """PD replay of the retargeted reference (fingers = reference joints of the next frame, wrist 0),
+    computed from the ``demo_index`` and ``frame`` keys alone, so it runs in any process."""
+
+    def __init__(self, env: HandObjectTrackingEnv, grip: float = 0.0):
+        super().__init__()
+        b = env.bank
+        self.q, self.f, self.length = b.q, b.f_human, b.length  # plain attributes: not in the state dict
+        self.lower, self.upper, self.grip = env.q_lower, env.q_upper, float(grip)
+        self.joint_finger, self.flex_mask = env._joint_finger, env._flex_mask
+
+    def forward(self, demo_index: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
+        nxt = torch.minimum(frame + 1, self.length[demo_index] - 1)
+        return replay_command(self.q[demo_index, nxt], self.f[demo_index, nxt], self.lower, self.upper, self.grip,
+                              self.joint_finger, self.flex_mask)
+
+
+class ZeroBase(nn.Module):
+    """Stage 1: no base; the residual is the whole command (mid-range fingers, reference wrist)."""
+
+    def __init__(self, action_dim: int):
+        super().__init__()
+        self.action_dim = action_dim
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return observation.new_zeros(*observation.shape[:-1], self.action_dim)
+
+
+class ResidualNet(nn.Module):
+    def __init__(self, obs_dim: int, base_dim: int, out_dim: int, cells, init_gain: float):
+        super().__init__()
+        self.norm = RunningNorm(obs_dim)
+        self.net = mlp(obs_dim + base_dim, out_dim, cells, init_gain)
+
+    def forward(self, observation: torch.Tensor, base_action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([self.norm(observation), base_action], -1))
+
+
+class ComposeAction(nn.Module):
+    """action = base (+) scaled residual; residual dims are 12 (fingers) or 18 (+ wrist) per hand."""
+
+    def __init__(self, num_hands: int, finger_scale: float, wrist_scale: float, wrist: bool):
+        super().__init__()
+        self.h, self.fs, self.ws, self.wrist = num_hands, float(finger_scale), float(wrist_scale), bool(wrist)
+
+    def forward(self, base_action: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+        lead = base_action.shape[:-1]
+        base = base_action.reshape(*lead, self.h, 18)
+        res = residual.reshape(*lead, self.h, 18 if self.wrist else 12)
+        fingers = (base[..., :12] + self.fs * res[..., :12]).clamp(-1.0, 1.0)
+        wrist = base[..., 12:] + self.ws * res[..., 12:] if self.wrist else base[..., 12:]
+        return torch.cat([fingers, wrist.clamp(-1.0, 1.0)], -1).reshape(*lead, self.h * 18)
+
+
+class ImitatorBase(nn.Module):
+    """A frozen stage-1 policy as the base: its deterministic command, compose(0, mu(obs, 0))."""
+
+    def __init__(self, net: ResidualNet, compose: ComposeAction):
+        super().__init__()
+        self.net, self.compose = net.eval().requires_grad_(False), compose
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        zero = observation.new_zeros(*observation.shape[:-1], 18 * self.compose.h)
+        return self.compose(zero, self.net(observation, zero))
+
+
+class CriticNet(nn.Module):
+    def __init__(self, obs_dim: int, cells):
+        super().__init__()
+        self.norm = RunningNorm(obs_dim)
+        self.net = mlp(obs_dim, 1, cells, init_gain=1.0)
+
+    def forward(self, critic_observation: torch.Tensor) -> torch.Tensor:
+        return self.net(self.norm(critic_observation))
+
+
+def residual_dim(num_hands: int, wrist: bool) -> int:
+    return num_hands * (18 if wrist else 12)
+
+
+def make_base(kind: str, env: HandObjectTrackingEnv, grip: float = 0.0, imitator: dict | None = None
+              ) -> TensorDictModule:
+    """The frozen base as a TensorDict module writing ``base_action``; ``imitator`` is a stage-1 export."""
+    h = env.num_hands
+    if kind == "replay":
+        return TensorDictModule(ReplayBase(env, grip), in_keys=[K.DEMO_INDEX, K.FRAME], out_keys=[K.BASE_ACTION])
+    if kind == "zero":
+        return TensorDictModule(ZeroBase(18 * h), in_keys=[K.OBSERVATION], out_keys=[K.BASE_ACTION])
+    if kind == "imitator":
+        if imitator is None:
+            raise ValueError("base=imitator needs base.checkpoint (a stage-1 run directory or its policy.pt)")
+        if imitator["num_hands"] != h:
+            raise ValueError(f"base.checkpoint: the imitator drives {imitator['num_hands']} hand(s), the robot has {h}")
+        net, compose = exported_actor_net(imitator)
+        return TensorDictModule(ImitatorBase(net, compose), in_keys=[K.OBSERVATION], out_keys=[K.BASE_ACTION])
+    raise KeyError(f"base: unknown kind {kind!r}; choose one of {BASE_KINDS}")
+
+
+def actor_from_export(export: dict) -> ProbabilisticActor:
+    """Rebuild an exported actor (network, normaliser statistics and residual std)."""
+    r, h = export["residual"], int(export["num_hands"])
+    actor = make_actor(int(export["obs_dim"]), h, export["cells"], r["wrist"], r["log_std_init"], r["init_gain"])
+    actor.load_state_dict(export["actor"])
+    return actor
+
+
+def residual_net(actor: ProbabilisticActor) -> ResidualNet:
+    return actor.module[0][0].module  # ProbabilisticActor -> head -> TensorDictModule(ResidualNet)
+
+
+def exported_actor_net(export: dict) -> tuple[ResidualNet, ComposeAction]:
+    """The residual network (with its normaliser) and the action composition of an export."""
+    r, h = export["residual"], int(export["num_hands"])
+    return residual_net(actor_from_export(export)), ComposeAction(h, r["finger_scale"], r["wrist_scale"], r["wrist"])
+
+
+def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: float, init_gain: float
+               ) -> ProbabilisticActor:
+    r = residual_dim(num_hands, wrist)
+    net = ResidualNet(obs_dim, 18 * num_hands, r, cells, init_gain)
+    head = TensorDictSequential(
+        TensorDictModule(net, in_keys=[K.OBSERVATION, K.BASE_ACTION], out_keys=["loc_raw"]),
+        TensorDictModule(AddStateIndependentNormalScale(r, init_value=log_std_init), in_keys=["loc_raw"],
+                         out_keys=["loc", "scale"]))
+    return ProbabilisticActor(head, in_keys=["loc", "scale"], out_keys=[K.RESIDUAL], distribution_class=IndependentNormal,
+                              return_log_prob=True)
+
+
+def make_critic(critic_dim: int, cells) -> ValueOperator:
+    return ValueOperator(CriticNet(critic_dim, cells), in_keys=[K.CRITIC_OBSERVATION])
+
+
+def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction) -> TensorDictSequential:
+    """The collector's policy: base -> residual actor -> composed env action."""
+    return TensorDictSequential(base, actor, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],
+                                                              out_keys=[K.ACTION]))
+
+
+def normalizers(*modules: nn.Module) -> list[RunningNorm]:
+    return [m for mod in modules for m in mod.modules() if isinstance(m, RunningNorm)]

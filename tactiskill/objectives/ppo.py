@@ -1,0 +1,98 @@
+"""PPO pieces: the clipped loss, GAE, the optimiser, a learning-rate schedule and one update.
+
+Defaults follow the paper's table (lr 3e-4, gamma 0.99, lambda 0.95, 5 epochs) and the kinematic
+baseline's PPO (clip 0.2, clipped value loss, no entropy bonus, gradient norm 1.0, KL-adaptive lr with
+target 0.008). Rewards are multiplied by ``reward_scale`` before GAE (values stay O(10)); actor and
+critic gradients are clipped separately so the critic's larger gradients never throttle the actor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from .. import keys as K
+
+SCHEDULES = ("adaptive", "linear", "constant")
+
+
+def make_loss(actor, critic, algo) -> tuple[ClipPPOLoss, GAE]:
+    loss = ClipPPOLoss(actor, critic, clip_epsilon=float(algo.clip_epsilon), entropy_bonus=float(algo.entropy_coef) > 0,
+                       entropy_coeff=float(algo.entropy_coef) or None, critic_coeff=float(algo.critic_coef),
+                       loss_critic_type="l2", normalize_advantage=True,
+                       clip_value=float(algo.clip_epsilon) if algo.clip_value else None)
+    gae = GAE(gamma=float(algo.gamma), lmbda=float(algo.lmbda), value_network=critic, average_gae=False)
+    return loss, gae
+
+
+class LRSchedule:
+    """``adaptive``: lr /= 1.5 when KL > 2 * target, *= 1.5 when KL < target / 2 (clamped to
+    [1e-6, 1e-2]); ``linear``: lr0 -> 0 over the run; ``constant``."""
+
+    def __init__(self, optim: torch.optim.Optimizer, kind: str, lr: float, kl_target: float = 0.008):
+        if kind not in SCHEDULES:
+            raise KeyError(f"algo.lr_schedule: unknown {kind!r}; choose one of {SCHEDULES}")
+        self.optim, self.kind, self.lr0, self.kl_target = optim, kind, float(lr), float(kl_target)
+        self.lr = float(lr)
+
+    def step(self, kl: float, progress: float) -> float:
+        if self.kind == "adaptive" and math.isfinite(kl):
+            if kl > 2.0 * self.kl_target:
+                self.lr = max(self.lr / 1.5, 1e-6)
+            elif kl < 0.5 * self.kl_target:
+                self.lr = min(self.lr * 1.5, 1e-2)
+        elif self.kind == "linear":
+            self.lr = self.lr0 * max(1.0 - progress, 0.0)
+        for g in self.optim.param_groups:
+            g["lr"] = self.lr
+        return self.lr
+
+    def state_dict(self) -> dict:
+        return {"lr": self.lr}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.lr = float(state["lr"])
+        for g in self.optim.param_groups:
+            g["lr"] = self.lr
+
+
+def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
+           generator: torch.Generator) -> dict[str, float]:
+    """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches."""
+    batch = batch.clone(False)
+    batch.set(("next", K.REWARD), batch.get(("next", K.REWARD)) * float(algo.reward_scale))
+    with torch.no_grad():
+        gae(batch)
+    flat = batch.reshape(-1)
+    n, mb = flat.shape[0], int(algo.minibatch)
+    if mb > n:
+        raise ValueError(f"algo.minibatch={mb} is larger than the batch of {n} frames (algo.frames_per_batch)")
+    actor_params = list(loss.actor_network_params.flatten_keys().values(True, True))
+    critic_params = list(loss.critic_network_params.flatten_keys().values(True, True))
+    sums: dict[str, float] = {}
+    count = 0
+    for _ in range(int(algo.epochs)):
+        perm = torch.randperm(n, generator=generator)
+        for i in range(0, n - mb + 1, mb):
+            out = loss(flat[perm[i: i + mb]])
+            total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+            optim.zero_grad(set_to_none=True)
+            total.backward()
+            gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm))
+            gn_c = torch.nn.utils.clip_grad_norm_(critic_params, float(algo.max_grad_norm))
+            optim.step()
+            vals = {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
+                    "kl_approx": out.get("kl_approx", torch.tensor(float("nan"))),
+                    "clip_fraction": out.get("clip_fraction", torch.tensor(float("nan"))),
+                    "grad_norm_actor": gn_a, "grad_norm_critic": gn_c}
+            for k, v in vals.items():
+                sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
+            count += 1
+    stats = {k: v / max(count, 1) for k, v in sums.items()}
+    stats["advantage_std"] = float(batch.get("advantage").std())
+    stats["value_target_mean"] = float(batch.get("value_target").mean())
+    return stats

@@ -1,0 +1,202 @@
+"""Training: asymmetric PPO of a residual over a frozen base (or the stage-1 imitator), top to bottom.
+
+build env -> build base, actor, critic -> loss, GAE, optimiser -> (resume) -> collect / update loop
+(log every reward term, episode outcomes, throughput; checkpoint atomically) -> export -> evaluate.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.envs import EnvCreator, ExplorationType
+from tqdm import tqdm
+
+from . import checkpoint as C
+from . import keys as K
+from .envs.factory import make_env
+from .envs.tracking_env import FAILURE_CAUSES
+from .loggers import RunLogger
+from .objectives.policy import ComposeAction, make_actor, make_base, make_critic, make_policy, normalizers
+from .objectives.ppo import LRSchedule, make_loss, update
+
+log = logging.getLogger(__name__)
+STAGES = ("residual", "imitator")
+
+
+def base_kind(cfg: DictConfig) -> str:
+    return "zero" if cfg.algo.stage == "imitator" else str(cfg.base.kind)
+
+
+def load_imitator(cfg: DictConfig) -> dict | None:
+    if base_kind(cfg) != "imitator":
+        return None
+    return C.load_export(cfg.base.checkpoint)
+
+
+def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None):
+    """(policy, actor, compose) for ``env``'s base env; ``actor`` reuses trained weights."""
+    algo, be = cfg.algo, env.base_env
+    r = algo.residual
+    obs_dim = env.observation_spec[K.OBSERVATION].shape[-1]
+    if actor is None:
+        actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain)
+    compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist)
+    base = make_base(base_kind(cfg), be, float(cfg.base.grip), imitator)
+    return make_policy(base, actor, compose), actor, compose
+
+
+def export_dict(cfg: DictConfig, env, actor) -> dict:
+    be = env.base_env
+    return {"format": C.EXPORT_FORMAT, "stage": str(cfg.algo.stage), "base": base_kind(cfg),
+            "base_grip": float(cfg.base.grip), "base_checkpoint": cfg.base.get("checkpoint"),
+            "num_hands": be.num_hands, "sides": list(be.sides), "obs_dim": env.observation_spec[K.OBSERVATION].shape[-1],
+            "obs": OmegaConf.to_container(cfg.obs, resolve=True), "cells": list(cfg.algo.actor_cells),
+            "residual": OmegaConf.to_container(cfg.algo.residual, resolve=True),
+            "actor": actor.state_dict(),
+            "config": OmegaConf.to_container(cfg, resolve=True)}
+
+
+def _collector(cfg: DictConfig, env, policy, frames_per_batch: int):
+    workers = int(cfg.algo.collector.workers)
+    if workers <= 1:
+        return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
+                         exploration_type=ExplorationType.RANDOM)
+    n = int(cfg.env.num_envs)
+    if n % workers:
+        raise ValueError(f"env.num_envs={n} must be divisible by algo.collector.workers={workers}")
+    make = EnvCreator(lambda: make_env(cfg=cfg, num_envs=n // workers, seed=int(cfg.seed)))
+    return MultiSyncCollector([make] * workers, policy, frames_per_batch=frames_per_batch, total_frames=-1,
+                              exploration_type=ExplorationType.RANDOM)
+
+
+def batch_stats(data, terms: list[str]) -> dict[str, float]:
+    nxt = data["next"]
+    out = {"reward/total": float(nxt[K.REWARD].mean())}
+    for t in terms:
+        out[f"reward/{t}"] = float(nxt[K.reward_key(t)].mean())
+    done = nxt[K.DONE].reshape(-1)
+    n_done = int(done.sum())
+    out["episode/count"] = n_done
+    if n_done:
+        out["episode/success_rate"] = float((nxt[K.SUCCESS].reshape(-1) & done).sum()) / n_done
+        cause = nxt[K.FAILURE_CAUSE].reshape(-1)[done]
+        for code, name in enumerate(FAILURE_CAUSES[1:], start=1):
+            out[f"episode/fail_{name}"] = float((cause == code).sum()) / n_done
+    out["episode/frame_mean"] = float(nxt[K.FRAME].float().mean())
+    return out
+
+
+def train(cfg: DictConfig, run_dir: Path) -> dict:
+    if cfg.algo.stage not in STAGES:
+        raise KeyError(f"algo.stage: unknown {cfg.algo.stage!r}; choose one of {STAGES}")
+    run_dir = Path(run_dir)
+    ckpt_path = run_dir / C.CHECKPOINT
+    state = C.load(ckpt_path) if (cfg.get("resume") and ckpt_path.is_file()) else None
+    seed = int(cfg.seed)
+    # one torch thread while collecting (the physics thread pool owns the cores; small tensor ops with
+    # several OpenMP threads spin against it and run ~4x slower), all of them for the update
+    collect_threads, update_threads = 1, torch.get_num_threads()
+    torch.set_num_threads(collect_threads)
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    random.seed(seed)
+
+    # env, modules, loss
+    env = make_env(cfg=cfg, seed=seed)
+    policy, actor, _ = build_policy(cfg, env, load_imitator(cfg))
+    critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], cfg.algo.critic_cells)
+    loss, gae = make_loss(actor, critic, cfg.algo)
+    optim = torch.optim.Adam(loss.parameters(), lr=float(cfg.algo.lr))
+    sched = LRSchedule(optim, str(cfg.algo.lr_schedule), float(cfg.algo.lr), float(cfg.algo.kl_target))
+    norms = normalizers(actor, critic)
+    gen = torch.Generator().manual_seed(seed)
+    frames, it, elapsed = 0, 0, 0.0
+    if state is not None:
+        actor.load_state_dict(state["actor"])
+        critic.load_state_dict(state["critic"])
+        optim.load_state_dict(state["optim"])
+        sched.load_state_dict(state["sched"])
+        C.set_rng_state(state["rng"])
+        gen.set_state(state["update_rng"])
+        env.base_env._rng.set_state(state["env_rng"])
+        env.base_env.env_steps = int(state["env_steps"])
+        frames, it, elapsed = int(state["frames"]), int(state["iteration"]), float(state["elapsed"])
+        log.info("resumed %s at iteration %d (%d frames)", run_dir, it, frames)
+    logger = RunLogger(cfg, run_dir, run_id=state["run_id"] if state else None)
+    if state is None:
+        logger.hparams(cfg)
+
+    n = int(env.batch_size[0])
+    fpb = int(cfg.algo.frames_per_batch)
+    if fpb % n:
+        raise ValueError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
+    total = int(cfg.experiment.total_frames)
+    terms = env.base_env.reward.active_terms
+    log.info("reward terms:\n%s", env.base_env.reward.table())
+    collector = _collector(cfg, env, policy, fpb)
+
+    def save_checkpoint():
+        C.save(ckpt_path, {"actor": actor.state_dict(), "critic": critic.state_dict(), "optim": optim.state_dict(),
+                           "sched": sched.state_dict(), "rng": C.rng_state(), "update_rng": gen.get_state(),
+                           "env_rng": env.base_env._rng.get_state(), "env_steps": env.base_env.env_steps,
+                           "frames": frames, "iteration": it, "elapsed": elapsed, "run_id": logger.run_id,
+                           "config": OmegaConf.to_container(cfg, resolve=True)})
+
+    bar = tqdm(total=total, initial=min(frames, total), unit="frame", dynamic_ncols=True, mininterval=2.0,
+               desc=f"{cfg.algo.stage}:{cfg.reward.name}")
+    t_last = time.perf_counter()
+    stats: dict[str, float] = {}
+    for data in collector if frames < total else ():
+        t_collect = time.perf_counter() - t_last
+        for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
+            nm.update(data[key])
+        t0 = time.perf_counter()
+        torch.set_num_threads(update_threads)
+        train_stats = update(data, loss, gae, optim, cfg.algo, gen)
+        torch.set_num_threads(collect_threads)
+        t_update = time.perf_counter() - t0
+        collector.update_policy_weights_()
+        frames += data.numel()
+        it += 1
+        lr = sched.step(train_stats["kl_approx"], frames / max(total, 1))
+        dt = time.perf_counter() - t_last
+        elapsed += dt
+        stats = batch_stats(data, terms)
+        stats.update({f"train/{k}": v for k, v in train_stats.items()})
+        stats.update({"train/lr": lr, "train/curriculum": env.base_env.curriculum_scale(),
+                      "train/residual_std": float(data["scale"].mean()),
+                      "perf/fps": data.numel() / dt, "perf/collect_fps": data.numel() / max(t_collect, 1e-9),
+                      "perf/update_s": t_update, "perf/iteration": it})
+        if not all(math.isfinite(v) for k, v in train_stats.items() if k not in ("kl_approx", "clip_fraction")):
+            raise FloatingPointError(f"training diverged at iteration {it}: {train_stats}")
+        logger.log(stats, frames)
+        bar.update(data.numel())
+        bar.set_postfix(fps=f"{stats['perf/fps']:.0f}", R=f"{stats['reward/total']:.2f}",
+                        succ=f"{stats.get('episode/success_rate', float('nan')):.2f}")
+        every = int(cfg.experiment.eval_every)
+        if every and it % every == 0:
+            from .evaluate import evaluate_policy
+
+            res = evaluate_policy(cfg, actor, splits=[cfg.experiment.eval_splits[0]], with_base=False)
+            logger.log({f"eval/{k}": v for k, v in res["policy"][cfg.experiment.eval_splits[0]].items()}, frames)
+        if it % int(cfg.experiment.checkpoint_every) == 0 or frames >= total:
+            save_checkpoint()
+        if frames >= total:
+            break
+        t_last = time.perf_counter()
+    bar.close()
+    collector.shutdown()
+    save_checkpoint()
+    C.save(run_dir / C.EXPORT, export_dict(cfg, env, actor))
+    env.close()
+    log.info("trained %d frames in %.0f s (%.0f frames/s); checkpoint %s, policy %s", frames, elapsed,
+             frames / max(elapsed, 1e-9), ckpt_path, run_dir / C.EXPORT)
+    return {"frames": frames, "iterations": it, "elapsed_s": elapsed, "logger": logger, "last": stats}
