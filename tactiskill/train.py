@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import math
 import random
+import sys
 import time
 from pathlib import Path
 
@@ -150,18 +151,26 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                            "frames": frames, "iteration": it, "elapsed": elapsed, "run_id": logger.run_id,
                            "config": OmegaConf.to_container(cfg, resolve=True)})
 
-    bar = tqdm(total=total, initial=min(frames, total), unit="frame", dynamic_ncols=True, mininterval=2.0,
+    bar = tqdm(total=total, initial=min(frames, total), unit="frame", dynamic_ncols=True,
+               mininterval=2.0 if sys.stderr.isatty() else 30.0,
                desc=f"{cfg.algo.stage}:{cfg.reward.name}")
+    if state is None:  # normaliser statistics from one batch of the initial policy, before any update
+        for data in collector:
+            for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
+                nm.update(data[key])
+            break
+        collector.update_policy_weights_()
     t_last = time.perf_counter()
     stats: dict[str, float] = {}
     for data in collector if frames < total else ():
         t_collect = time.perf_counter() - t_last
-        for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
-            nm.update(data[key])
         t0 = time.perf_counter()
         torch.set_num_threads(update_threads)
         train_stats = update(data, loss, gae, optim, cfg.algo, gen)
         torch.set_num_threads(collect_threads)
+        # statistics move after the update: the batch's log-probs were computed with the old ones
+        for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
+            nm.update(data[key])
         t_update = time.perf_counter() - t0
         collector.update_policy_weights_()
         frames += data.numel()

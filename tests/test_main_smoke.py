@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_main_demo_runs_and_writes_outputs(tmp_path, robot):
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "tactiskill", f"robot={robot}", "demo.num_worlds=2", "demo.seconds=0.5",
+        [sys.executable, "-m", "tactiskill", "task=demo", f"robot={robot}", "demo.num_worlds=2", "demo.seconds=0.5",
          f"hydra.run.dir={out}"],
         cwd=ROOT, capture_output=True, text=True, timeout=300,
     )

@@ -1,15 +1,17 @@
+# @package _global_
 # Stage 1: the kinematic imitation base policy. Hand-only tracking (objects parked, object terminations
 # off, reward=imitation) across many sequences; the policy outputs the whole command (18 per hand).
 defaults:
-  - residual
+  - /algo/residual@algo
   - override /reward: imitation
   - override /env: hand_only
   - _self_
-name: imitator
-stage: imitator
-residual:
-  finger_scale: 1.0
-  wrist: true
-  wrist_scale: 1.0
-  log_std_init: -1.0
-  init_gain: 0.01
+algo:
+  name: imitator
+  stage: imitator
+  residual:
+    finger_scale: 1.0
+    wrist: true
+    wrist_scale: 1.0
+    log_std_init: -1.0
+    init_gain: 0.01

@@ -7,7 +7,7 @@ minibatch: 512
 epochs: 5
 lr: 3.0e-4
 lr_schedule: adaptive      # adaptive (KL target, as the kinematic baseline) | linear | constant
-kl_target: 0.008
+kl_target: 0.01
 gamma: 0.99
 lmbda: 0.95
 clip_epsilon: 0.2

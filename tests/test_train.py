@@ -1,0 +1,113 @@
+"""Training end to end as a user runs it (tiny budgets, subprocesses): single and bimanual, every
+reward term logged, kill -9 and resume, the exported policy."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from tactiskill import checkpoint as C
+from tactiskill import keys as K
+from tactiskill.envs.factory import compose_config
+from tactiskill.objectives.policy import actor_from_export
+from tactiskill.rewards.composer import RewardComposer
+
+ROOT = Path(__file__).resolve().parents[1]
+CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "+dataset.retarget.penetration_iters=10"]
+TINY = ["experiment=smoke", "env.num_envs=8", "algo.frames_per_batch=128", "algo.minibatch=64", "algo.epochs=2",
+        "dataset.split=train", "dataset.max_sequences=2", "experiment.eval_splits=[eval]", *CHEAP]
+
+
+def _run(args, timeout=600, **kw):
+    return subprocess.run([sys.executable, "-m", "tactiskill", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=timeout, env={**os.environ, "WANDB_SILENT": "true"}, **kw)
+
+
+def _csv(run: Path, name: str) -> list[tuple[int, float]]:
+    path = run / "logs" / "csv" / "scalars" / f"{name}.csv"
+    return [(int(a), float(b)) for a, b in (line.split(",") for line in path.read_text().split())]
+
+
+@pytest.mark.parametrize("robot", ["inspire", "inspire_bimanual"])
+def test_main_trains_evaluates_and_logs_every_term(tmp_path, synth_root, robot):
+    run = tmp_path / "run"
+    proc = _run([f"robot={robot}", f"dataset.root={synth_root}", "logger=csv", "experiment.total_frames=256",
+                 *TINY, f"hydra.run.dir={run}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cfg = compose_config([f"robot={robot}"])
+    terms = RewardComposer(OmegaConf_to(cfg.reward.terms)).active_terms
+    for t in terms:  # one reward/<name> curve per enabled term, with a finite value per iteration
+        rows = _csv(run, f"reward/{t}")
+        assert len(rows) == 2 and all(abs(v) < 1e6 for _, v in rows), t
+    assert [s for s, _ in _csv(run, "reward/total")] == [128, 256]
+    metrics = json.loads((run / "eval" / "metrics.json").read_text())
+    for method in ("policy", "base"):
+        m = metrics[method]["eval"]
+        assert 0.0 <= m["success_kin"] <= 1.0 and m["ote_t"] >= 0.0 and 0.0 <= m["contact_f1"] <= 1.0
+    assert (run / "eval" / "episodes.csv").read_text().count("\n") >= 3  # header + policy + base rows
+    assert list((run / "eval" / "plots").glob("forces_eval_*.png"))
+    ckpt = C.load(run / C.CHECKPOINT)
+    assert ckpt["frames"] == 256 and ckpt["iteration"] == 2
+
+
+def OmegaConf_to(node):
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(node, resolve=True)
+
+
+def test_export_has_no_critic_and_runs_on_actor_keys_only(tmp_path, synth_root):
+    run = tmp_path / "run"
+    proc = _run([f"dataset.root={synth_root}", "logger=csv", "experiment.total_frames=128", *TINY, f"hydra.run.dir={run}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    export = C.load_export(run)
+    assert "critic" not in export and not any(k in K.PRIVILEGED_KEYS for k in export["obs"]["actor"])
+    actor = actor_from_export(export)
+    from tensordict import TensorDict
+
+    td = TensorDict({K.OBSERVATION: torch.zeros(3, export["obs_dim"]), K.BASE_ACTION: torch.zeros(3, 18)}, [3])
+    out = actor(td)  # no critic_observation / privileged key needed
+    assert out[K.RESIDUAL].shape == (3, 12)
+    with pytest.raises(ValueError, match="not a readable tactiskill file"):
+        bad = tmp_path / "bad.pt"
+        bad.write_bytes(b"garbage")
+        C.load_export(bad)
+
+
+def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
+    run = tmp_path / "run"
+    args = [f"dataset.root={synth_root}", "logger=wandb", "experiment.total_frames=5120", *TINY,
+            "experiment.checkpoint_every=1", f"hydra.run.dir={run}"]
+    proc = subprocess.Popen([sys.executable, "-m", "tactiskill", *args], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env={**os.environ, "WANDB_SILENT": "true"})
+    ckpt_path = run / C.CHECKPOINT
+    deadline = time.time() + 500
+    it = 0
+    while time.time() < deadline and proc.poll() is None:
+        if ckpt_path.is_file():
+            it = C.load(ckpt_path)["iteration"]
+            if it >= 3:
+                break
+        time.sleep(0.2)
+    assert proc.poll() is None, f"run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed = C.load(ckpt_path)  # the checkpoint survived the kill intact
+    logged = max(s for s, _ in _csv(run, "reward/total"))
+    assert logged - killed["frames"] <= 128  # lost at most one checkpoint interval (one iteration)
+    res = _run([f"resume={run}"], timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+    final = C.load(ckpt_path)
+    assert final["frames"] == 5120 and final["run_id"] == killed["run_id"]
+    steps = [s for s, _ in _csv(run, "reward/total")]
+    assert steps[-1] == 5120 and min(steps) == 128  # one log, both processes
+    resumed = [s for s in steps if s > killed["frames"]]
+    assert resumed[0] == killed["frames"] + 128
+    offline = list((run / "logs" / "wandb").glob(f"offline-run-*-{killed['run_id']}"))
+    assert len(offline) >= 1  # W&B continued the same run id
