@@ -1,6 +1,13 @@
 """TactiSkill: tactile-guided human-to-robot dexterous manipulation on TorchRL and MuJoCo."""
 
+import os as _os
+import sys as _sys
+
 __version__ = "0.1.0"
+
+# headless Linux (no display): offscreen rendering through EGL unless the user chose a backend
+if _sys.platform.startswith("linux") and not _os.environ.get("DISPLAY"):
+    _os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def make_env(overrides=None, num_envs=None, **kwargs):

@@ -111,3 +111,21 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     assert resumed[0] == killed["frames"] + 128
     offline = list((run / "logs" / "wandb").glob(f"offline-run-*-{killed['run_id']}"))
     assert len(offline) >= 1  # W&B continued the same run id
+
+
+def test_stage1_imitator_then_residual_over_it(tmp_path, synth_root):
+    stage1 = tmp_path / "stage1"
+    proc = _run([f"dataset.root={synth_root}", "logger=csv", "algo=imitator", "experiment.total_frames=128", *TINY,
+                 f"hydra.run.dir={stage1}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    export = C.load_export(stage1)
+    assert export["stage"] == "imitator" and export["residual"]["wrist"] is True
+    assert not (stage1 / "logs" / "csv" / "scalars" / "reward" / "object_pos.csv").exists()  # hand-only reward
+    stage2 = tmp_path / "stage2"
+    proc = _run([f"dataset.root={synth_root}", "logger=csv", "base=imitator", f"base.checkpoint={stage1}",
+                 "experiment.total_frames=128", *TINY, f"hydra.run.dir={stage2}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert C.load_export(stage2)["base"] == "imitator"
+    proc = _run([f"dataset.root={synth_root}", "logger=csv", "base=imitator", "experiment.total_frames=128", *TINY,
+                 f"hydra.run.dir={tmp_path / 'nockpt'}"])
+    assert proc.returncode != 0 and "base.checkpoint" in proc.stderr
