@@ -31,7 +31,7 @@ def _resume_config(run_dir: Path) -> DictConfig:
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> dict | None:
     if cfg.task not in TASKS:
         raise ValueError(f"unknown task={cfg.task!r}; choose one of {TASKS}")
     if cfg.get("resume"):
@@ -49,18 +49,21 @@ def main(cfg: DictConfig) -> None:
     from .train import train
 
     out = train(cfg, run_dir)
-    res = evaluate_run(cfg, run_dir)
     logger = out["logger"]
-    for method in ("policy", "base"):
-        for split, m in res[method].items():
-            logger.log({f"final/{method}/{split}/{k}": v for k, v in m.items()}, out["frames"])
+    if out["pruned"]:
+        logger.close()
+        return {"pruned": True, "frames": out["frames"]}
+    res = evaluate_run(cfg, run_dir)
+    flat = {f"{method}/{split}/{k}": v for method in ("policy", "base") for split, m in res[method].items()
+            for k, v in m.items()}
+    logger.log({f"final/{k}": v for k, v in flat.items()}, out["frames"])
     frames = res["visuals"].get("frames")
     if frames is not None:
         logger.video("eval/rollout", frames, out["frames"])
     logger.close()
     print(f"run directory: {run_dir}")
     print((run_dir / "eval" / "summary.md").read_text())
-
+    return {**flat, "pruned": False, "frames": out["frames"]}
 
 if __name__ == "__main__":
     main()

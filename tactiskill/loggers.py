@@ -16,6 +16,17 @@ log = logging.getLogger(__name__)
 BACKENDS = ("wandb", "csv")
 
 
+def _sweep_group() -> str | None:
+    """Jobs of one multirun/sweep share a W&B group: the sweep directory's name."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized():
+        return None
+    hc = HydraConfig.get()
+    return Path(hc.sweep.dir).name if hc.mode == RunMode.MULTIRUN else None
+
+
 class RunLogger:
     def __init__(self, cfg: DictConfig, run_dir: Path, run_id: str | None = None):
         lc = cfg.logger
@@ -34,8 +45,9 @@ class RunLogger:
 
             logs.mkdir(parents=True, exist_ok=True)
             name = f"{cfg.experiment.name}-{cfg.reward.name}-{cfg.robot.name}-s{cfg.seed}"
+            group = lc.get("group") or _sweep_group()
             wb = WandbLogger(exp_name=name, offline=bool(lc.offline), save_dir=str(logs), project=lc.project,
-                             id=run_id, log_env_packages=False, group=lc.get("group"))
+                             id=run_id, log_env_packages=False, group=group)
             self.run_id = wb.experiment.id
             self.loggers.append(wb)
         if not self.run_id:

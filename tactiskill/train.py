@@ -160,6 +160,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                 nm.update(data[key])
             break
         collector.update_policy_weights_()
+    reporter = None
+    if cfg.get("optuna") is not None:  # launched as a trial of an Optuna sweep
+        from .search import TrialReporter
+
+        reporter = TrialReporter(cfg.optuna)
+    pruned = False
     t_last = time.perf_counter()
     stats: dict[str, float] = {}
     for data in collector if frames < total else ():
@@ -194,8 +200,14 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         if every and it % every == 0:
             from .evaluate import evaluate_policy
 
-            res = evaluate_policy(cfg, actor, splits=[cfg.experiment.eval_splits[0]], with_base=False)
-            logger.log({f"eval/{k}": v for k, v in res["policy"][cfg.experiment.eval_splits[0]].items()}, frames)
+            split = cfg.experiment.eval_splits[0] if reporter is None else reporter.split
+            res = evaluate_policy(cfg, actor, splits=[split], with_base=False)
+            logger.log({f"eval/{k}": v for k, v in res["policy"][split].items()}, frames)
+            if reporter is not None and reporter.report(res["policy"][split][reporter.key], frames):
+                log.info("optuna: trial %s pruned at %d frames", cfg.optuna.trial, frames)
+                pruned = True
+                save_checkpoint()
+                break
         if it % int(cfg.experiment.checkpoint_every) == 0 or frames >= total:
             save_checkpoint()
         if frames >= total:
@@ -208,4 +220,4 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     env.close()
     log.info("trained %d frames in %.0f s (%.0f frames/s); checkpoint %s, policy %s", frames, elapsed,
              frames / max(elapsed, 1e-9), ckpt_path, run_dir / C.EXPORT)
-    return {"frames": frames, "iterations": it, "elapsed_s": elapsed, "logger": logger, "last": stats}
+    return {"frames": frames, "iterations": it, "elapsed_s": elapsed, "logger": logger, "last": stats, "pruned": pruned}

@@ -1,0 +1,24 @@
+"""Config schema of the Optuna sweeper, registered as ``hydra/sweeper: optuna``."""
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+
+
+@dataclass
+class OptunaSweeperConf:
+    _target_: str = "hydra_plugins.tactiskill_optuna.sweeper.OptunaSweeper"
+    study_name: str = "tactiskill"
+    storage: Any = None  # null: journal file outputs/sweeps/<study_name>.journal; or a .journal path / RDB URL
+    direction: str = "maximize"
+    metric: str = "policy/eval/success_tac"  # a key of the dict the training run returns
+    n_trials: int = 20
+    n_jobs: int = 1  # trials launched per batch (parallel with a parallel launcher)
+    seeds: list = field(default_factory=lambda: [0])  # repeats per trial, values averaged
+    sampler: dict = field(default_factory=lambda: {"name": "tpe", "seed": 0})
+    pruner: dict = field(default_factory=lambda: {"name": "none"})
+    params: dict = field(default_factory=dict)  # override key -> Hydra sweep syntax
+
+
+ConfigStore.instance().store(group="hydra/sweeper", name="optuna", node=OptunaSweeperConf, provider="tactiskill")

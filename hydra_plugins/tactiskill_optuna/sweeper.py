@@ -1,0 +1,160 @@
+"""A Hydra sweeper driving an Optuna study through whichever Hydra launcher is configured.
+
+Each trial is asked from the study (persistent storage, see :mod:`tactiskill.search`), launched as one
+job per seed with the trial's parameters as overrides plus ``+optuna.*`` keys (so the training run can
+report intermediate eval metrics and be pruned), and told the mean of the returned ``metric``. A rerun
+of a killed sweep loads the same study: trials that a dead worker left RUNNING are marked FAIL and
+their parameters enqueued again; the sweep stops when ``n_trials`` trials have finished
+(COMPLETE or PRUNED), counting every worker sharing the storage.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import optuna
+from hydra.core.utils import JobStatus
+from hydra.plugins.sweeper import Sweeper
+from omegaconf import OmegaConf
+
+from tactiskill import search as S
+
+log = logging.getLogger(__name__)
+DONE = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+
+
+class OptunaSweeper(Sweeper):
+    def __init__(self, study_name, storage, direction, metric, n_trials, n_jobs, seeds, sampler, pruner, params):
+        super().__init__()
+        self.study_name, self.storage_url, self.direction, self.metric = study_name, storage, direction, metric
+        self.n_trials, self.n_jobs = int(n_trials), max(int(n_jobs), 1)
+        self.seeds = list(seeds or [0])
+        self.sampler_cfg = dict(sampler or {})
+        self.pruner_cfg = dict(pruner or {})
+        self.params = dict(params or {})
+
+    def setup(self, *, hydra_context, task_function, config) -> None:
+        from hydra.core.plugins import Plugins
+
+        self.config, self.hydra_context = config, hydra_context
+        self.launcher = Plugins.instance().instantiate_launcher(hydra_context=hydra_context, task_function=task_function,
+                                                                config=config)
+
+    # -- the sweep ---------------------------------------------------------------------------
+    def sweep(self, arguments):
+        sweep_dir = Path(self.config.hydra.sweep.dir)
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(self.config, sweep_dir / "multirun.yaml")
+        cli_space = {a.split("=", 1)[0]: a.split("=", 1)[1] for a in arguments if "=" in a}
+        space, fixed = S.parse_space({**self.params, **cli_space})
+        if not space:
+            raise ValueError("optuna sweeper: no search space (hydra.sweeper.params or sweep overrides)")
+        st, where = S.storage(self.storage_url, self.study_name)
+        study = optuna.create_study(study_name=self.study_name, storage=st, direction=self.direction,
+                                    pruner=S.pruner(self.pruner_cfg), load_if_exists=True)
+        # a resumed study continues the sampler's stream instead of replaying the first proposals
+        scfg = dict(self.sampler_cfg)
+        if scfg.get("seed") is not None:
+            scfg["seed"] = int(scfg["seed"]) + len(study.trials)
+        study.sampler = S.sampler(scfg, space)
+        log.info("optuna study %r in %s: %d trials so far", self.study_name, where, len(study.trials))
+        self._recover(study)
+        while True:
+            trials = study.get_trials(deepcopy=False)
+            finished = sum(t.state in DONE for t in trials)
+            running = sum(t.state == optuna.trial.TrialState.RUNNING for t in trials)
+            todo = min(self.n_jobs, self.n_trials - finished - running)
+            if todo <= 0:
+                if running and finished < self.n_trials:  # other workers still run the last trials
+                    import time
+
+                    time.sleep(1.0)
+                    continue
+                break
+            batch = [t for t in (self._ask_unique(study, space) for _ in range(todo)) if self._in_budget(study, t)]
+            if batch:
+                self._run_batch(study, batch, fixed, where)
+        print(S.summary(study))
+        for p in S.write_plots(study, sweep_dir / "optuna"):
+            log.info("wrote %s", p)
+        try:
+            best = study.best_trial
+            OmegaConf.save(OmegaConf.create({"value": best.value, "params": best.params, "number": best.number}),
+                           sweep_dir / "optuna" / "best.yaml")
+        except ValueError:
+            pass
+        return study
+
+    def _recover(self, study) -> None:
+        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            if not S.worker_alive(t.user_attrs.get("worker")):
+                log.warning("trial %d was left running by a dead worker: marked failed, retried", t.number)
+                study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+                study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
+
+    def _in_budget(self, study, trial) -> bool:
+        """Trial numbers are assigned atomically by the storage, so the first ``n_trials`` live ones win;
+        a trial another worker's concurrent ask pushed past the budget is closed (FAIL, over_budget)."""
+        ahead = sum(t.number < trial.number and t.state in (*DONE, optuna.trial.TrialState.RUNNING)
+                    for t in study.get_trials(deepcopy=False))
+        if ahead < self.n_trials:
+            return True
+        trial.set_user_attr("over_budget", True)
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        return False
+
+    def _ask_unique(self, study, space):
+        """Ask a trial whose parameters no live or finished trial has (concurrent workers with equal
+        sampler seeds could otherwise draw the same point)."""
+        for _ in range(20):
+            trial = study.ask(space)
+            seen = [t.params for t in study.get_trials(deepcopy=False) if t.number != trial.number
+                    and t.state in (*DONE, optuna.trial.TrialState.RUNNING)]
+            if trial.params not in seen or isinstance(study.sampler, optuna.samplers.GridSampler):
+                trial.set_user_attr("worker", S.worker_tag())
+                return trial
+            trial.set_user_attr("duplicate", True)
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            study.sampler.reseed_rng()
+        raise RuntimeError("optuna sweeper: the sampler keeps proposing points already tried")
+
+    def _run_batch(self, study, batch, fixed, where) -> None:
+        jobs, owners = [], []
+        for trial in batch:
+            for k, seed in enumerate(self.seeds):
+                ov = [f"{key}={_fmt(v)}" for key, v in {**fixed, **trial.params}.items()]
+                ov += [f"seed={seed}", f"+optuna.storage='{where}'", f"+optuna.study={self.study_name}",
+                       f"+optuna.trial={trial.number}", f"+optuna.metric='{self.metric}'",
+                       f"+optuna.report={'true' if k == 0 else 'false'}", f"+optuna.pruner={self._pruner_override()}"]
+                jobs.append(ov)
+                owners.append(trial)
+        first = min(t.number for t in batch) * len(self.seeds)
+        results = self.launcher.launch(jobs, initial_job_idx=first)
+        for trial in batch:
+            rets = [r for r, o in zip(results, owners) if o is trial]
+            if any(r.status != JobStatus.COMPLETED for r in rets):
+                errors = [r._return_value for r in rets if r.status != JobStatus.COMPLETED]
+                log.warning("trial %d failed: %s", trial.number, errors)
+                study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                continue
+            values = [r.return_value for r in rets]
+            if any(v.get("pruned") for v in values):
+                study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+                continue
+            missing = [v for v in values if self.metric not in v]
+            if missing:
+                known = sorted(missing[0])[:12]
+                raise KeyError(f"hydra.sweeper.metric={self.metric!r} not among the returned metrics {known}")
+            study.tell(trial, sum(float(v[self.metric]) for v in values) / len(values))
+
+
+    def _pruner_override(self) -> str:
+        """The pruner travels with the job (Optuna keeps it in the process, not in the storage)."""
+        return "{" + ",".join(f"{k}:{_fmt(v)}" for k, v in self.pruner_cfg.items()) + "}"
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return v
+    return repr(v) if isinstance(v, float) else str(v)

@@ -1,0 +1,242 @@
+"""Optuna search pieces shared by the Hydra sweeper (``hydra/sweeper=optuna``) and training runs.
+
+Search space: Hydra sweep syntax per parameter, as the official plugin reads it:
+    interval(a, b)             -> FloatDistribution(a, b)   (int(interval(a, b)) -> IntDistribution)
+    tag(log, interval(a, b))   -> the same, log-scaled
+    range(a, b[, step])        -> IntDistribution(a, b - step, step)   (Hydra's stop is exclusive)
+    choice(x, y, ...)          -> CategoricalDistribution
+    a plain value              -> fixed for every trial
+Storage: a journal file (default ``outputs/sweeps/<study>.journal``; safe for several processes on one
+file system, NFS included) or any RDB URL (``postgresql://...``; ``sqlite:///`` for one process).
+Open a study in the dashboard with ``optuna-dashboard <storage>`` (journal files:
+``optuna-dashboard outputs/sweeps/<study>.journal``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+from pathlib import Path
+
+import optuna
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import ChoiceSweep, IntervalSweep, RangeSweep
+
+log = logging.getLogger(__name__)
+SAMPLERS = ("tpe", "cmaes", "random", "grid")
+PRUNERS = ("none", "median", "hyperband")
+
+
+def parse_space(params: dict) -> tuple[dict, dict]:
+    """(distributions, fixed values) from ``{override key: sweep string}``."""
+    parser = OverridesParser.create()
+    dists, fixed = {}, {}
+    for key, spec in (params or {}).items():
+        try:
+            ov = parser.parse_override(f"{key}={spec}")
+        except Exception as e:
+            raise ValueError(f"sweep params.{key}: cannot parse {spec!r} ({e})") from e
+        v = ov.value()
+        log_scale = "log" in getattr(v, "tags", set())
+        if isinstance(v, IntervalSweep):
+            if isinstance(v.start, int) and isinstance(v.end, int):
+                dists[key] = optuna.distributions.IntDistribution(v.start, v.end, log=log_scale)
+            else:
+                dists[key] = optuna.distributions.FloatDistribution(float(v.start), float(v.end), log=log_scale)
+        elif isinstance(v, RangeSweep):
+            step = v.step or 1
+            dists[key] = optuna.distributions.IntDistribution(int(v.start), int(v.stop - step), step=int(step),
+                                                              log=log_scale)
+        elif isinstance(v, ChoiceSweep):
+            dists[key] = optuna.distributions.CategoricalDistribution(list(v.list))
+        elif ov.is_sweep_override():
+            raise ValueError(f"sweep params.{key}: {spec!r} is not a supported search space")
+        else:
+            fixed[key] = v
+    return dists, fixed
+
+
+def extremes(params: dict) -> list[dict]:
+    """Per distribution its low and high (first and last choice), other parameters at their low:
+    what a sweep file is validated with."""
+    dists, fixed = parse_space(params)
+
+    def ends(d):
+        if isinstance(d, optuna.distributions.CategoricalDistribution):
+            return d.choices[0], d.choices[-1]
+        return d.low, d.high
+
+    low = {k: ends(d)[0] for k, d in dists.items()}
+    out = [{**fixed, **low}]
+    for k, d in dists.items():
+        out.append({**fixed, **low, k: ends(d)[1]})
+    return out
+
+
+def storage(url: str | None, study_name: str, root: Path = Path("outputs/sweeps")):
+    """An Optuna storage: a journal file by default (or a path ending in .journal), else an RDB URL."""
+    if url is None or str(url).endswith(".journal"):
+        path = Path(url) if url else root / f"{study_name}.journal"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        from optuna.storages.journal import JournalFileBackend, JournalStorage
+
+        return JournalStorage(JournalFileBackend(str(path))), str(path)
+    return optuna.storages.RDBStorage(str(url)), str(url)
+
+
+def sampler(cfg: dict, space: dict):
+    name, seed = str(cfg.get("name", "tpe")), cfg.get("seed")
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=int(cfg.get("n_startup_trials", 10)))
+    if name == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=seed)
+    if name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if name == "grid":
+        grid = {}
+        for k, d in space.items():
+            if isinstance(d, optuna.distributions.CategoricalDistribution):
+                grid[k] = list(d.choices)
+            elif isinstance(d, optuna.distributions.IntDistribution):
+                grid[k] = list(range(d.low, d.high + 1, d.step))
+            else:
+                raise ValueError(f"sampler grid: {k} is continuous; give it as choice(...) or range(...)")
+        return optuna.samplers.GridSampler(grid, seed=seed)
+    raise KeyError(f"hydra.sweeper.sampler.name: unknown {name!r}; choose one of {SAMPLERS}")
+
+
+def pruner(cfg: dict):
+    name = str((cfg or {}).get("name", "none"))
+    if name == "none":
+        return optuna.pruners.NopPruner()
+    if name == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=int(cfg.get("n_startup_trials", 2)),
+                                           n_warmup_steps=int(cfg.get("n_warmup_steps", 0)))
+    if name == "hyperband":
+        return optuna.pruners.HyperbandPruner(min_resource=int(cfg.get("min_resource", 1)),
+                                              max_resource=cfg.get("max_resource", "auto"))
+    raise KeyError(f"hydra.sweeper.pruner.name: unknown {name!r}; choose one of {PRUNERS}")
+
+
+def worker_tag() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def worker_alive(tag: str | None) -> bool:
+    """Whether the sweep process that started a trial still runs (only checkable on this host)."""
+    if not tag or ":" not in tag:
+        return False
+    host, pid = tag.rsplit(":", 1)
+    if host != socket.gethostname():
+        return True  # another machine's worker: leave its trials alone
+    try:
+        os.kill(int(pid), 0)
+    except (ProcessLookupError, ValueError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class TrialReporter:
+    """Used by a training run launched as a trial (``+optuna.*`` overrides): reports the intermediate
+    eval metric and asks the study's pruner whether to stop."""
+
+    def __init__(self, spec):
+        st, _ = storage(spec.storage, spec.study)
+        self.study = optuna.load_study(study_name=spec.study, storage=st, pruner=pruner(spec.get("pruner")))
+        tid = [t for t in self.study.get_trials(deepcopy=False) if t.number == int(spec.trial)][0]._trial_id
+        self.trial = optuna.trial.Trial(self.study, tid)
+        self.metric, self.report_enabled = str(spec.metric), bool(spec.get("report", True))
+        parts = self.metric.split("/")
+        if len(parts) != 3 or parts[0] != "policy":
+            raise ValueError(f"optuna.metric must read policy/<split>/<metric> to be reported, got {self.metric!r}")
+        self.split, self.key = parts[1], parts[2]
+
+    def report(self, value: float, step: int) -> bool:
+        """Report ``value`` at ``step``; True when the pruner says stop."""
+        if not self.report_enabled:
+            return False
+        self.trial.report(float(value), int(step))
+        return self.trial.should_prune()
+
+
+def write_plots(study: optuna.Study, out_dir: Path) -> list[Path]:
+    """Optimisation history, parameter importances and parallel coordinates as HTML and PNG."""
+    from optuna import visualization as vis
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    plots = {"history": vis.plot_optimization_history, "parallel_coordinate": vis.plot_parallel_coordinate}
+    if len(done) >= 2 and len(study.best_params) >= 1:
+        plots["importance"] = vis.plot_param_importances
+    written = []
+    for name, fn in plots.items():
+        try:
+            fig = fn(study)
+        except Exception as e:  # e.g. importances need variation in the completed trials
+            log.warning("optuna plot %s skipped: %s", name, e)
+            continue
+        html = out_dir / f"{name}.html"
+        fig.write_html(str(html))
+        written.append(html)
+        written += _png(study, name, out_dir)
+    return written
+
+
+def _png(study, name: str, out_dir: Path) -> list[Path]:
+    """PNG through Optuna's matplotlib backend (no browser or kaleido needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from optuna.visualization import matplotlib as mvis
+
+    fn = {"history": mvis.plot_optimization_history, "parallel_coordinate": mvis.plot_parallel_coordinate,
+          "importance": mvis.plot_param_importances}[name]
+    try:
+        ax = fn(study)
+    except Exception as e:
+        log.warning("optuna png %s skipped: %s", name, e)
+        return []
+    fig = (ax.flat[0] if hasattr(ax, "flat") else ax).figure
+    fig.set_size_inches(9, 5)
+    path = out_dir / f"{name}.png"
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return [path]
+
+
+def summary(study: optuna.Study) -> str:
+    states = {}
+    for t in study.trials:
+        states[t.state.name] = states.get(t.state.name, 0) + 1
+    lines = [f"study {study.study_name}: " + ", ".join(f"{k} {v}" for k, v in sorted(states.items()))]
+    try:
+        b = study.best_trial
+        lines.append(f"best trial #{b.number}: value {b.value:.4f} params {b.params}")
+    except ValueError:
+        lines.append("no completed trial yet")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    """``python -m tactiskill.search <storage> <study> [--out DIR]``: summary and plots of a stored study."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("storage", help="journal file or RDB URL")
+    ap.add_argument("study")
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args(argv)
+    st, _ = storage(a.storage, a.study)
+    study = optuna.load_study(study_name=a.study, storage=st)
+    print(summary(study))
+    out = Path(a.out) if a.out else Path(a.storage).parent / f"{a.study}_plots"
+    for p in write_plots(study, out):
+        print("wrote", p)
+
+
+if __name__ == "__main__":
+    main()
