@@ -1,0 +1,181 @@
+"""Deployment: protocol frames byte-exact, parser round trip and rejection, command mapping, 12 -> 6
+retargeting, the safe player (dry run, clamping, interrupt, device error) and a whole exported
+trajectory played to a simulated hand on a pseudo-terminal."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tactiskill.deploy import inspire_protocol as P
+from tactiskill.deploy.commands import CommandMap
+from tactiskill.deploy.player import load_commands, play, safe_stream
+from tactiskill.deploy.retarget import CoupledHand, retarget_12_to_6
+from tactiskill.deploy.sim_hand import SimulatedHand
+from tactiskill.deploy.transport import DeviceError, SerialHand
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_frames_are_byte_exact():
+    # read 6 angles: EB 90 | id 01 | len 04 | cmd 11 | 1546 = 0x060A -> 0A 06 | 12 bytes | sum(01 04 11 0A 06 0C) = 0x32
+    assert P.read_registers_frame(P.ANGLE_ACT, 6, hand_id=1) == bytes.fromhex("EB 90 01 04 11 0A 06 0C 32")
+    # write 6 x 1000 at 1486 = 0x05CE: len 3 + 12 = 0x0F; checksum (1 + 15 + 18 + 206 + 5 + 6 * 235) & 0xFF = 0x77
+    assert P.write_registers_frame(P.ANGLE_SET, [1000] * 6) == bytes.fromhex("EB 90 01 0F 12 CE 05" + "E8 03" * 6 + "77")
+    assert P.write_registers_frame(P.ANGLE_SET, [-1] + [0] * 5, hand_id=2)[7:9] == b"\xff\xff"  # -1: don't move
+    assert (P.ANGLE_SET, P.FORCE_SET, P.SPEED_SET, P.ANGLE_ACT, P.FORCE_ACT) == (1486, 1498, 1522, 1546, 1582)
+
+
+def test_response_round_trip_and_rejection():
+    data = b"".join(int(v).to_bytes(2, "little") for v in (10, 200, 300, 400, 500, 1000))
+    frame = P.response_frame(1, P.CMD_READ, P.ANGLE_ACT, data)
+    f = P.parse_frame(frame)
+    assert (f.hand_id, f.cmd, f.address, f.values()) == (1, P.CMD_READ, 1546, [10, 200, 300, 400, 500, 1000])
+    assert P.parse_frame(P.response_frame(1, P.CMD_READ, P.FORCE_ACT, (-5).to_bytes(2, "little", signed=True))).values(
+        signed=True) == [-5]
+    bad_cs = frame[:-1] + bytes([(frame[-1] + 1) & 0xFF])
+    with pytest.raises(P.ProtocolError, match="checksum"):
+        P.parse_frame(bad_cs)
+    with pytest.raises(P.ProtocolError, match="header"):
+        P.parse_frame(b"\xeb\x90" + frame[2:])
+    with pytest.raises(P.ProtocolError, match="length"):
+        P.parse_frame(frame[:-2] + frame[-1:])
+    with pytest.raises(ValueError, match="16 bits"):
+        P.write_registers_frame(P.ANGLE_SET, [70000])
+
+
+def test_modbus_crc_and_frames():
+    assert P.modbus_read_holding(1, 0, 1) == bytes.fromhex("01 03 00 00 00 01 84 0A")  # the textbook vector
+    w = P.modbus_write_multiple(1, P.ANGLE_SET, [1000] * 6)
+    assert w[:7] == bytes([1, 0x10, 0x05, 0xCE, 0, 6, 12]) and P.crc16(w[:-2]) == int.from_bytes(w[-2:], "little")
+    with pytest.raises(P.ProtocolError, match="CRC"):
+        P.modbus_parse(w[:-1] + b"\x00")
+
+
+def test_command_mapping():
+    cm = CommandMap()
+    assert cm.to_commands(cm.q_max).tolist() == [0] * 6  # fully flexed = closed = 0 (thumb yaw max = opposed)
+    assert cm.to_commands(cm.q_min).tolist() == [1000] * 6
+    mid = cm.to_commands((cm.q_min + cm.q_max) / 2)
+    assert mid.tolist() == [500] * 6
+    assert cm.to_commands(cm.q_max + 1.0).tolist() == [0] * 6  # clipped
+    inv = CommandMap(thumb_rotation_inverted=True).to_commands(cm.q_max)
+    assert inv.tolist() == [0, 0, 0, 0, 0, 1000]
+    off = CommandMap(offsets=(10, 0, 0, 0, 0, -10)).to_commands((cm.q_min + cm.q_max) / 2)
+    assert off.tolist() == [510, 500, 500, 500, 500, 490]
+    np.testing.assert_allclose(cm.to_angles(mid), (cm.q_min + cm.q_max) / 2, atol=2e-3)
+    with pytest.raises(ValueError, match="finite"):
+        cm.to_commands(np.full(6, np.nan))
+
+
+def test_retargeting_recovers_a_coupled_trajectory_and_smooths_noise():
+    hand = CoupledHand("right")
+    t = torch.linspace(0, 1, 40)[:, None]
+    q6 = torch.cat([1.2 * t, 1.0 * t, 0.9 * t, 0.8 * t, 0.45 * t, 0.3 + 0.6 * t], 1)
+    exact, rep = retarget_12_to_6(hand.expand(q6).numpy(), "right")
+    assert rep["tip_err_mm_after"] < 0.5 and np.abs(exact - q6.numpy()).max() < 0.02
+    noisy = hand.expand(q6).numpy() + np.random.default_rng(0).normal(0, 0.03, (40, 12)).astype(np.float32)
+    _, rep = retarget_12_to_6(noisy, "right")
+    assert rep["tip_err_mm_after"] < rep["tip_err_mm_before"]
+    assert rep["smooth_after"] < rep["smooth_before"]
+    with pytest.raises(ValueError, match="T, 12"):
+        retarget_12_to_6(np.zeros((5, 6)), "right")
+
+
+def test_safe_stream_clamps_and_limits_steps():
+    cmd = np.array([[0] * 6, [1000] * 6, [1200] * 6, [-50] * 6])
+    out, clamped = safe_stream(cmd, max_step=100)
+    assert clamped == 12
+    assert out[:, 0].tolist() == [0, 100, 200, 100]
+    assert np.abs(np.diff(out, axis=0)).max() <= 100
+
+
+def test_dry_run_prints_frames_and_logs(tmp_path):
+    lines = []
+    res = play(np.full((5, 6), 500), 200.0, None, log_path=tmp_path / "log.csv", echo=lines.append)
+    assert res["status"] == "completed" and res["steps"] == 5
+    assert lines[0].endswith(P.write_registers_frame(P.ANGLE_SET, [500] * 6).hex(" "))
+    assert (tmp_path / "log.csv").read_text().count("\n") == 6
+
+
+class _FlakyHand:
+    hand_id = 1
+
+    def __init__(self, fail_at, exc):
+        self.n, self.fail_at, self.exc = 0, fail_at, exc
+
+    def angles(self):
+        self.n += 1
+        if self.n > self.fail_at:
+            raise self.exc
+        return [1000] * 6
+
+    def set_angles(self, c):
+        pass
+
+    def forces(self):
+        return [0] * 6
+
+
+def test_interrupt_and_device_error_stop_cleanly(tmp_path):
+    res = play(np.full((10, 6), 900), 200.0, _FlakyHand(3, KeyboardInterrupt()), log_path=tmp_path / "a.csv")
+    assert res["status"].startswith("interrupted") and res["steps"] == 2
+    assert (tmp_path / "a.csv").read_text().count("\n") == 3  # header + the steps played
+    with pytest.raises(DeviceError, match="step 2"):
+        play(np.full((10, 6), 900), 200.0, _FlakyHand(3, DeviceError("no answer")), log_path=tmp_path / "b.csv")
+
+
+def test_pty_hand_protocol_and_corrupt_response():
+    sim = SimulatedHand()
+    try:
+        hand = SerialHand(sim.port, timeout=0.1)
+        hand.set_angles([100, 200, 300, 400, 500, 600])
+        assert sim.angles_set() == [100, 200, 300, 400, 500, 600]
+        for _ in range(20):
+            act = hand.angles()
+        assert np.abs(np.array(act) - [100, 200, 300, 400, 500, 600]).max() <= 2
+        assert hand.forces()[0] > 0  # the pinky closed past the contact point
+        sim.corrupt_next = True
+        with pytest.raises(DeviceError, match="checksum"):
+            hand.angles()
+        hand.close()
+    finally:
+        sim.close()
+
+
+def test_export_then_play_whole_trajectory_on_pty(tmp_path, synth_root):
+    cheap = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "+dataset.retarget.penetration_iters=10"]
+    run = tmp_path / "run"
+    env = {**os.environ, "WANDB_SILENT": "true"}
+    proc = subprocess.run([sys.executable, "-m", "tactiskill", f"dataset.root={synth_root}", "logger=csv", "experiment=smoke",
+                           "experiment.total_frames=128", "env.num_envs=8", "algo.frames_per_batch=128", "algo.minibatch=64",
+                           "dataset.split=train", "dataset.max_sequences=1", "experiment.eval_splits=[eval]", *cheap,
+                           f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = tmp_path / "traj.npz"
+    proc = subprocess.run([sys.executable, "-m", "tactiskill.deploy", "export", f"run={run}", "sequence=shake_00002",
+                           f"out={out}"], cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with np.load(out) as z:
+        cmd, rate = z["commands"], float(z["command_rate_hz"])
+        assert cmd.dtype == np.int16 and cmd.shape[0] == 1 and cmd.shape[2] == 6
+        assert cmd.min() >= 0 and cmd.max() <= 1000 and rate == pytest.approx(60.0)
+        assert z["wrist_delta_pos"].shape[1] == pytest.approx(cmd.shape[1] * 100 / 60, abs=2)
+        np.testing.assert_allclose(z["wrist_delta_pos"][0, 0], 0.0, atol=1e-6)
+    assert out.with_suffix(".png").stat().st_size > 1000
+    cmds, rate = load_commands(out)
+    sim = SimulatedHand()
+    try:
+        hand = SerialHand(sim.port, timeout=0.1)
+        res = play(cmds, 200.0, hand, max_step=1000, log_path=tmp_path / "play.csv")
+        hand.close()
+    finally:
+        sim.close()
+    assert res["status"] == "completed" and res["steps"] == len(cmds)
+    assert sim.angles_set() == cmds[-1].tolist()  # the last command reached the hand
+    rows = (tmp_path / "play.csv").read_text().strip().split("\n")
+    assert len(rows) == len(cmds) + 1 and rows[-1].split(",")[8:14] != [""] * 6  # angles read back
