@@ -82,7 +82,8 @@ def _states(study):
 
 def test_killed_sweep_resumes_to_exactly_n_trials(tmp_path, synth_root):
     cmd = _sweep_cmd(tmp_path, synth_root, "hydra.sweeper.pruner.name=none")
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env())
+    err = open(tmp_path / "stderr.log", "w")  # a file, not a pipe: a full pipe would block the sweep
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err, env=_env())
     deadline = time.time() + 600
     while time.time() < deadline and proc.poll() is None:
         if (tmp_path / "study.journal").exists():
@@ -90,7 +91,7 @@ def test_killed_sweep_resumes_to_exactly_n_trials(tmp_path, synth_root):
             if states.get("COMPLETE", 0) >= 2 and states.get("RUNNING", 0) >= 1:
                 break
         time.sleep(0.3)
-    assert proc.poll() is None, proc.stderr.read().decode()[-3000:]
+    assert proc.poll() is None, (tmp_path / "stderr.log").read_text()[-3000:]
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     before = _study(tmp_path)
@@ -110,10 +111,11 @@ def test_killed_sweep_resumes_to_exactly_n_trials(tmp_path, synth_root):
 
 def test_two_workers_share_one_journal(tmp_path, synth_root):
     cmd = _sweep_cmd(tmp_path, synth_root, "hydra.sweeper.pruner.name=none")
+    logs = [tmp_path / f"stderr{i}.log" for i in range(2)]
     procs = [subprocess.Popen(cmd + [f"hydra.sweep.dir={tmp_path / f'sweep{i}'}"], cwd=ROOT, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, env=_env()) for i in range(2)]
-    for p in procs:
-        assert p.wait(timeout=900) == 0, p.stderr.read().decode()[-3000:]
+                              stderr=open(logs[i], "w"), env=_env()) for i in range(2)]
+    for p, log in zip(procs, logs):
+        assert p.wait(timeout=900) == 0, log.read_text()[-6000:]
     study = _study(tmp_path)
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(complete) == 4

@@ -84,8 +84,9 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     run = tmp_path / "run"
     args = [f"dataset.root={synth_root}", "logger=wandb", "experiment.total_frames=5120", *TINY,
             "experiment.checkpoint_every=1", f"hydra.run.dir={run}"]
+    err = open(tmp_path / "stderr.log", "w")  # a file, not a pipe: a full pipe would block the run
     proc = subprocess.Popen([sys.executable, "-m", "tactiskill", *args], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env={**os.environ, "WANDB_SILENT": "true"})
+                            stderr=err, env={**os.environ, "WANDB_SILENT": "true"})
     ckpt_path = run / C.CHECKPOINT
     deadline = time.time() + 500
     it = 0
@@ -95,7 +96,7 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
             if it >= 3:
                 break
         time.sleep(0.2)
-    assert proc.poll() is None, f"run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
+    assert proc.poll() is None, f"run ended before it could be killed: {(tmp_path / 'stderr.log').read_text()[-2000:]}"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     killed = C.load(ckpt_path)  # the checkpoint survived the kill intact

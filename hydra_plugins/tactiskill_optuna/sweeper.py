@@ -51,8 +51,11 @@ class OptunaSweeper(Sweeper):
         if not space:
             raise ValueError("optuna sweeper: no search space (hydra.sweeper.params or sweep overrides)")
         st, where = S.storage(self.storage_url, self.study_name)
-        study = optuna.create_study(study_name=self.study_name, storage=st, direction=self.direction,
-                                    pruner=S.pruner(self.pruner_cfg), load_if_exists=True)
+        try:
+            study = optuna.create_study(study_name=self.study_name, storage=st, direction=self.direction,
+                                        pruner=S.pruner(self.pruner_cfg), load_if_exists=True)
+        except optuna.exceptions.DuplicatedStudyError:  # another worker created it between check and create
+            study = optuna.load_study(study_name=self.study_name, storage=st, pruner=S.pruner(self.pruner_cfg))
         # a resumed study continues the sampler's stream instead of replaying the first proposals
         scfg = dict(self.sampler_cfg)
         if scfg.get("seed") is not None:
@@ -87,8 +90,14 @@ class OptunaSweeper(Sweeper):
         return study
 
     def _recover(self, study) -> None:
+        import datetime
+
+        now = datetime.datetime.now()
         for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-            if not S.worker_alive(t.user_attrs.get("worker")):
+            tag = t.user_attrs.get("worker")
+            if tag is None and t.datetime_start and (now - t.datetime_start).total_seconds() < 60:
+                continue  # just asked by another worker, which has not tagged it yet
+            if not S.worker_alive(tag):
                 log.warning("trial %d was left running by a dead worker: marked failed, retried", t.number)
                 study.tell(t.number, state=optuna.trial.TrialState.FAIL)
                 study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
@@ -133,6 +142,10 @@ class OptunaSweeper(Sweeper):
         results = self.launcher.launch(jobs, initial_job_idx=first)
         for trial in batch:
             rets = [r for r, o in zip(results, owners) if o is trial]
+            state = study._storage.get_trial(trial._trial_id).state
+            if state.is_finished():  # closed elsewhere (e.g. failed by a recovering worker): leave it
+                log.warning("trial %d was closed as %s while it ran", trial.number, state.name)
+                continue
             if any(r.status != JobStatus.COMPLETED for r in rets):
                 errors = [r._return_value for r in rets if r.status != JobStatus.COMPLETED]
                 log.warning("trial %d failed: %s", trial.number, errors)
