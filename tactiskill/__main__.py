@@ -57,9 +57,8 @@ def main(cfg: DictConfig) -> dict | None:
     flat = {f"{method}/{split}/{k}": v for method in ("policy", "base") for split, m in res[method].items()
             for k, v in m.items()}
     logger.log({f"final/{k}": v for k, v in flat.items()}, out["frames"])
-    frames = res["visuals"].get("frames")
-    if frames is not None:
-        logger.video("eval/rollout", frames, out["frames"])
+    if res["visuals"].get("video") is not None:
+        logger.video("eval/rollout", res["visuals"]["video"], out["frames"])
     logger.close()
     print(f"run directory: {run_dir}")
     print((run_dir / "eval" / "summary.md").read_text())

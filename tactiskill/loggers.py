@@ -67,13 +67,16 @@ class RunLogger:
             for k, v in values.items():
                 lg.log_scalar(k, float(v), step=int(step))
 
-    def video(self, name: str, frames, step: int) -> None:
-        import torch
-
-        vid = torch.as_tensor(frames).permute(0, 3, 1, 2)[None]  # [1, T, C, H, W] uint8
+    def video(self, name: str, path: Path, step: int) -> None:
+        """Log a rendered mp4 file to W&B (from the file: no re-encoding, no moviepy); never fails a run."""
         for lg in self.loggers:
             if type(lg).__name__ == "WandbLogger":
-                lg.log_video(name, vid, step=int(step))
+                try:
+                    import wandb
+
+                    lg.experiment.log({name: wandb.Video(str(path), format="mp4")}, step=int(step))
+                except Exception as e:
+                    log.warning("video %s not logged to W&B: %s", path, e)
 
     def close(self) -> None:
         for lg in self.loggers:

@@ -82,7 +82,7 @@ def test_export_has_no_critic_and_runs_on_actor_keys_only(tmp_path, synth_root):
 
 def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     run = tmp_path / "run"
-    args = [f"dataset.root={synth_root}", "logger=wandb", "experiment.total_frames=5120", *TINY,
+    args = [f"dataset.root={synth_root}", "logger=wandb", "experiment.total_frames=5120", *TINY, "experiment.video=true",
             "experiment.checkpoint_every=1", f"hydra.run.dir={run}"]
     err = open(tmp_path / "stderr.log", "w")  # a file, not a pipe: a full pipe would block the run
     proc = subprocess.Popen([sys.executable, "-m", "tactiskill", *args], cwd=ROOT, stdout=subprocess.DEVNULL,
@@ -112,6 +112,8 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     assert resumed[0] == killed["frames"] + 128
     offline = list((run / "logs" / "wandb").glob(f"offline-run-*-{killed['run_id']}"))
     assert len(offline) >= 1  # W&B continued the same run id
+    assert list((run / "eval").glob("video_eval_*.mp4"))  # rendered headless, and logged to W&B without error
+    assert list(run.glob("logs/wandb/offline-run-*/files/media/videos/eval/*.mp4"))
 
 
 def test_stage1_imitator_then_residual_over_it(tmp_path, synth_root):

@@ -1,7 +1,7 @@
 # The default run: residual over PD replay on the embedded synthetic data, single right hand,
-# about 10 minutes on 2 CPU cores including data preparation and the final evaluation.
+# about 11 minutes on 2 CPU cores including data preparation and the final evaluation.
 name: quickstart
-total_frames: 1_000_000
+total_frames: 800_000
 checkpoint_every: 10       # iterations
 eval_every: 0              # iterations between evaluations during training (0: only at the end)
 eval_splits: [eval, train] # the final evaluation: every listed split from frame 0, policy and base
