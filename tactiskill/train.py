@@ -195,7 +195,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         logger.log(stats, frames)
         bar.update(data.numel())
         bar.set_postfix(fps=f"{stats['perf/fps']:.0f}", R=f"{stats['reward/total']:.2f}",
-                        succ=f"{stats.get('episode/success_rate', float('nan')):.2f}")
+                        succ=f"{stats.get('episode/success_rate', float('nan')):.2f}", refresh=False)
         every = int(cfg.experiment.eval_every)
         if every and it % every == 0:
             from .evaluate import evaluate_policy
