@@ -154,11 +154,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     bar = tqdm(total=total, initial=min(frames, total), unit="frame", dynamic_ncols=True,
                mininterval=2.0 if sys.stderr.isatty() else 30.0,
                desc=f"{cfg.algo.stage}:{cfg.reward.name}")
-    if state is None:  # normaliser statistics from one batch of the initial policy, before any update
-        for data in collector:
-            for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
-                nm.update(data[key])
-            break
+    batches = iter(collector)  # one iterator for the whole run (a multi-process collector cannot restart)
+    if state is None and frames < total:  # normaliser statistics from one batch of the initial policy
+        data = next(batches)
+        for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
+            nm.update(data[key])
         collector.update_policy_weights_()
     reporter = None
     if cfg.get("optuna") is not None:  # launched as a trial of an Optuna sweep
@@ -168,7 +168,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     pruned = False
     t_last = time.perf_counter()
     stats: dict[str, float] = {}
-    for data in collector if frames < total else ():
+    for data in batches if frames < total else ():
         t_collect = time.perf_counter() - t_last
         t0 = time.perf_counter()
         torch.set_num_threads(update_threads)

@@ -132,3 +132,12 @@ def test_stage1_imitator_then_residual_over_it(tmp_path, synth_root):
     proc = _run([f"dataset.root={synth_root}", "logger=csv", "base=imitator", "experiment.total_frames=128", *TINY,
                  f"hydra.run.dir={tmp_path / 'nockpt'}"])
     assert proc.returncode != 0 and "base.checkpoint" in proc.stderr
+
+
+def test_multiprocess_collection(tmp_path, synth_root):
+    run = tmp_path / "run"
+    proc = _run([f"dataset.root={synth_root}", "logger=csv", "algo.collector.workers=2", "env.num_envs=8",
+                 "experiment.total_frames=256", *TINY, f"hydra.run.dir={run}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert C.load(run / C.CHECKPOINT)["frames"] == 256
+    assert [s for s, _ in _csv(run, "reward/total")] == [128, 256]
