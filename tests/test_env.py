@@ -1,5 +1,6 @@
 """The tracking env: specs, transform contracts, observation sizes, reward options, replay."""
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -104,3 +105,24 @@ def test_physics_blow_up_terminates_only_that_world(synth_root):
     nxt = e.step(td)["next"]
     assert nxt[K.TERMINATED][1].item() and nxt[K.FAILURE_CAUSE][1].item() == 6
     assert not nxt[K.TERMINATED][[0, 2]].any()
+
+
+def test_gravity_and_friction_curricula(synth_root):
+    e = make_env(cfg=_cfg(synth_root, "inspire", "dataset.max_sequences=4"), num_envs=4)
+    be, m = e.base_env, e.base_env.mj_model
+    assert be.physics_scales() == (0.0, 3.0) and m.opt.gravity[2] == 0.0
+    g0 = be._friction0
+    be.env_steps = 960
+    be._apply_curricula()
+    assert be.physics_scales() == (0.5, 2.0)
+    assert m.opt.gravity[2] == pytest.approx(-9.81 * 0.5)
+    np.testing.assert_allclose(m.geom_friction[be._obj_geoms, 0], 2.0 * g0)
+    parked = be._parked
+    assert parked.any()  # every world parks the objects of the other demos, floated against gravity
+    for w, d in enumerate(be.backend.datas):
+        np.testing.assert_allclose(d.xfrc_applied[parked[w], 2], m.body_mass[parked[w]] * 9.81 * 0.5)
+    be.env_steps = 10_000
+    be._apply_curricula()
+    assert be.physics_scales() == (1.0, 1.0) and m.opt.gravity[2] == pytest.approx(-9.81)
+    ev = make_env(cfg=_cfg(synth_root, "inspire", "dataset.max_sequences=4"), num_envs=2, eval_mode=True)
+    assert ev.base_env.physics_scales() == (1.0, 1.0) and ev.base_env.mj_model.opt.gravity[2] == pytest.approx(-9.81)

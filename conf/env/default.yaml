@@ -27,3 +27,6 @@ num_threads: null
 max_linvel: 20.0             # m/s, faster wrists/objects end the episode as a physics failure
 max_angvel: 200.0            # rad/s
 hand_only: false             # stage 1 (algo=imitator): objects parked, hand tracking only
+gravity_curriculum_steps: 1920.0   # env steps of gravity 0 -> 1 in training (baseline; 0: always full)
+friction_scale_start: 3.0          # object friction x3 at the start of training ...
+friction_curriculum_steps: 1920.0  # ... -> x1 linearly over these env steps (0: no relaxation)

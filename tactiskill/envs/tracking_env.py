@@ -68,6 +68,9 @@ class EnvConfig:
     max_linvel: float = 20.0  # m/s; faster wrists or objects end the episode as a physics failure
     max_angvel: float = 200.0  # rad/s
     hand_only: bool = False  # stage 1: every object stays parked; hand tracking only
+    gravity_curriculum_steps: float = 1920.0  # env steps of gravity 0 -> 1 in training (0: full gravity)
+    friction_scale_start: float = 3.0  # object friction x this at the start of training, -> 1 ...
+    friction_curriculum_steps: float = 1920.0  # ... linearly over these env steps (0: no relaxation)
     wrist: WristServo = field(default_factory=WristServo)
 
 
@@ -114,6 +117,12 @@ class HandObjectTrackingEnv(EnvBase):
         self._assign_objects()
         self._object_table()
         self._rng = torch.Generator().manual_seed(seed)
+        self._g0 = self.mj_model.opt.gravity.copy()
+        self._obj_geoms = np.array([g for g in range(self.mj_model.ngeom)
+                                    if self.mj_model.geom_bodyid[g] in set(self._obj_body.values())], dtype=int)
+        self._friction0 = self.mj_model.geom_friction[self._obj_geoms, 0].copy()
+        self._physics_scales = None
+        self._apply_curricula()
         self._make_specs()
 
     # -- model -------------------------------------------------------------------------------
@@ -299,6 +308,7 @@ class HandObjectTrackingEnv(EnvBase):
             ctrl[:, self._wrist_act[hi]] = 0.0
             mpos[:, self._mocap[hi]] = tgt_p[:, hi].numpy()
             mquat[:, self._mocap[hi]] = tgt_q[:, hi].numpy()
+        self._apply_curricula()
         bad = torch.as_tensor(self.backend.step(ctrl, mpos, mquat))
         self.frame += 1
         self.steps += 1
@@ -394,6 +404,7 @@ class HandObjectTrackingEnv(EnvBase):
                 if self.cfg.hand_only or name not in self.bank.demo_objects[d]:
                     b = self._obj_body[name]
                     xfrc[w, b, 2] = m.body_mass[b] * g
+        self._parked = xfrc[..., 2] > 0  # [N, nbody]
         self.backend.set_xfrc(xfrc)
 
     def _reward_context(self, td: TensorDict) -> TensorDict:
@@ -416,6 +427,30 @@ class HandObjectTrackingEnv(EnvBase):
             "f_sim": td[K.F_SIM].reshape(n, h, 5), "f_human": self.ref("f_human"),
             "tip_force": td[K.TIP_FORCE], "ref_tip_distance": self.ref("tip_distance"),
         }, batch_size=[n])
+
+    def physics_scales(self) -> tuple[float, float]:
+        """(gravity scale, object friction scale) of the kinematic baseline's curricula: gravity 0 -> 1
+        and friction x``friction_scale_start`` -> x1, linearly in env steps; (1, 1) in evaluation."""
+        c = self.cfg
+        if self.eval_mode:
+            return 1.0, 1.0
+        g = min(1.0, self.env_steps / c.gravity_curriculum_steps) if c.gravity_curriculum_steps > 0 else 1.0
+        f = 1.0
+        if c.friction_curriculum_steps > 0:
+            f = 1.0 + (c.friction_scale_start - 1.0) * max(0.0, 1.0 - self.env_steps / c.friction_curriculum_steps)
+        return g, f
+
+    def _apply_curricula(self) -> None:
+        scales = self.physics_scales()
+        if scales == self._physics_scales:
+            return
+        m, (g, f) = self.mj_model, scales
+        m.opt.gravity[:] = self._g0 * g
+        m.geom_friction[self._obj_geoms, 0] = self._friction0 * f
+        xfrc = np.zeros_like(self.backend.xfrc)  # parked objects keep floating: compensation follows gravity
+        xfrc[..., 2] = np.where(self._parked, m.body_mass[None, :] * -m.opt.gravity[2], 0.0)
+        self.backend.set_xfrc(xfrc)
+        self._physics_scales = scales
 
     def curriculum_scale(self) -> float:
         c = self.cfg
