@@ -21,7 +21,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from . import checkpoint as C
-from .data.io import atomic_write_text
+from .data.io import atomic_path, atomic_write_text
 from .envs.factory import make_env
 from .evaluation.rollout import rollout, score
 from .metrics import aggregate
@@ -77,12 +77,10 @@ def write_results(res: dict, out_dir: Path, cfg: DictConfig) -> None:
     rows = res["rows"]
     if rows:
         fields = ["method", "split", "sequence", "steps", "cause", "return", *COLUMNS, "max_err"]
-        tmp = out_dir / ".episodes.csv.tmp"
-        with tmp.open("w", newline="") as f:
+        with atomic_path(out_dir / "episodes.csv") as tmp, tmp.open("w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             w.writeheader()
             w.writerows(rows)
-        tmp.replace(out_dir / "episodes.csv")
     atomic_write_text(out_dir / "summary.md", summary_table(res))
 
 

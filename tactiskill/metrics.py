@@ -124,9 +124,6 @@ def episode_metrics(traces: list[HandTrace], completed: bool, tau_c: float = 0.3
     return row
 
 
-RATES = ("success_kin", "success_tac", "peak_safe", "safe_tac", "completed")
-
-
 def aggregate(rows: list[dict[str, float]]) -> dict[str, float]:
     """Means over episodes: success flags become rates (SR_kin, SR_tac, PeakSafe@3N, SafeTac@3N)."""
     if not rows:

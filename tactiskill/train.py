@@ -117,7 +117,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     loss, gae = make_loss(actor, critic, cfg.algo)
     optim = torch.optim.Adam(loss.parameters(), lr=float(cfg.algo.lr))
     sched = LRSchedule(optim, str(cfg.algo.lr_schedule), float(cfg.algo.lr), float(cfg.algo.kl_target))
-    norms = normalizers(actor, critic)
+    actor_norm, critic_norm = normalizers(actor, critic)
+
+    def update_norms(data):
+        actor_norm.update(data[K.OBSERVATION])
+        critic_norm.update(data[K.CRITIC_OBSERVATION])
+
     gen = torch.Generator().manual_seed(seed)
     frames, it, elapsed = 0, 0, 0.0
     if state is not None:
@@ -156,9 +161,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                desc=f"{cfg.algo.stage}:{cfg.reward.name}")
     batches = iter(collector)  # one iterator for the whole run (a multi-process collector cannot restart)
     if state is None and frames < total:  # normaliser statistics from one batch of the initial policy
-        data = next(batches)
-        for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
-            nm.update(data[key])
+        update_norms(next(batches))
         collector.update_policy_weights_()
     reporter = None
     if cfg.get("optuna") is not None:  # launched as a trial of an Optuna sweep
@@ -174,9 +177,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         torch.set_num_threads(update_threads)
         train_stats = update(data, loss, gae, optim, cfg.algo, gen)
         torch.set_num_threads(collect_threads)
-        # statistics move after the update: the batch's log-probs were computed with the old ones
-        for nm, key in zip(norms, (K.OBSERVATION, K.CRITIC_OBSERVATION)):
-            nm.update(data[key])
+        update_norms(data)  # after the update: the batch's log-probs were computed with the old statistics
         t_update = time.perf_counter() - t0
         collector.update_policy_weights_()
         frames += data.numel()

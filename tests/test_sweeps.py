@@ -120,8 +120,8 @@ def test_two_workers_share_one_journal(tmp_path, synth_root):
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(complete) == 4
     assert len({tuple(sorted(t.params.items())) for t in complete}) == 4  # no duplicate trial
-    workers = {t.user_attrs["worker"] for t in study.trials if "worker" in t.user_attrs}
-    assert 1 <= len(workers) <= 2  # usually both ask trials; a slow starter may find the budget spent
+    pids = {int(t.user_attrs["worker"].rsplit(":", 1)[1]) for t in complete}
+    assert pids <= {p.pid for p in procs}  # every finished trial was run by one of the two workers
 
 
 def test_pruner_stops_a_weak_trial(tmp_path, synth_root):

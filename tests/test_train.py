@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from tactiskill import checkpoint as C
 from tactiskill import keys as K
@@ -41,7 +42,7 @@ def test_main_trains_evaluates_and_logs_every_term(tmp_path, synth_root, robot):
                  *TINY, f"hydra.run.dir={run}"])
     assert proc.returncode == 0, proc.stderr[-3000:]
     cfg = compose_config([f"robot={robot}"])
-    terms = RewardComposer(OmegaConf_to(cfg.reward.terms)).active_terms
+    terms = RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True)).active_terms
     for t in terms:  # one reward/<name> curve per enabled term, with a finite value per iteration
         rows = _csv(run, f"reward/{t}")
         assert len(rows) == 2 and all(abs(v) < 1e6 for _, v in rows), t
@@ -54,12 +55,6 @@ def test_main_trains_evaluates_and_logs_every_term(tmp_path, synth_root, robot):
     assert list((run / "eval" / "plots").glob("forces_eval_*.png"))
     ckpt = C.load(run / C.CHECKPOINT)
     assert ckpt["frames"] == 256 and ckpt["iteration"] == 2
-
-
-def OmegaConf_to(node):
-    from omegaconf import OmegaConf
-
-    return OmegaConf.to_container(node, resolve=True)
 
 
 def test_export_has_no_critic_and_runs_on_actor_keys_only(tmp_path, synth_root):

@@ -1,5 +1,5 @@
 # The default run: residual over PD replay on the embedded synthetic data, single right hand,
-# about 11 minutes on 2 CPU cores including data preparation and the final evaluation.
+# about 10 minutes on 2 CPU cores (fresh clone, install and data preparation included).
 name: quickstart
 total_frames: 800_000
 checkpoint_every: 10       # iterations

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..envs.inspire.tables import ACTUATED_JOINTS, joint_rows
+from ..envs.inspire.tables import actuated_limits
 
 CMD_MIN, CMD_MAX = 0, 1000
 
@@ -26,9 +26,8 @@ class CommandMap:
     offsets: tuple = field(default_factory=lambda: (0, 0, 0, 0, 0, 0))
 
     def __post_init__(self):
-        rows = {r.name: r for r in joint_rows(self.side)}
-        self.q_min = np.array([rows[j].lower for j in ACTUATED_JOINTS])
-        self.q_max = np.array([rows[j].upper for j in ACTUATED_JOINTS])
+        lo, hi = actuated_limits(self.side)
+        self.q_min, self.q_max = np.array(lo), np.array(hi)
         if len(self.offsets) != 6:
             raise ValueError(f"offsets: 6 values (actuator order), got {len(self.offsets)}")
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..envs.inspire.tables import ACTUATED_JOINTS, joint_rows
+from ..envs.inspire.tables import ACTUATED_JOINTS, actuated_limits, joint_rows
 from ..retarget.kinematics import hand_kinematics
 
 
@@ -49,8 +49,8 @@ class CoupledHand:
             mult.append(r.mimic_mult if r.mimic_of else 1.0)
             off.append(r.mimic_offset if r.mimic_of else 0.0)
         self.src, self.mult, self.off = torch.tensor(src), torch.tensor(mult), torch.tensor(off)
-        self.lower = torch.tensor([rows[j].lower for j in ACTUATED_JOINTS])
-        self.upper = torch.tensor([rows[j].upper for j in ACTUATED_JOINTS])
+        lo, hi = actuated_limits(side)
+        self.lower, self.upper = torch.tensor(lo), torch.tensor(hi)
 
     def expand(self, q6: torch.Tensor) -> torch.Tensor:
         return q6[..., self.src] * self.mult + self.off

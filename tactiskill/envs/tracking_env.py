@@ -396,16 +396,13 @@ class HandObjectTrackingEnv(EnvBase):
         self._w_obj_v = np.array([[self._obj_v[n] for n in row] for row in names])  # [N, H, 6]
         self._w_obj_mass = torch.tensor(self.mj_model.body_mass[self._w_obj_body] * 9.81, dtype=torch.float32)
         self._w_obj_ipos = torch.tensor(self.mj_model.body_ipos[self._w_obj_body], dtype=torch.float32)
-        m = self.mj_model
-        xfrc = np.zeros((self.num_worlds, m.nbody, 6))
-        g = -m.opt.gravity[2]
+        # objects outside a world's demo are parked; _apply_curricula floats them against gravity
+        parked = np.zeros((self.num_worlds, self.mj_model.nbody), dtype=bool)
         for w, d in enumerate(self.demo_idx.tolist()):
             for name in self.bank.all_objects:
                 if self.cfg.hand_only or name not in self.bank.demo_objects[d]:
-                    b = self._obj_body[name]
-                    xfrc[w, b, 2] = m.body_mass[b] * g
-        self._parked = xfrc[..., 2] > 0  # [N, nbody]
-        self.backend.set_xfrc(xfrc)
+                    parked[w, self._obj_body[name]] = True
+        self._parked = parked  # [N, nbody]
 
     def _reward_context(self, td: TensorDict) -> TensorDict:
         n, h = self.num_worlds, self.num_hands

@@ -123,7 +123,7 @@ def render_video(model, ep, path: Path, size=(320, 240), fps: int = 30, rate: fl
     renderer.close()
     frames = np.stack(frames)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")  # keeps .mp4: ffmpeg picks the container by it
     imageio.mimwrite(tmp, list(frames), fps=fps, macro_block_size=1)
     tmp.replace(path)
     return frames

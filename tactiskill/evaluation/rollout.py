@@ -13,6 +13,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.envs.utils import step_mdp
 
 from .. import keys as K
 from ..envs.tracking_env import FAILURE_CAUSES
@@ -82,8 +83,6 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
 
 
 def _step_mdp(td: TensorDictBase) -> TensorDictBase:
-    from torchrl.envs.utils import step_mdp
-
     return step_mdp(td, keep_other=False, exclude_action=True)
 
 

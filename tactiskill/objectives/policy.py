@@ -166,7 +166,7 @@ def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: f
 
 
 def make_critic(critic_dim: int, cells) -> ValueOperator:
-    return ValueOperator(CriticNet(critic_dim, cells), in_keys=[K.CRITIC_OBSERVATION])
+    return ValueOperator(CriticNet(critic_dim, cells), in_keys=[K.CRITIC_OBSERVATION], out_keys=[K.STATE_VALUE])
 
 
 def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction) -> TensorDictSequential:

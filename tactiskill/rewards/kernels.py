@@ -36,16 +36,31 @@ def _hsum(x: torch.Tensor) -> torch.Tensor:
     return x.sum(-1)
 
 
+def _exp_dist(ctx, name: str, k: float):
+    """Σ_hands exp(-k·||x - x_ref||) of context entry ``name`` and its ``ref_`` twin."""
+    return _hsum(torch.exp(-k * torch.linalg.norm(ctx[name] - ctx[f"ref_{name}"], dim=-1)))
+
+
+def _exp_angle(ctx, name: str, k: float):
+    """Σ_hands exp(-k·θ), θ the rotation angle between quaternion ``name`` and its reference."""
+    return _hsum(torch.exp(-k * _angle(ctx[name], ctx[f"ref_{name}"])))
+
+
+def _exp_mae(ctx, name: str, k: float):
+    """Σ_hands exp(-k·mean |x - x_ref|) (velocity terms)."""
+    return _hsum(torch.exp(-k * (ctx[name] - ctx[f"ref_{name}"]).abs().mean(-1)))
+
+
 @register("wrist_pos")
 def wrist_pos(ctx, k: float):
     """exp(-k·||p_wrist - p_ref||); range (0, 1] per hand."""
-    return _hsum(torch.exp(-k * torch.linalg.norm(ctx["wrist_pos"] - ctx["ref_wrist_pos"], dim=-1)))
+    return _exp_dist(ctx, "wrist_pos", k)
 
 
 @register("wrist_rot")
 def wrist_rot(ctx, k: float):
     """exp(-k·θ), θ the wrist rotation error angle (rad)."""
-    return _hsum(torch.exp(-k * _angle(ctx["wrist_quat"], ctx["ref_wrist_quat"])))
+    return _exp_angle(ctx, "wrist_quat", k)
 
 
 @register("fingertip")
@@ -79,13 +94,13 @@ def joints_level2(ctx, k: float):
 @register("wrist_linvel")
 def wrist_linvel(ctx, k: float):
     """exp(-k·MAE of the wrist linear velocity, m/s)."""
-    return _hsum(torch.exp(-k * (ctx["wrist_linvel"] - ctx["ref_wrist_linvel"]).abs().mean(-1)))
+    return _exp_mae(ctx, "wrist_linvel", k)
 
 
 @register("wrist_angvel")
 def wrist_angvel(ctx, k: float):
     """exp(-k·MAE of the wrist angular velocity, rad/s)."""
-    return _hsum(torch.exp(-k * (ctx["wrist_angvel"] - ctx["ref_wrist_angvel"]).abs().mean(-1)))
+    return _exp_mae(ctx, "wrist_angvel", k)
 
 
 @register("finger_power")
@@ -105,25 +120,25 @@ def wrist_power(ctx, k: float):
 @register("object_pos")
 def object_pos(ctx, k: float):
     """exp(-k·||p_obj - p_obj_ref||)."""
-    return _hsum(torch.exp(-k * torch.linalg.norm(ctx["obj_pos"] - ctx["ref_obj_pos"], dim=-1)))
+    return _exp_dist(ctx, "obj_pos", k)
 
 
 @register("object_rot")
 def object_rot(ctx, k: float):
     """exp(-k·θ_obj) of the object rotation error angle (rad)."""
-    return _hsum(torch.exp(-k * _angle(ctx["obj_quat"], ctx["ref_obj_quat"])))
+    return _exp_angle(ctx, "obj_quat", k)
 
 
 @register("object_linvel")
 def object_linvel(ctx, k: float):
     """exp(-k·MAE of the object linear velocity)."""
-    return _hsum(torch.exp(-k * (ctx["obj_linvel"] - ctx["ref_obj_linvel"]).abs().mean(-1)))
+    return _exp_mae(ctx, "obj_linvel", k)
 
 
 @register("object_angvel")
 def object_angvel(ctx, k: float):
     """exp(-k·MAE of the object angular velocity)."""
-    return _hsum(torch.exp(-k * (ctx["obj_angvel"] - ctx["ref_obj_angvel"]).abs().mean(-1)))
+    return _exp_mae(ctx, "obj_angvel", k)
 
 
 @register("contact")

@@ -118,6 +118,12 @@ ACTUATED_JOINTS = (
 )
 """Joints driven by the real hand's 6 actuators, in :data:`ACTUATOR_ORDER`."""
 
+
+def actuated_limits(side: str) -> tuple[list[float], list[float]]:
+    """(lower, upper) joint limits (rad) of the 6 actuated joints, in :data:`ACTUATOR_ORDER`."""
+    rows = {r.name: r for r in joint_rows(side)}
+    return [rows[j].lower for j in ACTUATED_JOINTS], [rows[j].upper for j in ACTUATED_JOINTS]
+
 TIP_PARENT = {
     "thumb": "thumb_distal",
     "index": "index_intermediate",
