@@ -8,7 +8,7 @@ import trimesh
 from tactiskill.envs import objects as O
 from tactiskill.envs.inspire import rpy_to_quat
 from tactiskill.envs.objects import MeshError, ObjectSpec
-from tactiskill.envs.physics import MujocoBackend
+from tactiskill.envs.physics import MujocoBackend, add_net_contact_sensor, net_contact_force
 from tactiskill.envs.scene import SceneConfig, build_scene
 
 
@@ -165,9 +165,24 @@ def _state(model, data):
     return s
 
 
-def test_contact_force_readout_balances_gravity():
-    model = _scene(objs=[_cube(pos=(0.3, 0.3, 0.0255))])
-    backend = MujocoBackend(model, 2, contact_bodies=np.array([model.body("cube").id]))
+def test_net_contact_sensor_balances_gravity_and_matches_contact_forces():
+    init = {"right": ((-0.12, -0.15, 0.085), tuple(rpy_to_quat((0.0, np.pi / 2, 0.0))))}
+    spec = build_scene(SceneConfig(hands=("right",), objects=[_cube(pos=(0.3, 0.3, 0.0255))], hand_init=init))
+    add_net_contact_sensor(spec, "cube")
+    model = spec.compile()
+    adr = model.sensor("netforce_cube").adr[0]
+    backend = MujocoBackend(model, 2)
     for _ in range(60):
         backend.step()
-    np.testing.assert_allclose(backend.contact_force[:, 0], [[0, 0, 0.981]] * 2, atol=2e-3)
+    f = net_contact_force(backend.sensordata, [adr])  # [2, 1, 3]
+    np.testing.assert_allclose(f[:, 0], [[0, 0, 0.981]] * 2, atol=2e-3)
+    # the same net force summed by hand over the cube's contacts (world frame, force on the cube)
+    d, f6, manual = backend.datas[0], np.zeros(6), np.zeros(3)
+    cube = model.body("cube").id
+    for c in range(d.ncon):
+        con = d.contact[c]
+        mujoco.mj_contactForce(model, d, c, f6)
+        fw = con.frame.reshape(3, 3).T @ f6[:3]
+        manual += fw if model.geom_bodyid[con.geom2] == cube else -fw if model.geom_bodyid[con.geom1] == cube else 0
+    assert d.ncon > 0
+    np.testing.assert_allclose(f[0, 0], manual, atol=1e-9)

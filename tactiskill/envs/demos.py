@@ -3,6 +3,10 @@
 Every field is ``[D, T_max, H, ...]`` (D demos, H hands of the robot config); a demo shorter than
 ``T_max`` repeats its last frame (the kinematic baseline pads the same way). Hand ``h`` of a
 bimanual bank is ("right", "left")[h]; a single-hand bank holds the demo's own side.
+
+The float fields are views into one packed ``[D, T_max, H, F]`` table, so that the env gathers every
+reference quantity of a frame with one indexing op (:meth:`DemoBank.rows`) and slices fields out of the
+row (:meth:`DemoBank.field`) instead of gathering each field separately.
 """
 
 from __future__ import annotations
@@ -22,6 +26,9 @@ TRACKED_FRAMES = tuple(KEYPOINT_FRAMES[k] for k in TRACKED_KEYPOINTS)
 LEVEL1 = ("index_proximal", "middle_proximal", "thumb_intermediate")
 TIPS = tuple(f for f in TRACKED_FRAMES if f.endswith("_tip"))
 LEVEL2 = tuple(f for f in TRACKED_FRAMES if f not in LEVEL1 and f not in TIPS)
+# the packed float fields, in table order
+PACKED_FIELDS = ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel", "q", "dq", "tips", "bodies", "body_vel",
+                 "tip_distance", "f_human", "obj_pos", "obj_quat", "obj_linvel", "obj_angvel")
 
 
 @dataclass
@@ -51,6 +58,31 @@ class DemoBank:
     demo_objects: list[dict]  # [D] name -> (pos [T, 3], quat [T, 4]) of every object in the demo
     obj_mass: dict
     obj_mesh: dict  # name -> absolute mesh path
+    packed: torch.Tensor | None = None  # [D, T, H, F]: every PACKED_FIELDS field (they are views of it)
+    layout: dict | None = None  # field -> (start, stop, per-hand shape)
+
+    def __post_init__(self):
+        if self.packed is not None:
+            return
+        lead = self.wrist_pos.shape[:3]
+        tails = {k: tuple(getattr(self, k).shape[3:]) for k in PACKED_FIELDS}
+        flat = [getattr(self, k).reshape(*lead, -1) for k in PACKED_FIELDS]
+        self.packed = torch.cat(flat, -1).contiguous()
+        self.layout, a = {}, 0
+        for k, x in zip(PACKED_FIELDS, flat):
+            self.layout[k] = (a, a + x.shape[-1], tails[k])
+            a += x.shape[-1]
+        for k in PACKED_FIELDS:
+            setattr(self, k, self.field(self.packed, k))
+
+    def rows(self, demo: torch.Tensor, frame: torch.Tensor, offset: int = 0) -> torch.Tensor:
+        """Packed reference rows of each demo at frame + offset (clamped to its last frame), [M, H, F]."""
+        return self.packed[demo, torch.minimum(frame + offset, self.length[demo] - 1)]
+
+    def field(self, rows: torch.Tensor, name: str) -> torch.Tensor:
+        """Field ``name`` of packed rows ``[..., H, F]`` as a view ``[..., H, *shape]``."""
+        a, b, tail = self.layout[name]
+        return rows[..., a:b].unflatten(-1, tail) if len(tail) > 1 else rows[..., a:b]
 
     @property
     def num_demos(self) -> int:

@@ -5,6 +5,9 @@ steps contiguous chunks of worlds in parallel. Persistent data keeps the solver 
 contact arrays (which ``mujoco.rollout`` drops). The interface is narrow on purpose (inputs: ctrl and
 mocap targets; outputs: batched state arrays) so that a MuJoCo Warp backend can stand behind it.
 
+Net contact forces on chosen bodies come from MuJoCo ``contact`` sensors (``reduce="netforce"``, see
+:func:`add_net_contact_sensor`), computed inside ``mj_step`` without the GIL, and read from ``sensordata``.
+
 A world whose state goes bad (MuJoCo's bad-qpos/qvel/qacc warnings, raised for NaN, inf or huge
 values, or a full contact or constraint buffer) is flagged in the mask returned by :meth:`step`; the others keep
 stepping. MuJoCo auto-resets a bad world to its ``qpos0``; callers should reset it to a state of
@@ -32,11 +35,27 @@ class PhysicsError(RuntimeError):
     pass
 
 
+def add_net_contact_sensor(spec: mujoco.MjSpec, body: str, name: str | None = None):
+    """Add a 3-D sensor: the net contact force (world frame) that every other body exerts on ``body``,
+    summed over its contacts (MuJoCo's ``<contact body1=... data="force" reduce="netforce"/>``).
+    Read it with :func:`net_contact_force`."""
+    return spec.add_sensor(name=name or f"netforce_{body}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                           objtype=mujoco.mjtObj.mjOBJ_BODY, objname=body, reftype=mujoco.mjtObj.mjOBJ_UNKNOWN,
+                           intprm=[1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE), 3, 1])
+
+
+def net_contact_force(sensordata, adr):
+    """Net contact forces on the bodies of the sensors at addresses ``adr`` (any shape): ``[..., *adr.shape, 3]``.
+    MuJoCo reports the force body1 exerts on the others; the sign is flipped to give the force on body1."""
+    adr = np.asarray(adr)
+    return -sensordata[..., adr[..., None] + np.arange(3)]
+
+
 class MujocoBackend:
     """Steps ``num_worlds`` copies of one ``MjModel``; all arrays are ``[N, ...]`` numpy views."""
 
     def __init__(self, model: mujoco.MjModel, num_worlds: int, substeps: int = 2,
-                 num_threads: int | None = None, contact_bodies: np.ndarray | None = None):
+                 num_threads: int | None = None):
         if num_worlds < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         self.model = model
@@ -64,18 +83,12 @@ class MujocoBackend:
         self.xfrc = np.zeros((n, m.nbody, 6))
         self.bad = np.zeros(n, dtype=bool)
         self.bad_reason = [""] * n
-        # optional per-body net contact force (world frame), e.g. the fingertip links
-        self.contact_bodies = np.asarray(contact_bodies if contact_bodies is not None else [], dtype=int)
-        self.contact_force = np.zeros((n, len(self.contact_bodies), 3))
-        self._body_slot = np.full(m.nbody, -1, dtype=int)
-        self._body_slot[self.contact_bodies] = np.arange(len(self.contact_bodies))
-        self._f6 = [np.zeros(6) for _ in self._chunks]
         for i, d in enumerate(self.datas):
             mujoco.mj_forward(m, d)
-            self._gather(i, d, 0)
+            self._gather(i, d)
 
     # -- internals ---------------------------------------------------------------------------
-    def _gather(self, i: int, d: mujoco.MjData, chunk: int) -> None:
+    def _gather(self, i: int, d: mujoco.MjData) -> None:
         self.qpos[i] = d.qpos
         self.qvel[i] = d.qvel
         self.xpos[i] = d.xpos
@@ -83,26 +96,6 @@ class MujocoBackend:
         self.site_xpos[i] = d.site_xpos
         self.sensordata[i] = d.sensordata
         self.actuator_force[i] = d.actuator_force
-        if len(self.contact_bodies):
-            self._contact_forces(i, d, chunk)
-
-    def _contact_forces(self, i: int, d: mujoco.MjData, chunk: int) -> None:
-        out = self.contact_force[i]
-        out[:] = 0.0
-        if d.ncon == 0:
-            return
-        con = d.contact
-        body = self.model.geom_bodyid
-        s1, s2 = self._body_slot[body[con.geom1]], self._body_slot[body[con.geom2]]
-        f6 = self._f6[chunk]
-        for c in np.flatnonzero(((s1 >= 0) | (s2 >= 0)) & (con.efc_address >= 0)):
-            mujoco.mj_contactForce(self.model, d, int(c), f6)
-            # contact frame rows are (normal, t1, t2) in world; force acts on geom2, -force on geom1
-            fw = con.frame[c].reshape(3, 3).T @ f6[:3]
-            if s1[c] >= 0:
-                out[s1[c]] -= fw
-            if s2[c] >= 0:
-                out[s2[c]] += fw
 
     def _check(self, i: int, d: mujoco.MjData) -> None:
         # MuJoCo's own checks flag NaN, inf and huge values in qpos/qvel/qacc (and auto-reset the
@@ -124,7 +117,7 @@ class MujocoBackend:
                 d.mocap_quat[:] = self.mocap_quat[i]
             mujoco.mj_step(m, d, nstep=ns)
             self._check(i, d)
-            self._gather(i, d, k)
+            self._gather(i, d)
 
     def _run(self, fn) -> None:
         if self._pool is None:
@@ -182,7 +175,7 @@ class MujocoBackend:
                 d.mocap_quat[:] = self.mocap_quat[i]
             mujoco.mj_forward(m, d)
             self.bad[i] = False
-            self._gather(i, d, 0)
+            self._gather(i, d)
 
     def set_xfrc(self, xfrc: np.ndarray) -> None:
         """Per-world persistent ``xfrc_applied`` [n, nbody, 6] (re-applied after every reset)."""

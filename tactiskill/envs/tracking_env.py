@@ -25,17 +25,16 @@ from torchrl.envs import EnvBase
 
 from .. import keys as K
 from ..rewards.composer import RewardComposer
-from .demos import LEVEL1, LEVEL2, TRACKED_FRAMES, DemoBank
+from ..rewards.kernels import RewardContext, error, level_error
+from .demos import TRACKED_FRAMES, DemoBank
 from .inspire import FINGERS
 from .objects import ObjectSpec
-from .physics import MujocoBackend
+from .physics import MujocoBackend, add_net_contact_sensor, net_contact_force
 from .scene import HAND_PREFIX, SceneConfig, WristServo, build_scene
 
 FINGER_PADS = {f: (f"{f}_tip", f"{f}_middle", f"{f}_proximal") for f in FINGERS}
 DISTAL = {"thumb": "thumb_distal", **{f: f"{f}_intermediate" for f in FINGERS[1:]}}
 TIP_THRESH = (0.04, 0.045, 0.05, 0.06, 0.06)  # thumb, index, middle, ring, pinky (m, at s = 0.7)
-_L1 = [TRACKED_FRAMES.index(f) for f in LEVEL1]
-_L2 = [TRACKED_FRAMES.index(f) for f in LEVEL2]
 FAILURE_CAUSES = ("none", "tip", "joints", "object_pos", "object_rot", "missed_contact", "physics")
 
 
@@ -85,10 +84,6 @@ def _quat_mul(a, b):
                         aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
 
 
-def quat_angle(a, b):
-    return 2.0 * torch.arccos(torch.clamp((a * b).sum(-1).abs(), max=1.0))
-
-
 def quat_from_rotvec(v):
     theta = torch.linalg.norm(v, dim=-1, keepdim=True)
     half = 0.5 * theta
@@ -105,10 +100,10 @@ class HandObjectTrackingEnv(EnvBase):
         self.num_hands = h = len(self.sides)
         self.num_worlds = num_envs
         self._build_model()
-        self.backend = MujocoBackend(self.mj_model, num_envs, self.cfg.substeps, num_threads,
-                                     contact_bodies=self._distal_ids.reshape(-1))
+        self.backend = MujocoBackend(self.mj_model, num_envs, self.cfg.substeps, num_threads)
         self.demo_idx = torch.arange(num_envs) % bank.num_demos
         self.frame = torch.zeros(num_envs, dtype=torch.long)
+        self._ref_rows = {}  # offset -> packed reference rows of every world (cleared when frames change)
         self.steps = torch.zeros(num_envs, dtype=torch.long)
         self.missed = torch.zeros(num_envs, h, 5, dtype=torch.long)
         self._prev_body = None
@@ -131,6 +126,9 @@ class HandObjectTrackingEnv(EnvBase):
         objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=self._garage(k))
                 for k, n in enumerate(bank.all_objects)]
         spec = build_scene(SceneConfig(hands=self.sides, actuation="independent", objects=objs, wrist=cfg.wrist))
+        for s in self.sides:  # net contact force on each distal link (privileged critic input)
+            for finger in FINGERS:
+                add_net_contact_sensor(spec, HAND_PREFIX[s] + DISTAL[finger])
         m = self.mj_model = spec.compile()
         self.joint_names = [m.joint(i).name for i in range(m.njnt)]
         jn = [n for n in self.joint_names if n.startswith(HAND_PREFIX[self.sides[0]]) and "wrist" not in n]
@@ -146,7 +144,7 @@ class HandObjectTrackingEnv(EnvBase):
         self._tip_sites = np.zeros((H, 5), int)
         self._tracked = np.zeros((H, len(TRACKED_FRAMES)), int)
         self._base = np.zeros(H, int)
-        self._distal_ids = np.zeros((H, 5), int)
+        self._distal_force_adr = np.zeros((H, 5), int)
         self._pad_adr = np.zeros((H, 5, len(cfg.finger_segments)), int)
         for hi, s in enumerate(self.sides):
             p = HAND_PREFIX[s]
@@ -163,7 +161,7 @@ class HandObjectTrackingEnv(EnvBase):
             self._base[hi] = m.body(f"{p}base").id
             for f, finger in enumerate(FINGERS):
                 self._tip_sites[hi, f] = m.site(f"{p}{finger}_tip").id
-                self._distal_ids[hi, f] = m.body(p + DISTAL[finger]).id
+                self._distal_force_adr[hi, f] = m.sensor(f"netforce_{p}{DISTAL[finger]}").adr[0]
                 for g, seg in enumerate(cfg.finger_segments):
                     self._pad_adr[hi, f, g] = m.sensor(f"{p}touch_{finger}_{seg}").adr[0]
             for b, name in enumerate(TRACKED_FRAMES):
@@ -171,7 +169,16 @@ class HandObjectTrackingEnv(EnvBase):
                     self._tracked[hi, b] = m.body(p + name).id
                 except KeyError:  # tips are sites; their body index is replaced by the site below
                     self._tracked[hi, b] = -1 - m.site(p + name).id
-        self._tracked_is_body = torch.as_tensor(self._tracked >= 0)[None, ..., None]  # else a site (the tips)
+        # index tensors into the per-step arrays (hands along dim 0): bodies and sites share one point
+        # table [body positions, site positions], so a tracked frame is a body or a site (the tips)
+        t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long)
+        self._i_points = t(np.where(self._tracked >= 0, self._tracked, m.nbody + (-1 - self._tracked)))  # [H, 15]
+        self._i_tips = t(m.nbody + self._tip_sites)  # [H, 5]
+        self._i_wp, self._i_wq = t(self._free_q[:, :3]), t(self._free_q[:, 3:])  # [H, 3], [H, 4]
+        self._i_wv, self._i_ww = t(self._free_v[:, :3]), t(self._free_v[:, 3:])
+        self._i_fq, self._i_fv = t(self._finger_q.reshape(-1)), t(self._finger_v.reshape(-1))  # [12 H]
+        self._i_pads = t(self._pad_adr)  # [H, 5, segments] touch-sensor addresses
+        self._i_fact, self._i_wact = t(self._finger_act), t(self._wrist_act)
         self._obj_q = {n: m.joint(f"{n}_free").qposadr[0] + np.arange(7) for n in self.bank.all_objects}
         self._obj_v = {n: m.joint(f"{n}_free").dofadr[0] + np.arange(6) for n in self.bank.all_objects}
         self._obj_body = {n: m.body(n).id for n in self.bank.all_objects}
@@ -213,9 +220,14 @@ class HandObjectTrackingEnv(EnvBase):
 
     # -- reference access ------------------------------------------------------------------
     def ref(self, name: str, offset: int = 0, idx=None):
-        """Reference field at frame + offset (clamped to the demo's last frame), [M, H, ...]."""
-        idx = slice(None) if idx is None else idx
-        return self.bank.at(name, self.demo_idx[idx], self.frame[idx], offset)
+        """Reference field at frame + offset (clamped to the demo's last frame), [M, H, ...]. For all
+        worlds the packed reference row of each offset is gathered once per step and sliced per field."""
+        if idx is not None:
+            return self.bank.at(name, self.demo_idx[idx], self.frame[idx], offset)
+        rows = self._ref_rows.get(offset)
+        if rows is None:
+            rows = self._ref_rows[offset] = self.bank.rows(self.demo_idx, self.frame, offset)
+        return self.bank.field(rows, name)
 
     def base_action(self, grip: float | None = None) -> torch.Tensor:
         """The PD-replay base command of every world (see :func:`replay_command`)."""
@@ -256,6 +268,7 @@ class HandObjectTrackingEnv(EnvBase):
         else:
             start = torch.zeros(len(idx), dtype=torch.long)
         self.frame[idx] = start
+        self._ref_rows.clear()
         self.steps[idx] = 0
         self.missed[idx] = 0
         qpos = self.reference_qpos(idx)
@@ -303,14 +316,13 @@ class HandObjectTrackingEnv(EnvBase):
             tgt_q = _quat_mul(quat_from_rotvec(self._lead[1] * self.ref("wrist_angvel", 1)), tgt_q)
         ctrl = self.backend.ctrl.copy()
         mpos, mquat = self.backend.mocap_pos.copy(), self.backend.mocap_quat.copy()
-        for hi in range(h):
-            ctrl[:, self._finger_act[hi]] = q_target[:, hi].numpy()
-            ctrl[:, self._wrist_act[hi]] = 0.0
-            mpos[:, self._mocap[hi]] = tgt_p[:, hi].numpy()
-            mquat[:, self._mocap[hi]] = tgt_q[:, hi].numpy()
+        ctrl[:, self._finger_act] = q_target.numpy()  # the wrist servos' ctrl stays 0 (they track mocap)
+        mpos[:, self._mocap] = tgt_p.numpy()
+        mquat[:, self._mocap] = tgt_q.numpy()
         self._apply_curricula()
         bad = torch.as_tensor(self.backend.step(ctrl, mpos, mquat))
         self.frame += 1
+        self._ref_rows.clear()
         self.steps += 1
         self.env_steps += 1
         td = self._observe()
@@ -332,42 +344,34 @@ class HandObjectTrackingEnv(EnvBase):
 
     # -- observation and reward context -----------------------------------------------------
     def _observe(self, reset: torch.Tensor | None = None) -> TensorDict:
-        be, n, h = self.backend, self.num_worlds, self.num_hands
-        qpos, qvel = torch.as_tensor(be.qpos, dtype=torch.float32), torch.as_tensor(be.qvel, dtype=torch.float32)
-        xpos = torch.as_tensor(be.xpos, dtype=torch.float32)
-        sites = torch.as_tensor(be.site_xpos, dtype=torch.float32)
-        sens = torch.as_tensor(be.sensordata, dtype=torch.float32)
-        wq = torch.stack([qpos[:, self._free_q[i][3:]] for i in range(h)], 1)
-        wv = torch.stack([qvel[:, self._free_v[i][:3]] for i in range(h)], 1)
-        ww_body = torch.stack([qvel[:, self._free_v[i][3:]] for i in range(h)], 1)
-        ww = _rotate(wq, ww_body)
-        body = torch.where(self._tracked_is_body, xpos[:, np.maximum(self._tracked, 0)],
-                           sites[:, np.maximum(-1 - self._tracked, 0)])
+        be, n = self.backend, self.num_worlds
+        f32 = lambda a: torch.from_numpy(a).float()
+        qpos, qvel, sens = f32(be.qpos), f32(be.qvel), f32(be.sensordata)
+        points = f32(np.concatenate((be.xpos, be.site_xpos), 1))  # [n, nbody + nsite, 3]
+        wq, wv = qpos[:, self._i_wq], qvel[:, self._i_wv]  # [n, h, 4], [n, h, 3]
+        ww = _rotate(wq, qvel[:, self._i_ww])  # the free joint's angular velocity is in the body frame
+        body = points[:, self._i_points]  # [n, h, 15, 3]
         if self._prev_body is None or reset is not None:
             prev = body.clone() if self._prev_body is None else self._prev_body.clone()
             if reset is not None:
                 prev[reset] = body[reset]
             self._prev_body = prev
         body_vel = (body - self._prev_body) * (1.0 / (self.mj_model.opt.timestep * self.cfg.substeps))
-        self._prev_body = body.clone()
-        rows = np.arange(n)[:, None]
-        obj_pos = torch.as_tensor(be.xpos[rows, self._w_obj_body], dtype=torch.float32)  # [n, h, 3]
-        obj_quat = torch.as_tensor(be.xquat[rows, self._w_obj_body], dtype=torch.float32)
-        vq = torch.as_tensor(be.qvel[rows[..., None], self._w_obj_v], dtype=torch.float32)  # [n, h, 6]
-        obj_v = vq[..., :3]
+        self._prev_body = body
+        obj_pos = points[self._rows, self._i_obj_body]  # [n, h, 3]
+        obj_quat = f32(be.xquat[self._rows_np, self._w_obj_body])
+        vq = qvel[self._rows[..., None], self._i_obj_v]  # [n, h, 6]
         obj_w = _rotate(obj_quat, vq[..., 3:])
         obj_com = obj_pos + _rotate(obj_quat, self._w_obj_ipos)
-        f_sim = sens[:, self._pad_adr.reshape(-1)].reshape(n, h, 5, -1).sum(-1)
-        tip_force = torch.as_tensor(be.contact_force, dtype=torch.float32).reshape(n, h, 5, 3)
+        f_sim = sens[:, self._i_pads].sum(-1)  # [n, h, 5]
+        tip_force = net_contact_force(sens, self._distal_force_adr)  # [n, h, 5, 3]
         return TensorDict({
-            K.JOINT_POS: torch.cat([qpos[:, self._finger_q[i]] for i in range(h)], -1),
-            K.JOINT_VEL: torch.cat([qvel[:, self._finger_v[i]] for i in range(h)], -1),
+            K.JOINT_POS: qpos[:, self._i_fq], K.JOINT_VEL: qvel[:, self._i_fv],
             K.WRIST_QUAT: wq.reshape(n, -1), K.WRIST_LINVEL: wv.reshape(n, -1), K.WRIST_ANGVEL: ww.reshape(n, -1),
-            K.WRIST_POS: torch.stack([qpos[:, self._free_q[i][:3]] for i in range(h)], 1).reshape(n, -1),
-            K.TIP_POS: torch.stack([sites[:, self._tip_sites[i]] for i in range(h)], 1),
+            K.WRIST_POS: qpos[:, self._i_wp].reshape(n, -1), K.TIP_POS: points[:, self._i_tips],
             K.BODY_POS: body, K.BODY_VEL: body_vel,
             K.OBJ_POS: obj_pos.reshape(n, -1), K.OBJ_QUAT: obj_quat.reshape(n, -1),
-            K.OBJ_LINVEL: obj_v.reshape(n, -1), K.OBJ_ANGVEL: obj_w.reshape(n, -1),
+            K.OBJ_LINVEL: vq[..., :3].reshape(n, -1), K.OBJ_ANGVEL: obj_w.reshape(n, -1),
             K.OBJ_COM: obj_com.reshape(n, -1), K.OBJ_WEIGHT: self._w_obj_mass.clone(),
             K.F_SIM: f_sim.reshape(n, -1), K.TIP_FORCE: tip_force,
             K.DEMO_INDEX: self.demo_idx.clone(), K.FRAME: self.frame.clone(),
@@ -396,6 +400,10 @@ class HandObjectTrackingEnv(EnvBase):
         self._w_obj_v = np.array([[self._obj_v[n] for n in row] for row in names])  # [N, H, 6]
         self._w_obj_mass = torch.tensor(self.mj_model.body_mass[self._w_obj_body] * 9.81, dtype=torch.float32)
         self._w_obj_ipos = torch.tensor(self.mj_model.body_ipos[self._w_obj_body], dtype=torch.float32)
+        self._rows_np = np.arange(self.num_worlds)[:, None]
+        self._rows = torch.as_tensor(self._rows_np)
+        self._i_obj_body = torch.as_tensor(self._w_obj_body)
+        self._i_obj_v = torch.as_tensor(self._w_obj_v)
         # objects outside a world's demo are parked; _apply_curricula floats them against gravity
         parked = np.zeros((self.num_worlds, self.mj_model.nbody), dtype=bool)
         for w, d in enumerate(self.demo_idx.tolist()):
@@ -406,10 +414,9 @@ class HandObjectTrackingEnv(EnvBase):
 
     def _reward_context(self, td: TensorDict) -> TensorDict:
         n, h = self.num_worlds, self.num_hands
-        force = torch.as_tensor(self.backend.actuator_force, dtype=torch.float32)
-        tau = torch.stack([force[:, self._finger_act[i]] for i in range(h)], 1)
-        wrench = torch.stack([force[:, self._wrist_act[i]] for i in range(h)], 1)
-        return TensorDict({
+        force = torch.from_numpy(self.backend.actuator_force).float()
+        tau, wrench = force[:, self._i_fact], force[:, self._i_wact]  # [n, h, 12], [n, h, 6]
+        return RewardContext({
             "tip_pos": td[K.TIP_POS], "ref_tip_pos": self.ref("tips"),
             "body_pos": td[K.BODY_POS], "ref_body_pos": self.ref("bodies"),
             "wrist_pos": td[K.WRIST_POS].reshape(n, h, 3), "ref_wrist_pos": self.ref("wrist_pos"),
@@ -423,7 +430,7 @@ class HandObjectTrackingEnv(EnvBase):
             "obj_angvel": td[K.OBJ_ANGVEL].reshape(n, h, 3), "ref_obj_angvel": self.ref("obj_angvel"),
             "f_sim": td[K.F_SIM].reshape(n, h, 5), "f_human": self.ref("f_human"),
             "tip_force": td[K.TIP_FORCE], "ref_tip_distance": self.ref("tip_distance"),
-        }, batch_size=[n])
+        })
 
     def physics_scales(self) -> tuple[float, float]:
         """(gravity scale, object friction scale) of the kinematic baseline's curricula: gravity 0 -> 1
@@ -460,14 +467,13 @@ class HandObjectTrackingEnv(EnvBase):
         c, n = self.cfg, self.num_worlds
         s = self.curriculum_scale() / 0.7
         cause = torch.zeros(n, dtype=torch.long)
-        tip_err = torch.linalg.norm(ctx["tip_pos"] - ctx["ref_tip_pos"], dim=-1)  # [n, h, 5]
-        body_err = torch.linalg.norm(ctx["body_pos"] - ctx["ref_body_pos"], dim=-1)
-        hand_fail = (tip_err > self._tip_threshold * s).any(-1).any(-1)
-        joint_fail = (body_err[..., _L1].mean(-1) > c.level1_threshold * s).any(-1) | \
-                     (body_err[..., _L2].mean(-1) > c.level2_threshold * s).any(-1)
+        tip_err = error(ctx, "tip_pos")  # [n, h, 5], shared with the reward kernels
+        hand_fail = (tip_err > self._tip_threshold * s).flatten(1).any(-1)
+        joint_fail = ((level_error(ctx, "level1") > c.level1_threshold * s) |
+                      (level_error(ctx, "level2") > c.level2_threshold * s)).any(-1)
         s3 = (self.curriculum_scale() ** 3) / 0.343
-        obj_err = torch.linalg.norm(ctx["obj_pos"] - ctx["ref_obj_pos"], dim=-1).max(-1).values
-        rot_err = torch.rad2deg(quat_angle(ctx["obj_quat"], ctx["ref_obj_quat"])).max(-1).values
+        obj_err = error(ctx, "obj_pos").amax(-1)
+        rot_err = error(ctx, "obj_quat", "angle").amax(-1) * (180.0 / np.pi)
         # missed contact: the human finger touches (< 5 mm) but the robot finger felt nothing for k steps
         want = ctx["ref_tip_distance"] < c.missed_contact_distance
         felt = ctx["f_sim"] > 1e-3

@@ -73,8 +73,9 @@ class _BankFeature(_Feature):
         self.bank = bank
         self.h = len(bank.sides)
 
-    def ref(self, td, name, offset=0):
-        return self.bank.at(name, td[K.DEMO_INDEX], td[K.FRAME], offset)
+    def rows(self, td, offset=0):
+        """Packed reference rows at frame + offset; slice fields with ``self.bank.field``."""
+        return self.bank.rows(td[K.DEMO_INDEX], td[K.FRAME], offset)
 
 
 class TactileTargets(_BankFeature):
@@ -85,8 +86,9 @@ class TactileTargets(_BankFeature):
         self.dims = {K.TACTILE_TARGET: 5 * self.h, K.TIP_DISTANCE: 5 * self.h}
 
     def compute(self, td):
-        return {K.TACTILE_TARGET: self.ref(td, "f_human").flatten(-2),
-                K.TIP_DISTANCE: self.ref(td, "tip_distance").flatten(-2)}
+        rows = self.rows(td)
+        return {K.TACTILE_TARGET: self.bank.field(rows, "f_human").flatten(-2),
+                K.TIP_DISTANCE: self.bank.field(rows, "tip_distance").flatten(-2)}
 
 
 class ShapeCode(_BankFeature):
@@ -126,8 +128,10 @@ class FutureReference(_BankFeature):
         bp, bv = td[K.BODY_POS], td[K.BODY_VEL]
         out = []
         for k in range(1, self.horizon + 1):
-            r = {n: self.ref(td, n, k) for n in ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel", "bodies",
-                                                 "body_vel", "obj_pos", "obj_quat", "obj_linvel", "obj_angvel")}
+            rows = self.rows(td, k)
+            r = {n: self.bank.field(rows, n) for n in ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel",
+                                                       "bodies", "body_vel", "obj_pos", "obj_quat", "obj_linvel",
+                                                       "obj_angvel")}
             wrist = _pose_block(p, q, v, w, r["wrist_pos"], r["wrist_quat"], r["wrist_linvel"], r["wrist_angvel"])
             bodies = torch.cat([r["bodies"] - bp, r["body_vel"], r["body_vel"] - bv], -1).flatten(-2)
             obj = _pose_block(op, oq, ov, ow, r["obj_pos"], r["obj_quat"], r["obj_linvel"], r["obj_angvel"])

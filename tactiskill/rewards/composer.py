@@ -41,10 +41,12 @@ class RewardComposer:
         out, total = {}, None
         for name, (fn, w, kw) in self.terms.items():
             val = w * fn(ctx, **kw)
-            if not torch.all(torch.isfinite(val)):
-                raise FloatingPointError(f"reward term {name!r} is not finite")
             out[name] = val
             total = val if total is None else total + val
+        # a sum of finite terms is finite, and a non-finite term makes the sum non-finite: one check
+        if not bool(torch.isfinite(total).all()):
+            bad = [n for n, v in out.items() if not bool(torch.isfinite(v).all())] or ["(sum overflow)"]
+            raise FloatingPointError(f"reward term(s) {bad} not finite")
         return total, out
 
     def table(self) -> str:

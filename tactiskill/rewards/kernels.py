@@ -1,9 +1,13 @@
 """Registered, unweighted reward kernels.
 
-Each kernel takes the reward context (a TensorDict of simulated and reference quantities, hands along
+Each kernel takes the reward context (a mapping of simulated and reference quantities, hands along
 dim 1, see ``HandObjectTrackingEnv._reward_context``) and keyword parameters from YAML, and returns a
 finite ``[N]`` tensor: the per-hand value summed over hands (bimanual sums right and left, as the
 kinematic baseline does). Kernels never see their weight. Distances in m, angles in rad, forces in N.
+
+Errors several kernels (and the env's failure rules) share, such as the per-fingertip distance, go
+through :func:`error`, which a :class:`RewardContext` memoises for the step; on any other mapping it
+just computes.
 """
 
 from __future__ import annotations
@@ -32,18 +36,42 @@ def _angle(a, b):
     return 2.0 * torch.arccos(torch.clamp((a * b).sum(-1).abs(), max=1.0))
 
 
+class RewardContext(dict):
+    """The env's per-step reward context: a dict whose :func:`error` results are memoised (one step's
+    context is built fresh and never mutated, so the cache cannot go stale)."""
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self.memo: dict = {}
+
+
+_ERRORS = {"dist": lambda x, r: torch.linalg.norm(x - r, dim=-1), "angle": _angle}
+
+
+def error(ctx, name: str, kind: str = "dist") -> torch.Tensor:
+    """``kind`` error between context entry ``name`` and its ``ref_`` twin: ``dist`` = Euclidean norm over
+    the last dim, ``angle`` = quaternion rotation angle (rad)."""
+    memo = getattr(ctx, "memo", None)
+    if memo is None:
+        return _ERRORS[kind](ctx[name], ctx[f"ref_{name}"])
+    key = (kind, name)
+    if key not in memo:
+        memo[key] = _ERRORS[kind](ctx[name], ctx[f"ref_{name}"])
+    return memo[key]
+
+
 def _hsum(x: torch.Tensor) -> torch.Tensor:
     return x.sum(-1)
 
 
 def _exp_dist(ctx, name: str, k: float):
     """Σ_hands exp(-k·||x - x_ref||) of context entry ``name`` and its ``ref_`` twin."""
-    return _hsum(torch.exp(-k * torch.linalg.norm(ctx[name] - ctx[f"ref_{name}"], dim=-1)))
+    return _hsum(torch.exp(-k * error(ctx, name)))
 
 
 def _exp_angle(ctx, name: str, k: float):
     """Σ_hands exp(-k·θ), θ the rotation angle between quaternion ``name`` and its reference."""
-    return _hsum(torch.exp(-k * _angle(ctx[name], ctx[f"ref_{name}"])))
+    return _hsum(torch.exp(-k * error(ctx, name, "angle")))
 
 
 def _exp_mae(ctx, name: str, k: float):
@@ -66,17 +94,20 @@ def wrist_rot(ctx, k: float):
 @register("fingertip")
 def fingertip(ctx, k: float, finger: str):
     """exp(-k·||tip_f - tip_ref_f||) for one finger."""
-    f = FINGER_INDEX[finger]
-    return _hsum(torch.exp(-k * torch.linalg.norm(ctx["tip_pos"][:, :, f] - ctx["ref_tip_pos"][:, :, f], dim=-1)))
+    return _hsum(torch.exp(-k * error(ctx, "tip_pos")[:, :, FINGER_INDEX[finger]]))
 
 
-_LEVEL_INDEX = {"level1": [TRACKED_FRAMES.index(n) for n in LEVEL1], "level2": [TRACKED_FRAMES.index(n) for n in LEVEL2]}
+LEVEL_INDEX = {"level1": torch.tensor([TRACKED_FRAMES.index(n) for n in LEVEL1]),
+               "level2": torch.tensor([TRACKED_FRAMES.index(n) for n in LEVEL2])}
+
+
+def level_error(ctx, level: str) -> torch.Tensor:
+    """Mean position error of the level-1 or level-2 tracked bodies, [N, H]."""
+    return error(ctx, "body_pos").index_select(-1, LEVEL_INDEX[level]).mean(-1)
 
 
 def _level(ctx, level, k):
-    idx = _LEVEL_INDEX[level]
-    err = torch.linalg.norm(ctx["body_pos"][:, :, idx] - ctx["ref_body_pos"][:, :, idx], dim=-1).mean(-1)
-    return _hsum(torch.exp(-k * err))
+    return _hsum(torch.exp(-k * level_error(ctx, level)))
 
 
 @register("joints_level1")
