@@ -1,12 +1,14 @@
 """Env steps/s of the full pipeline (physics, transforms, reward) vs raw physics of the same model.
 
-    python benchmarks/env_throughput.py [--worlds 64 256 1024] [--steps 30] [--root <dataset>]
+    python benchmarks/env_throughput.py [--worlds 64 256 1024] [--steps 100] [--repeats 3] [--root <dataset>]
 
 Raw physics is a plain single-threaded Python loop of ``mj_step(m, d, nstep=substeps)`` started from the
 pipeline's own initial states and fed the controls and wrist targets the pipeline applied; the pipeline is
 ``TransformedEnv.step`` (PD-replay actions, all observation transforms, every reward term) followed by
 ``step_mdp``, from frame 0 with terminations off (``--steps`` stays below the demos' length), so both
-paths integrate the same trajectories; reset cost is not part of either figure.
+paths integrate the same trajectories; reset cost is not part of either figure. Each figure is the best
+of ``--repeats`` timed runs (as ``timeit`` reports), which damps the noise of a shared 2-core machine;
+the raw loop replays the same recorded controls each time.
 """
 
 from __future__ import annotations
@@ -15,25 +17,19 @@ import argparse
 import time
 
 import mujoco
-import numpy as np
 import torch
 
 from tactiskill.envs.factory import compose_config, make_env
 
 
-def _state(model, d):
-    out = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
-    mujoco.mj_getState(model, d, out, mujoco.mjtState.mjSTATE_INTEGRATION)
-    return out
-
-
 def raw_physics(model, states, controls, substeps: int) -> float:
     """A plain single-threaded ``mj_step`` loop from the same initial states with the same recorded
-    controls and wrist targets (no observation, reward or reset work)."""
+    controls and wrist targets (no observation, reward or reset work); steps/s."""
     datas = []
-    for s in states:
+    for s, xfrc in states:
         d = mujoco.MjData(model)
-        mujoco.mj_setState(model, d, s, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_setState(model, d, s, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        d.xfrc_applied[:] = xfrc
         datas.append(d)
     t = time.perf_counter()
     for ctrl, mpos, mquat in controls:
@@ -46,14 +42,14 @@ def raw_physics(model, states, controls, substeps: int) -> float:
 
 
 def pipeline(env, steps: int):
-    """Full env steps/s; also returns the initial states and the per-step controls it applied."""
+    """Full env steps/s from frame 0; also returns the initial states and the per-step controls it applied."""
     base = env.base_env
     td = env.reset()
     for _ in range(3):
         td["action"] = base.base_action()
         td = env.step_mdp(env.step(td))
     be = base.backend
-    states = [_state(base.mj_model, d) for d in be.datas]
+    states = [(be.state[i].copy(), be.xfrc[i].copy()) for i in range(base.num_worlds)]
     controls = []
     t = time.perf_counter()
     for _ in range(steps):
@@ -68,9 +64,10 @@ def pipeline(env, steps: int):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--worlds", type=int, nargs="+", default=[64, 256, 1024])
-    ap.add_argument("--steps", type=int, default=30)
+    ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--root", default=None)
     ap.add_argument("--max-sequences", type=int, default=4)
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per figure; the best is printed")
     args = ap.parse_args()
     torch.set_num_threads(1)
     print(f"{'robot':<18}{'N':>6}{'pipeline env-steps/s':>22}{'raw physics steps/s':>21}{'ratio':>7}")
@@ -83,8 +80,10 @@ def main() -> None:
         cfg = compose_config(ov)
         for n in args.worlds:
             env = make_env(cfg=cfg, num_envs=n, eval_mode=True)
-            fast, states, controls = pipeline(env, args.steps)
-            raw = raw_physics(env.mj_model, states, controls, env.base_env.cfg.substeps)
+            runs = [pipeline(env, args.steps) for _ in range(args.repeats)]  # each restarts at frame 0
+            fast, states, controls = max(runs, key=lambda r: r[0])
+            raw = max(raw_physics(env.mj_model, states, controls, env.base_env.cfg.substeps)
+                      for _ in range(args.repeats))
             env.base_env.backend.close()
             print(f"{robot:<18}{n:>6}{fast:>22.0f}{raw:>21.0f}{fast / raw:>7.2f}", flush=True)
 

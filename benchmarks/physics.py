@@ -3,9 +3,9 @@
     python benchmarks/physics.py [--worlds 64 256 1024] [--steps 40] [--rounds 3] [--threads N]
 
 Scenes: single right hand and bimanual, each with an object squeezed by the closing fingers so the
-solver works on real contacts. Both paths step the same ``MjData`` copies with the same controls
-(2 substeps per control step) and read out the same arrays (qpos, qvel, sensordata, body and site
-poses, actuator forces); the batched path adds its blow-up check and runs on a thread pool.
+solver works on real contacts. Both paths start from the same states with the same controls (2
+substeps per control step) and read out qpos, qvel and sensordata; the batched path (``mujoco.rollout``
+on a C++ thread pool) adds its input packing and blow-up check; the loop steps persistent ``MjData``.
 Prints env-steps/s (x2 for physics steps/s) and the ratio batched / loop.
 """
 
@@ -62,15 +62,12 @@ def time_loop(model: mujoco.MjModel, datas, ctrl: np.ndarray, steps: int, subste
     """The plain single-threaded loop doing the same work: set ctrl, step, read the same arrays."""
     n, m = len(datas), model
     qpos, qvel, sens = np.zeros((n, m.nq)), np.zeros((n, m.nv)), np.zeros((n, m.nsensordata))
-    xpos, xquat, sites = np.zeros((n, m.nbody, 3)), np.zeros((n, m.nbody, 4)), np.zeros((n, m.nsite, 3))
-    force = np.zeros((n, m.nu))
     t = time.perf_counter()
     for _ in range(steps):
         for i, d in enumerate(datas):
             d.ctrl[:] = ctrl[i]
             mujoco.mj_step(model, d, nstep=substeps)
             qpos[i], qvel[i], sens[i] = d.qpos, d.qvel, d.sensordata
-            xpos[i], xquat[i], sites[i], force[i] = d.xpos, d.xquat, d.site_xpos, d.actuator_force
     return n * steps / (time.perf_counter() - t)
 
 
@@ -89,11 +86,12 @@ def main() -> None:
             backend = MujocoBackend(model, n, substeps=2, num_threads=args.threads)
             ctrl = closing_ctrl(model, n)
             warm(backend, ctrl)
-            ncon = np.mean([d.ncon for d in backend.datas])
+            datas = [backend.data(i) for i in range(n)]  # the loop's persistent copies of the same states
+            ncon = np.mean([d.ncon for d in datas])
             fast, slow = [], []
             for _ in range(args.rounds):  # alternate the two paths; medians damp machine noise
                 fast.append(time_batched(backend, ctrl, args.steps))
-                slow.append(time_loop(model, backend.datas, ctrl, args.steps, 2))
+                slow.append(time_loop(model, datas, ctrl, args.steps, 2))
             fast, slow = float(np.median(fast)), float(np.median(slow))
             backend.close()
             print(f"{'bimanual' if bimanual else 'single':<10} {n:>5} {ncon:>14.1f} {fast:>20.0f} "

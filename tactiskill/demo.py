@@ -67,7 +67,8 @@ def run_demo(cfg, run_dir: Path) -> dict:
             log.warning("worlds %s blew up: %s", np.flatnonzero(bad), [backend.bad_reason[i] for i in np.flatnonzero(bad)])
         forces.append(backend.sensordata[0, tips].copy())
     dt = time.perf_counter() - t0
-    lifted = {s: float(np.mean(backend.xpos[:, model.body(f"can_{s}").id, 2] > 0.0301 + 0.03)) for s in hands}
+    can_z = {s: model.joint(f"can_{s}_free").qposadr[0] + 2 for s in hands}  # a free body's frame is its qpos
+    lifted = {s: float(np.mean(backend.qpos[:, can_z[s]] > 0.0301 + 0.03)) for s in hands}
     summary = {"worlds": n, "env_steps_per_s": n * steps / dt, "lifted_fraction": lifted,
                "peak_tip_force_N": dict(zip(FINGERS, np.max(forces, axis=0).round(2).tolist()))}
     log.info("demo: %d worlds x %d steps at %.0f env-steps/s; lifted fraction %s; peak tip forces (N) %s",

@@ -100,7 +100,7 @@ def test_physics_blow_up_terminates_only_that_world(synth_root):
     base = e.base_env
     td = e.reset()
     name = base.bank.obj_names[int(base.demo_idx[1])][0]
-    base.backend.datas[1].qvel[base._obj_v[name][:3]] = [80.0, 0.0, 0.0]  # an object launched at 80 m/s
+    base.backend.qvel[1, base._obj_v[name][:3]] = [80.0, 0.0, 0.0]  # an object launched at 80 m/s
     td["action"] = base.base_action()
     nxt = e.step(td)["next"]
     assert nxt[K.TERMINATED][1].item() and nxt[K.FAILURE_CAUSE][1].item() == 6
@@ -119,10 +119,25 @@ def test_gravity_and_friction_curricula(synth_root):
     np.testing.assert_allclose(m.geom_friction[be._obj_geoms, 0], 2.0 * g0)
     parked = be._parked
     assert parked.any()  # every world parks the objects of the other demos, floated against gravity
-    for w, d in enumerate(be.backend.datas):
-        np.testing.assert_allclose(d.xfrc_applied[parked[w], 2], m.body_mass[parked[w]] * 9.81 * 0.5)
+    for w in range(4):
+        np.testing.assert_allclose(be.backend.xfrc[w, parked[w], 2], m.body_mass[parked[w]] * 9.81 * 0.5)
+        np.testing.assert_allclose(be.backend.data(w).xfrc_applied[parked[w], 2], m.body_mass[parked[w]] * 9.81 * 0.5)
     be.env_steps = 10_000
     be._apply_curricula()
     assert be.physics_scales() == (1.0, 1.0) and m.opt.gravity[2] == pytest.approx(-9.81)
     ev = make_env(cfg=_cfg(synth_root, "inspire", "dataset.max_sequences=4"), num_envs=2, eval_mode=True)
     assert ev.base_env.physics_scales() == (1.0, 1.0) and ev.base_env.mj_model.opt.gravity[2] == pytest.approx(-9.81)
+
+
+def test_torch_quaternion_helpers_match_the_numpy_geometry():
+    from tactiskill import geometry as G
+    from tactiskill.envs.tracking_env import _quat_mul, quat_from_rotvec
+
+    g = torch.Generator().manual_seed(0)
+    a, b = torch.randn(7, 2, 4, generator=g, dtype=torch.float64), torch.randn(7, 2, 4, generator=g, dtype=torch.float64)
+    np.testing.assert_allclose(_quat_mul(a, b).numpy(), G.mul(a.numpy(), b.numpy()), atol=1e-12)
+    v = torch.randn(6, 3, generator=g, dtype=torch.float64)
+    theta = np.linalg.norm(v.numpy(), axis=-1)
+    np.testing.assert_allclose(quat_from_rotvec(v).numpy(), G.from_axis_angle(v.numpy() / theta[:, None], theta),
+                               atol=1e-12)
+    np.testing.assert_allclose(quat_from_rotvec(torch.zeros(1, 3)).numpy(), [[1.0, 0.0, 0.0, 0.0]])

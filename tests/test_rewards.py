@@ -91,3 +91,25 @@ def test_composer_applies_weights_and_skips_null_and_zero_terms():
         RewardComposer({"x": {"kernel": "nope", "weight": 1.0}})
     with pytest.raises(KeyError, match="missing 'weight'"):
         RewardComposer({"x": {"kernel": "wrist_pos", "k": 1.0}})
+
+
+def test_composer_names_a_non_finite_term():
+    comp = RewardComposer({"a": {"kernel": "wrist_pos", "weight": 1.0, "k": 40.0},
+                           "v": {"kernel": "wrist_linvel", "weight": 0.1, "k": 1.0}})
+    ctx = _ctx()
+    ctx["wrist_linvel"][1, 0, 0] = float("nan")
+    with pytest.raises(FloatingPointError, match=r"\['v'\]"):
+        comp(ctx)
+
+
+def test_reward_context_memoises_shared_errors_and_plain_mappings_do_not():
+    ctx = _ctx()
+    ctx["tip_pos"][0, 0, 1, 0] = 0.03
+    memo = kernels.RewardContext(ctx.items())
+    first = kernels.error(memo, "tip_pos")
+    assert first[0, 0, 1].item() == pytest.approx(0.03)
+    memo["tip_pos"] = torch.zeros_like(ctx["tip_pos"])  # a context is one step's: the cached error stays
+    assert kernels.error(memo, "tip_pos") is first
+    ctx["tip_pos"][0, 0, 1, 0] = 0.05  # a plain TensorDict is recomputed every call
+    assert kernels.error(ctx, "tip_pos")[0, 0, 1].item() == pytest.approx(0.05)
+    assert kernels.fingertip(memo, k=100.0, finger="index")[0].item() == pytest.approx(math.exp(-3.0))

@@ -8,7 +8,8 @@ import trimesh
 from tactiskill.envs import objects as O
 from tactiskill.envs.inspire import rpy_to_quat
 from tactiskill.envs.objects import MeshError, ObjectSpec
-from tactiskill.envs.physics import MujocoBackend, add_net_contact_sensor, net_contact_force
+from tactiskill.envs.physics import (MujocoBackend, add_actuator_force_sensor, add_frame_pos_sensor,
+                                    add_net_contact_sensor, net_contact_force, sensor_adr)
 from tactiskill.envs.scene import SceneConfig, build_scene
 
 
@@ -103,21 +104,43 @@ def test_bad_meshes_get_clear_errors(tmp_path):
         O.prepare(ObjectSpec("missing", tmp_path / "missing.stl", mass=0.1))
 
 
-def test_backend_steps_all_worlds_like_single_mjdata():
-    model = _scene()
-    n = 6
+def test_backend_steps_all_worlds_like_persistent_mjdata():
+    """Each world follows its own ctrl, mocap target and external wrench exactly as a persistent MjData
+    stepped by hand would, given the same solver warm start (rollout starts each env step cold)."""
+    init = {"right": ((-0.12, -0.15, 0.085), tuple(rpy_to_quat((0.0, np.pi / 2, 0.0))))}
+    spec = build_scene(SceneConfig(hands=("right",), objects=[_cube()], hand_init=init))
+    add_frame_pos_sensor(spec, "rh_index_tip")
+    add_frame_pos_sensor(spec, "cube")
+    add_actuator_force_sensor(spec, spec.actuators[0].name)
+    model = spec.compile()
+    n = 5
     backend = MujocoBackend(model, n, substeps=2, num_threads=2)
-    ref = mujoco.MjData(model)
-    ctrl = np.zeros((n, model.nu))
-    ctrl[:, :12] = 0.5 * model.actuator_ctrlrange[:12, 1]
-    for _ in range(20):
-        backend.step(ctrl)
-        ref.ctrl[:] = ctrl[0]
-        mujoco.mj_step(model, ref, nstep=2)
-    np.testing.assert_allclose(backend.qpos, np.tile(ref.qpos, (n, 1)), atol=1e-10)
-    np.testing.assert_allclose(backend.sensordata[3], ref.sensordata, atol=1e-8)
-    np.testing.assert_allclose(backend.site_xpos[5], ref.site_xpos, atol=1e-10)
-    assert backend.xquat.shape == (n, model.nbody, 4)
+    refs = [mujoco.MjData(model) for _ in range(n)]
+    ctrl = np.linspace(0.2, 0.8, n)[:, None] * model.actuator_ctrlrange[:, 1][None]
+    ctrl[:, [model.actuator(i).name.startswith("rh_wrist") for i in range(model.nu)]] = 0.0
+    xfrc = np.zeros((n, model.nbody, 6))
+    xfrc[:, model.body("cube").id, 2] = np.linspace(0.0, 2.0, n)  # world 4 lifts the cube off the table
+    backend.set_xfrc(xfrc)
+    mocap = model.body("rh_wrist_target").mocapid[0]
+    for d, x in zip(refs, xfrc):
+        mujoco.mj_forward(model, d)
+        d.xfrc_applied[:] = x
+    for _ in range(30):
+        mpos = backend.mocap_pos.copy()
+        mpos[:, mocap, 2] += 0.001 * np.arange(n)  # each world's wrist target rises at its own rate
+        backend.step(ctrl, mocap_pos=mpos)
+        for i, d in enumerate(refs):
+            d.ctrl[:], d.mocap_pos[:] = ctrl[i], mpos[i]
+            d.qacc_warmstart[:] = 0.0
+            mujoco.mj_step(model, d, nstep=2)
+    np.testing.assert_allclose(backend.qpos, np.stack([d.qpos for d in refs]), atol=1e-9)
+    np.testing.assert_allclose(backend.sensordata, np.stack([d.sensordata for d in refs]), atol=1e-7)
+    assert len({round(float(z), 4) for z in backend.qpos[:, model.joint("cube_free").qposadr[0] + 2]}) > 1
+    adr = sensor_adr(model, ["pos_rh_index_tip", "pos_cube", f"frc_{model.actuator(0).name}"])
+    np.testing.assert_allclose(backend.sensordata[:, adr[0]:adr[0] + 3], [d.site_xpos[model.site("rh_index_tip").id]
+                                                                        for d in refs], atol=1e-6)
+    np.testing.assert_allclose(backend.sensordata[:, adr[2]], [d.actuator_force[0] for d in refs], atol=1e-4)
+    np.testing.assert_allclose(backend.data(3).qpos, backend.qpos[3])
 
 
 def test_backend_resets_a_subset_of_worlds():
@@ -146,23 +169,16 @@ def test_blow_up_in_one_world_is_reported_and_contained(hands):
     ctrl = np.zeros((4, model.nu))
     for _ in range(5):
         assert not backend.step(ctrl).any()
-    healthy = mujoco.MjData(model)
-    mujoco.mj_setState(model, healthy, _state(model, backend.datas[0]), mujoco.mjtState.mjSTATE_INTEGRATION)
-    backend.datas[2].qvel[:] = 1e12  # force a blow-up in world 2
+    healthy = backend.data(0)
+    backend.qvel[2] = 1e12  # force a blow-up in world 2
     bad = backend.step(ctrl)
     assert bad.tolist() == [False, False, True, False]
-    assert "BADQVEL" in backend.bad_reason[2]
+    assert "diverged" in backend.bad_reason[2]
     assert np.all(np.isfinite(backend.qpos)) and np.all(np.isfinite(backend.qvel))
     healthy.ctrl[:] = 0
     mujoco.mj_step(model, healthy, nstep=2)
-    np.testing.assert_allclose(backend.qpos[0], healthy.qpos, atol=1e-10)
+    np.testing.assert_allclose(backend.qpos[0], healthy.qpos, atol=1e-7)
     assert not backend.step(ctrl).any()  # the flag clears; the world keeps stepping
-
-
-def _state(model, data):
-    s = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
-    mujoco.mj_getState(model, data, s, mujoco.mjtState.mjSTATE_INTEGRATION)
-    return s
 
 
 def test_net_contact_sensor_balances_gravity_and_matches_contact_forces():
@@ -177,7 +193,7 @@ def test_net_contact_sensor_balances_gravity_and_matches_contact_forces():
     f = net_contact_force(backend.sensordata, [adr])  # [2, 1, 3]
     np.testing.assert_allclose(f[:, 0], [[0, 0, 0.981]] * 2, atol=2e-3)
     # the same net force summed by hand over the cube's contacts (world frame, force on the cube)
-    d, f6, manual = backend.datas[0], np.zeros(6), np.zeros(3)
+    d, f6, manual = backend.data(0), np.zeros(6), np.zeros(3)
     cube = model.body("cube").id
     for c in range(d.ncon):
         con = d.contact[c]

@@ -29,7 +29,8 @@ from ..rewards.kernels import RewardContext, error, level_error
 from .demos import TRACKED_FRAMES, DemoBank
 from .inspire import FINGERS
 from .objects import ObjectSpec
-from .physics import MujocoBackend, add_net_contact_sensor, net_contact_force
+from .physics import (MujocoBackend, add_actuator_force_sensor, add_frame_pos_sensor, add_net_contact_sensor,
+                      net_contact_force, sensor_adr)
 from .scene import HAND_PREFIX, SceneConfig, WristServo, build_scene
 
 FINGER_PADS = {f: (f"{f}_tip", f"{f}_middle", f"{f}_proximal") for f in FINGERS}
@@ -73,22 +74,38 @@ class EnvConfig:
     wrist: WristServo = field(default_factory=WristServo)
 
 
+_CONJ = torch.tensor([1.0, -1.0, -1.0, -1.0])
+
+
+def _hamilton_table() -> torch.Tensor:
+    """[4, 16] table T with (a ⊗ b)_i = Σ_k (a @ T)[4 i + k] b_k (the Hamilton product, w first)."""
+    t = torch.zeros(4, 4, 4)  # [j (a), i (out), k (b)]
+    for i, terms in enumerate((((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, -1)),
+                               ((0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, -1)),
+                               ((0, 2, 1), (1, 3, -1), (2, 0, 1), (3, 1, 1)),
+                               ((0, 3, 1), (1, 2, 1), (2, 1, -1), (3, 0, 1)))):
+        for j, k, sign in terms:
+            t[j, i, k] = sign
+    return t.reshape(4, 16)
+
+
+_HAMILTON = _hamilton_table()
+
+
 def _quat_conj(q):
-    return q * torch.tensor([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+    return q * _CONJ.to(q.dtype)
 
 
 def _quat_mul(a, b):
-    aw, ax, ay, az = a.unbind(-1)
-    bw, bx, by, bz = b.unbind(-1)
-    return torch.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                        aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
+    """Hamilton product a ⊗ b (w, x, y, z), as two small matmuls (a few ops instead of ~25)."""
+    left = (a @ _HAMILTON.to(a.dtype)).unflatten(-1, (4, 4))  # the left-multiplication matrix of a
+    return (left @ b.unsqueeze(-1)).squeeze(-1)
 
 
 def quat_from_rotvec(v):
+    """Unit quaternion of rotation vector v: (cos θ/2, v sin(θ/2)/θ), with sin(θ/2)/θ = sinc(θ/2π)/2."""
     theta = torch.linalg.norm(v, dim=-1, keepdim=True)
-    half = 0.5 * theta
-    scale = torch.where(theta > 1e-8, torch.sin(half) / theta.clamp(min=1e-8), 0.5 * torch.ones_like(theta))
-    return torch.cat([torch.cos(half), v * scale], -1)
+    return torch.cat([torch.cos(0.5 * theta), v * (0.5 * torch.sinc(theta * (0.5 / np.pi)))], -1)
 
 
 class HandObjectTrackingEnv(EnvBase):
@@ -96,6 +113,7 @@ class HandObjectTrackingEnv(EnvBase):
                  seed: int = 0, num_threads: int | None = None):
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         self.bank, self.cfg, self.reward = bank, cfg or EnvConfig(), reward
+        self._reward_keys = {t: K.reward_key(t) for t in reward.active_terms}
         self.sides = bank.sides
         self.num_hands = h = len(self.sides)
         self.num_worlds = num_envs
@@ -126,9 +144,17 @@ class HandObjectTrackingEnv(EnvBase):
         objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=self._garage(k))
                 for k, n in enumerate(bank.all_objects)]
         spec = build_scene(SceneConfig(hands=self.sides, actuation="independent", objects=objs, wrist=cfg.wrist))
-        for s in self.sides:  # net contact force on each distal link (privileged critic input)
+        # what the env reads each step besides qpos/qvel comes from sensors (see physics.py): tracked
+        # frame and fingertip positions, finger and wrist actuator forces, net contact force per distal link
+        for s in self.sides:
+            p = HAND_PREFIX[s]
+            for name in dict.fromkeys([*TRACKED_FRAMES, *(f"{f}_tip" for f in FINGERS)]):
+                add_frame_pos_sensor(spec, p + name)
+            for a in spec.actuators:
+                if a.name.startswith(p):
+                    add_actuator_force_sensor(spec, a.name)
             for finger in FINGERS:
-                add_net_contact_sensor(spec, HAND_PREFIX[s] + DISTAL[finger])
+                add_net_contact_sensor(spec, p + DISTAL[finger])
         m = self.mj_model = spec.compile()
         self.joint_names = [m.joint(i).name for i in range(m.njnt)]
         jn = [n for n in self.joint_names if n.startswith(HAND_PREFIX[self.sides[0]]) and "wrist" not in n]
@@ -141,8 +167,6 @@ class HandObjectTrackingEnv(EnvBase):
         self._finger_act = np.zeros((H, 12), int)
         self._wrist_act = np.zeros((H, 6), int)
         self._mocap = np.zeros(H, int)
-        self._tip_sites = np.zeros((H, 5), int)
-        self._tracked = np.zeros((H, len(TRACKED_FRAMES)), int)
         self._base = np.zeros(H, int)
         self._distal_force_adr = np.zeros((H, 5), int)
         self._pad_adr = np.zeros((H, 5, len(cfg.finger_segments)), int)
@@ -160,25 +184,21 @@ class HandObjectTrackingEnv(EnvBase):
             self._mocap[hi] = m.body(f"{p}wrist_target").mocapid[0]
             self._base[hi] = m.body(f"{p}base").id
             for f, finger in enumerate(FINGERS):
-                self._tip_sites[hi, f] = m.site(f"{p}{finger}_tip").id
                 self._distal_force_adr[hi, f] = m.sensor(f"netforce_{p}{DISTAL[finger]}").adr[0]
                 for g, seg in enumerate(cfg.finger_segments):
                     self._pad_adr[hi, f, g] = m.sensor(f"{p}touch_{finger}_{seg}").adr[0]
-            for b, name in enumerate(TRACKED_FRAMES):
-                try:
-                    self._tracked[hi, b] = m.body(p + name).id
-                except KeyError:  # tips are sites; their body index is replaced by the site below
-                    self._tracked[hi, b] = -1 - m.site(p + name).id
-        # index tensors into the per-step arrays (hands along dim 0): bodies and sites share one point
-        # table [body positions, site positions], so a tracked frame is a body or a site (the tips)
+        # index tensors into the per-step arrays (hands along dim 0)
         t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long)
-        self._i_points = t(np.where(self._tracked >= 0, self._tracked, m.nbody + (-1 - self._tracked)))  # [H, 15]
-        self._i_tips = t(m.nbody + self._tip_sites)  # [H, 5]
+        pre = [HAND_PREFIX[s] for s in self.sides]
+        xyz = np.arange(3)
+        self._i_points = t(sensor_adr(m, [[f"pos_{p}{f}" for f in TRACKED_FRAMES] for p in pre])[..., None] + xyz)
+        self._i_tips = t(sensor_adr(m, [[f"pos_{p}{f}_tip" for f in FINGERS] for p in pre])[..., None] + xyz)
+        self._i_tau = t(sensor_adr(m, [[f"frc_{m.actuator(a).name}" for a in row] for row in self._finger_act]))
+        self._i_wrench = t(sensor_adr(m, [[f"frc_{m.actuator(a).name}" for a in row] for row in self._wrist_act]))
         self._i_wp, self._i_wq = t(self._free_q[:, :3]), t(self._free_q[:, 3:])  # [H, 3], [H, 4]
         self._i_wv, self._i_ww = t(self._free_v[:, :3]), t(self._free_v[:, 3:])
         self._i_fq, self._i_fv = t(self._finger_q.reshape(-1)), t(self._finger_v.reshape(-1))  # [12 H]
         self._i_pads = t(self._pad_adr)  # [H, 5, segments] touch-sensor addresses
-        self._i_fact, self._i_wact = t(self._finger_act), t(self._wrist_act)
         self._obj_q = {n: m.joint(f"{n}_free").qposadr[0] + np.arange(7) for n in self.bank.all_objects}
         self._obj_v = {n: m.joint(f"{n}_free").dofadr[0] + np.arange(6) for n in self.bank.all_objects}
         self._obj_body = {n: m.body(n).id for n in self.bank.all_objects}
@@ -251,13 +271,11 @@ class HandObjectTrackingEnv(EnvBase):
         idx = torch.nonzero(mask).flatten()
         if len(idx):
             self._reset_worlds(idx)
-        td = self._observe(reset=idx)
-        td.set(K.SUCCESS, torch.zeros(n, 1, dtype=torch.bool))
-        td.set(K.FAILURE_CAUSE, torch.zeros(n, dtype=torch.long))
-        td.set(K.DONE, torch.zeros(n, 1, dtype=torch.bool))
-        td.set(K.TERMINATED, torch.zeros(n, 1, dtype=torch.bool))
-        td.set(K.TRUNCATED, torch.zeros(n, 1, dtype=torch.bool))
-        return td
+        obs = self._observe(reset=idx)
+        no = torch.zeros(n, 1, dtype=torch.bool)
+        obs.update({K.SUCCESS: no, K.FAILURE_CAUSE: torch.zeros(n, dtype=torch.long), K.DONE: no.clone(),
+                    K.TERMINATED: no.clone(), K.TRUNCATED: no.clone()})
+        return TensorDict(obs, batch_size=[n])
 
     def _reset_worlds(self, idx: torch.Tensor):
         b, m = self.bank, self.mj_model
@@ -310,10 +328,13 @@ class HandObjectTrackingEnv(EnvBase):
         q_target = self.q_lower + 0.5 * (a[..., :12] + 1.0) * (self.q_upper - self.q_lower)
         ref_p, ref_q = self.ref("wrist_pos", 1), self.ref("wrist_quat", 1)
         tgt_p = ref_p + cfg.wrist_pos_range * a[..., 12:15]
-        tgt_q = _quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
-        if cfg.wrist_lead:
+        if cfg.wrist_lead:  # the lead rotation (reference angular velocity) composes on the left
             tgt_p = tgt_p + self._lead[0] * self.ref("wrist_linvel", 1)
-            tgt_q = _quat_mul(quat_from_rotvec(self._lead[1] * self.ref("wrist_angvel", 1)), tgt_q)
+            rv = torch.stack([cfg.wrist_rot_range * a[..., 15:18], self._lead[1] * self.ref("wrist_angvel", 1)])
+            dq = quat_from_rotvec(rv)
+            tgt_q = _quat_mul(_quat_mul(dq[1], dq[0]), ref_q)
+        else:
+            tgt_q = _quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
         ctrl = self.backend.ctrl.copy()
         mpos, mquat = self.backend.mocap_pos.copy(), self.backend.mocap_quat.copy()
         ctrl[:, self._finger_act] = q_target.numpy()  # the wrist servos' ctrl stays 0 (they track mocap)
@@ -325,32 +346,28 @@ class HandObjectTrackingEnv(EnvBase):
         self._ref_rows.clear()
         self.steps += 1
         self.env_steps += 1
-        td = self._observe()
-        ctx = self._reward_context(td)
+        obs = self._observe()
+        ctx = self._reward_context(obs)
         reward, terms = self.reward(ctx)
-        cause = self._failures(td, ctx, bad)
-        terminated = cause > 0
-        at_end = self.frame >= self.bank.length[self.demo_idx] - 1
-        truncated = at_end & ~terminated
-        td.set(K.REWARD, reward.unsqueeze(-1))
+        cause = self._failures(obs, ctx, bad)
+        terminated = (cause > 0).unsqueeze(-1)
+        truncated = (self.frame >= self._last_frame).unsqueeze(-1) & ~terminated
+        obs[K.REWARD] = reward.unsqueeze(-1)
         for name, val in terms.items():
-            td.set(K.reward_key(name), val.unsqueeze(-1))
-        td.set(K.SUCCESS, truncated.unsqueeze(-1))
-        td.set(K.FAILURE_CAUSE, cause)
-        td.set(K.TERMINATED, terminated.unsqueeze(-1))
-        td.set(K.TRUNCATED, truncated.unsqueeze(-1))
-        td.set(K.DONE, (terminated | truncated).unsqueeze(-1))
-        return td
+            obs[self._reward_keys[name]] = val.unsqueeze(-1)
+        obs.update({K.SUCCESS: truncated, K.FAILURE_CAUSE: cause, K.TERMINATED: terminated, K.TRUNCATED: truncated,
+                    K.DONE: terminated | truncated})
+        return TensorDict(obs, batch_size=[n])
 
     # -- observation and reward context -----------------------------------------------------
-    def _observe(self, reset: torch.Tensor | None = None) -> TensorDict:
+    def _observe(self, reset: torch.Tensor | None = None) -> dict:
+        """The raw observation leaves of every world (a dict; the step adds reward and done keys)."""
         be, n = self.backend, self.num_worlds
         f32 = lambda a: torch.from_numpy(a).float()
         qpos, qvel, sens = f32(be.qpos), f32(be.qvel), f32(be.sensordata)
-        points = f32(np.concatenate((be.xpos, be.site_xpos), 1))  # [n, nbody + nsite, 3]
         wq, wv = qpos[:, self._i_wq], qvel[:, self._i_wv]  # [n, h, 4], [n, h, 3]
         ww = _rotate(wq, qvel[:, self._i_ww])  # the free joint's angular velocity is in the body frame
-        body = points[:, self._i_points]  # [n, h, 15, 3]
+        body = sens[:, self._i_points]  # [n, h, 15, 3]
         if self._prev_body is None or reset is not None:
             prev = body.clone() if self._prev_body is None else self._prev_body.clone()
             if reset is not None:
@@ -358,24 +375,24 @@ class HandObjectTrackingEnv(EnvBase):
             self._prev_body = prev
         body_vel = (body - self._prev_body) * (1.0 / (self.mj_model.opt.timestep * self.cfg.substeps))
         self._prev_body = body
-        obj_pos = points[self._rows, self._i_obj_body]  # [n, h, 3]
-        obj_quat = f32(be.xquat[self._rows_np, self._w_obj_body])
+        obj_qpos = qpos[self._rows[..., None], self._i_obj_q]  # [n, h, 7]: a free body's frame is its qpos
+        obj_pos, obj_quat = obj_qpos[..., :3], obj_qpos[..., 3:]
         vq = qvel[self._rows[..., None], self._i_obj_v]  # [n, h, 6]
         obj_w = _rotate(obj_quat, vq[..., 3:])
         obj_com = obj_pos + _rotate(obj_quat, self._w_obj_ipos)
         f_sim = sens[:, self._i_pads].sum(-1)  # [n, h, 5]
         tip_force = net_contact_force(sens, self._distal_force_adr)  # [n, h, 5, 3]
-        return TensorDict({
+        return {
             K.JOINT_POS: qpos[:, self._i_fq], K.JOINT_VEL: qvel[:, self._i_fv],
             K.WRIST_QUAT: wq.reshape(n, -1), K.WRIST_LINVEL: wv.reshape(n, -1), K.WRIST_ANGVEL: ww.reshape(n, -1),
-            K.WRIST_POS: qpos[:, self._i_wp].reshape(n, -1), K.TIP_POS: points[:, self._i_tips],
+            K.WRIST_POS: qpos[:, self._i_wp].reshape(n, -1), K.TIP_POS: sens[:, self._i_tips],
             K.BODY_POS: body, K.BODY_VEL: body_vel,
             K.OBJ_POS: obj_pos.reshape(n, -1), K.OBJ_QUAT: obj_quat.reshape(n, -1),
             K.OBJ_LINVEL: vq[..., :3].reshape(n, -1), K.OBJ_ANGVEL: obj_w.reshape(n, -1),
             K.OBJ_COM: obj_com.reshape(n, -1), K.OBJ_WEIGHT: self._w_obj_mass.clone(),
             K.F_SIM: f_sim.reshape(n, -1), K.TIP_FORCE: tip_force,
             K.DEMO_INDEX: self.demo_idx.clone(), K.FRAME: self.frame.clone(),
-        }, batch_size=[n])
+        }
 
     def _object_table(self) -> None:
         """Free-joint qpos of every scene object for every (demo, frame): the demo's own objects follow
@@ -400,9 +417,9 @@ class HandObjectTrackingEnv(EnvBase):
         self._w_obj_v = np.array([[self._obj_v[n] for n in row] for row in names])  # [N, H, 6]
         self._w_obj_mass = torch.tensor(self.mj_model.body_mass[self._w_obj_body] * 9.81, dtype=torch.float32)
         self._w_obj_ipos = torch.tensor(self.mj_model.body_ipos[self._w_obj_body], dtype=torch.float32)
-        self._rows_np = np.arange(self.num_worlds)[:, None]
-        self._rows = torch.as_tensor(self._rows_np)
-        self._i_obj_body = torch.as_tensor(self._w_obj_body)
+        self._last_frame = self.bank.length[self.demo_idx] - 1  # [N]: a world's episode ends there
+        self._rows = torch.arange(self.num_worlds)[:, None]
+        self._i_obj_q = torch.as_tensor(np.array([[self._obj_q[n] for n in row] for row in names]))  # [N, H, 7]
         self._i_obj_v = torch.as_tensor(self._w_obj_v)
         # objects outside a world's demo are parked; _apply_curricula floats them against gravity
         parked = np.zeros((self.num_worlds, self.mj_model.nbody), dtype=bool)
@@ -412,10 +429,10 @@ class HandObjectTrackingEnv(EnvBase):
                     parked[w, self._obj_body[name]] = True
         self._parked = parked  # [N, nbody]
 
-    def _reward_context(self, td: TensorDict) -> TensorDict:
+    def _reward_context(self, td) -> RewardContext:
         n, h = self.num_worlds, self.num_hands
-        force = torch.from_numpy(self.backend.actuator_force).float()
-        tau, wrench = force[:, self._i_fact], force[:, self._i_wact]  # [n, h, 12], [n, h, 6]
+        sens = torch.from_numpy(self.backend.sensordata).float()
+        tau, wrench = sens[:, self._i_tau], sens[:, self._i_wrench]  # [n, h, 12], [n, h, 6]
         return RewardContext({
             "tip_pos": td[K.TIP_POS], "ref_tip_pos": self.ref("tips"),
             "body_pos": td[K.BODY_POS], "ref_body_pos": self.ref("bodies"),
@@ -466,7 +483,6 @@ class HandObjectTrackingEnv(EnvBase):
     def _failures(self, td, ctx, bad) -> torch.Tensor:
         c, n = self.cfg, self.num_worlds
         s = self.curriculum_scale() / 0.7
-        cause = torch.zeros(n, dtype=torch.long)
         tip_err = error(ctx, "tip_pos")  # [n, h, 5], shared with the reward kernels
         hand_fail = (tip_err > self._tip_threshold * s).flatten(1).any(-1)
         joint_fail = ((level_error(ctx, "level1") > c.level1_threshold * s) |
@@ -480,18 +496,18 @@ class HandObjectTrackingEnv(EnvBase):
         self.missed = torch.where(want & ~felt, self.missed + 1, torch.zeros_like(self.missed))
         missed = (self.missed >= c.missed_contact_steps).any(-1).any(-1)
         armed = self.steps >= c.grace_steps
-        for code, cond, on in ((1, hand_fail, c.terminate_on_hand), (2, joint_fail, c.terminate_on_hand),
-                               (3, obj_err > c.obj_pos_threshold * s3, c.terminate_on_object),
-                               (4, rot_err > c.obj_rot_threshold_deg * s3, c.terminate_on_object),
-                               (5, missed, c.missed_contact)):
-            if on:
-                cause = torch.where(armed & cond & (cause == 0), torch.full_like(cause, code), cause)
+        rules = [(hand_fail, c.terminate_on_hand), (joint_fail, c.terminate_on_hand),
+                 (obj_err > c.obj_pos_threshold * s3, c.terminate_on_object),
+                 (rot_err > c.obj_rot_threshold_deg * s3, c.terminate_on_object), (missed, c.missed_contact)]
+        # the first failing rule (codes 1..5 in FAILURE_CAUSES order) names the cause
+        fired = torch.stack([cond if on else torch.zeros_like(cond) for cond, on in rules], -1) & armed[:, None]
+        cause = torch.where(fired.any(-1), fired.to(torch.uint8).argmax(-1) + 1, 0)
         # the kinematic baseline's sanity check: implausible speeds mean the physics blew up
-        v = lambda key, h=self.num_hands: torch.linalg.norm(td[key].reshape(n, h, 3), dim=-1).max(-1).values
-        wild = (v(K.WRIST_LINVEL) > c.max_linvel) | (v(K.WRIST_ANGVEL) > c.max_angvel) | \
-               (v(K.OBJ_LINVEL) > c.max_linvel) | (v(K.OBJ_ANGVEL) > c.max_angvel)
-        cause = torch.where(bad | wild, torch.full_like(cause, 6), cause)
-        return cause
+        lin = torch.stack([td[K.WRIST_LINVEL], td[K.OBJ_LINVEL]], 1).reshape(n, -1, 3)
+        ang = torch.stack([td[K.WRIST_ANGVEL], td[K.OBJ_ANGVEL]], 1).reshape(n, -1, 3)
+        wild = (torch.linalg.norm(lin, dim=-1).amax(-1) > c.max_linvel) | \
+               (torch.linalg.norm(ang, dim=-1).amax(-1) > c.max_angvel)
+        return torch.where(bad | wild, 6, cause)
 
 
 def replay_command(q_next, f_next, q_lower, q_upper, grip, joint_finger, flex_mask) -> torch.Tensor:
