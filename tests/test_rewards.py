@@ -113,3 +113,28 @@ def test_reward_context_memoises_shared_errors_and_plain_mappings_do_not():
     ctx["tip_pos"][0, 0, 1, 0] = 0.05  # a plain TensorDict is recomputed every call
     assert kernels.error(ctx, "tip_pos")[0, 0, 1].item() == pytest.approx(0.05)
     assert kernels.fingertip(memo, k=100.0, finger="index")[0].item() == pytest.approx(math.exp(-3.0))
+
+
+def test_batched_exponential_terms_equal_the_kernels_called_one_by_one():
+    from omegaconf import OmegaConf
+
+    from tactiskill.envs.factory import compose_config
+
+    terms = OmegaConf.to_container(compose_config(["reward=full"]).reward.terms, resolve=True)
+    comp = RewardComposer(terms)
+    g = torch.Generator().manual_seed(1)
+    ctx = _ctx(n=3, h=2)
+    for key in list(ctx.keys()):
+        if not key.endswith("quat"):
+            ctx[key] = ctx[key] + 0.05 * torch.randn(ctx[key].shape, generator=g)
+    ctx["f_sim"], ctx["f_human"] = 3 * torch.rand(3, 2, 5, generator=g), 3 * torch.rand(3, 2, 5, generator=g)
+    total, out = comp(ctx)
+    assert list(out) == list(comp.terms)
+    expect = {}
+    for name, (fn, w, kw) in comp.terms.items():
+        expect[name] = w * fn(ctx, **kw)
+        torch.testing.assert_close(out[name], expect[name], rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(total, sum(expect.values()), rtol=1e-5, atol=1e-5)
+    assert len(comp._exp) == 17 and total.min() > 0
+    with pytest.raises(KeyError, match="needs 'k'"):
+        RewardComposer({"p": {"kernel": "object_pos", "weight": 1.0}})

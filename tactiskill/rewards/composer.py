@@ -29,20 +29,39 @@ class RewardComposer:
                 raise KeyError(f"reward.terms.{name}: missing 'weight'")
             if float(weight) == 0.0:
                 continue
+            if hasattr(KERNELS[kernel], "error") and "k" not in spec:
+                raise KeyError(f"reward.terms.{name}: kernel {kernel!r} needs 'k' (the exp(-k·error) scale)")
             self.terms[name] = (KERNELS[kernel], float(weight), spec)
         if not self.terms:
             raise ValueError("reward: no active terms")
+        self._exp = [n for n, (fn, _, _) in self.terms.items() if hasattr(fn, "error")]
+        self._exp_params = {n: {p: v for p, v in self.terms[n][2].items() if p != "k"} for n in self._exp}
+        self._neg_k = torch.tensor([-float(self.terms[n][2]["k"]) for n in self._exp])
+        self._w_exp = torch.tensor([self.terms[n][1] for n in self._exp])
 
     @property
     def active_terms(self) -> list[str]:
         return list(self.terms)
 
     def __call__(self, ctx) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        out, total = {}, None
+        """Weighted terms and their sum. Terms of :func:`~.kernels.exp_kernel` kernels are evaluated together:
+        their errors stacked, then one exp / sum-over-hands / weighting for all of them (the same values
+        as calling each kernel, in a handful of ops instead of a few per term)."""
+        out, errs = {}, []
         for name, (fn, w, kw) in self.terms.items():
-            val = w * fn(ctx, **kw)
-            out[name] = val
-            total = val if total is None else total + val
+            if name in self._exp:
+                errs.append(fn.error(ctx, **self._exp_params[name]))
+            else:
+                out[name] = w * fn(ctx, **kw)
+        total = None
+        if errs:
+            vals = torch.exp(torch.stack(errs) * self._neg_k[:, None, None]).sum(-1) * self._w_exp[:, None]
+            out.update(zip(self._exp, vals.unbind(0)))
+            total = vals.sum(0)
+        for name in self.terms:
+            if name not in self._exp:
+                total = out[name] if total is None else total + out[name]
+        out = {name: out[name] for name in self.terms}  # config order
         # a sum of finite terms is finite, and a non-finite term makes the sum non-finite: one check
         if not bool(torch.isfinite(total).all()):
             bad = [n for n, v in out.items() if not bool(torch.isfinite(v).all())] or ["(sum overflow)"]

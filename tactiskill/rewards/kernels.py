@@ -32,6 +32,18 @@ def register(name: str):
     return deco
 
 
+def exp_kernel(name: str):
+    """Register ``Σ_hands exp(-k·e)`` for an error function ``e(ctx, **params) -> [N, H]`` (the baseline's
+    kinematic terms). The registered kernel takes ``k`` plus the error's params; its ``error`` attribute
+    lets the composer batch the exponentials of all such terms into a few tensor ops."""
+    def deco(err):
+        def kernel(ctx, k: float, **params):
+            return torch.exp(-k * err(ctx, **params)).sum(-1)
+        kernel.__name__, kernel.__doc__, kernel.error = err.__name__, err.__doc__, err
+        return register(name)(kernel)
+    return deco
+
+
 def _angle(a, b):
     return 2.0 * torch.arccos(torch.clamp((a * b).sum(-1).abs(), max=1.0))
 
@@ -45,12 +57,13 @@ class RewardContext(dict):
         self.memo: dict = {}
 
 
-_ERRORS = {"dist": lambda x, r: torch.linalg.norm(x - r, dim=-1), "angle": _angle}
+_ERRORS = {"dist": lambda x, r: torch.linalg.norm(x - r, dim=-1), "angle": _angle,
+           "mae": lambda x, r: (x - r).abs().mean(-1)}
 
 
 def error(ctx, name: str, kind: str = "dist") -> torch.Tensor:
     """``kind`` error between context entry ``name`` and its ``ref_`` twin: ``dist`` = Euclidean norm over
-    the last dim, ``angle`` = quaternion rotation angle (rad)."""
+    the last dim, ``angle`` = quaternion rotation angle (rad), ``mae`` = mean absolute difference."""
     memo = getattr(ctx, "memo", None)
     if memo is None:
         return _ERRORS[kind](ctx[name], ctx[f"ref_{name}"])
@@ -64,37 +77,22 @@ def _hsum(x: torch.Tensor) -> torch.Tensor:
     return x.sum(-1)
 
 
-def _exp_dist(ctx, name: str, k: float):
-    """Σ_hands exp(-k·||x - x_ref||) of context entry ``name`` and its ``ref_`` twin."""
-    return _hsum(torch.exp(-k * error(ctx, name)))
-
-
-def _exp_angle(ctx, name: str, k: float):
-    """Σ_hands exp(-k·θ), θ the rotation angle between quaternion ``name`` and its reference."""
-    return _hsum(torch.exp(-k * error(ctx, name, "angle")))
-
-
-def _exp_mae(ctx, name: str, k: float):
-    """Σ_hands exp(-k·mean |x - x_ref|) (velocity terms)."""
-    return _hsum(torch.exp(-k * (ctx[name] - ctx[f"ref_{name}"]).abs().mean(-1)))
-
-
-@register("wrist_pos")
-def wrist_pos(ctx, k: float):
+@exp_kernel("wrist_pos")
+def wrist_pos(ctx):
     """exp(-k·||p_wrist - p_ref||); range (0, 1] per hand."""
-    return _exp_dist(ctx, "wrist_pos", k)
+    return error(ctx, "wrist_pos")
 
 
-@register("wrist_rot")
-def wrist_rot(ctx, k: float):
+@exp_kernel("wrist_rot")
+def wrist_rot(ctx):
     """exp(-k·θ), θ the wrist rotation error angle (rad)."""
-    return _exp_angle(ctx, "wrist_quat", k)
+    return error(ctx, "wrist_quat", "angle")
 
 
-@register("fingertip")
-def fingertip(ctx, k: float, finger: str):
+@exp_kernel("fingertip")
+def fingertip(ctx, finger: str):
     """exp(-k·||tip_f - tip_ref_f||) for one finger."""
-    return _hsum(torch.exp(-k * error(ctx, "tip_pos")[:, :, FINGER_INDEX[finger]]))
+    return error(ctx, "tip_pos")[:, :, FINGER_INDEX[finger]]
 
 
 LEVEL_INDEX = {"level1": torch.tensor([TRACKED_FRAMES.index(n) for n in LEVEL1]),
@@ -106,70 +104,65 @@ def level_error(ctx, level: str) -> torch.Tensor:
     return error(ctx, "body_pos").index_select(-1, LEVEL_INDEX[level]).mean(-1)
 
 
-def _level(ctx, level, k):
-    return _hsum(torch.exp(-k * level_error(ctx, level)))
-
-
-@register("joints_level1")
-def joints_level1(ctx, k: float):
+@exp_kernel("joints_level1")
+def joints_level1(ctx):
     """exp(-k·mean error of the level-1 bodies: index/middle proximal, thumb intermediate)."""
-    return _level(ctx, "level1", k)
+    return level_error(ctx, "level1")
 
 
-@register("joints_level2")
-def joints_level2(ctx, k: float):
+@exp_kernel("joints_level2")
+def joints_level2(ctx):
     """exp(-k·mean error of the remaining (level-2) tracked bodies, tips excluded)."""
-    return _level(ctx, "level2", k)
+    return level_error(ctx, "level2")
 
 
-@register("wrist_linvel")
-def wrist_linvel(ctx, k: float):
+@exp_kernel("wrist_linvel")
+def wrist_linvel(ctx):
     """exp(-k·MAE of the wrist linear velocity, m/s)."""
-    return _exp_mae(ctx, "wrist_linvel", k)
+    return error(ctx, "wrist_linvel", "mae")
 
 
-@register("wrist_angvel")
-def wrist_angvel(ctx, k: float):
+@exp_kernel("wrist_angvel")
+def wrist_angvel(ctx):
     """exp(-k·MAE of the wrist angular velocity, rad/s)."""
-    return _exp_mae(ctx, "wrist_angvel", k)
+    return error(ctx, "wrist_angvel", "mae")
 
 
-@register("finger_power")
-def finger_power(ctx, k: float):
+@exp_kernel("finger_power")
+def finger_power(ctx):
     """exp(-k·Σ_j |τ_j q̇_j|), the finger servos' mechanical power (W)."""
-    return _hsum(torch.exp(-k * (ctx["joint_torque"] * ctx["joint_vel"]).abs().sum(-1)))
+    return (ctx["joint_torque"] * ctx["joint_vel"]).abs().sum(-1)
 
 
-@register("wrist_power")
-def wrist_power(ctx, k: float):
+@exp_kernel("wrist_power")
+def wrist_power(ctx):
     """exp(-k·(|F·v| + |T·ω|)) of the wrist servo wrench (W)."""
     w = ctx["wrist_wrench"]
-    p = (w[..., :3] * ctx["wrist_linvel"]).sum(-1).abs() + (w[..., 3:] * ctx["wrist_angvel"]).sum(-1).abs()
-    return _hsum(torch.exp(-k * p))
+    return (w[..., :3] * ctx["wrist_linvel"]).sum(-1).abs() + (w[..., 3:] * ctx["wrist_angvel"]).sum(-1).abs()
 
 
-@register("object_pos")
-def object_pos(ctx, k: float):
+@exp_kernel("object_pos")
+def object_pos(ctx):
     """exp(-k·||p_obj - p_obj_ref||)."""
-    return _exp_dist(ctx, "obj_pos", k)
+    return error(ctx, "obj_pos")
 
 
-@register("object_rot")
-def object_rot(ctx, k: float):
+@exp_kernel("object_rot")
+def object_rot(ctx):
     """exp(-k·θ_obj) of the object rotation error angle (rad)."""
-    return _exp_angle(ctx, "obj_quat", k)
+    return error(ctx, "obj_quat", "angle")
 
 
-@register("object_linvel")
-def object_linvel(ctx, k: float):
+@exp_kernel("object_linvel")
+def object_linvel(ctx):
     """exp(-k·MAE of the object linear velocity)."""
-    return _exp_mae(ctx, "obj_linvel", k)
+    return error(ctx, "obj_linvel", "mae")
 
 
-@register("object_angvel")
-def object_angvel(ctx, k: float):
+@exp_kernel("object_angvel")
+def object_angvel(ctx):
     """exp(-k·MAE of the object angular velocity)."""
-    return _exp_mae(ctx, "obj_angvel", k)
+    return error(ctx, "obj_angvel", "mae")
 
 
 @register("contact")
