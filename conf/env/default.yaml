@@ -30,3 +30,4 @@ hand_only: false             # stage 1 (algo=imitator): objects parked, hand tra
 gravity_curriculum_steps: 1920.0   # env steps of gravity 0 -> 1 in training (baseline; 0: always full)
 friction_scale_start: 3.0          # object friction x3 at the start of training ...
 friction_curriculum_steps: 1920.0  # ... -> x1 linearly over these env steps (0: no relaxation)
+object_friction: 1.0               # objects' sliding friction (the hand's is 1.0; MuJoCo uses the max)

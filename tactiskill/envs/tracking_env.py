@@ -71,6 +71,7 @@ class EnvConfig:
     gravity_curriculum_steps: float = 1920.0  # env steps of gravity 0 -> 1 in training (0: full gravity)
     friction_scale_start: float = 3.0  # object friction x this at the start of training, -> 1 ...
     friction_curriculum_steps: float = 1920.0  # ... linearly over these env steps (0: no relaxation)
+    object_friction: float = 1.0  # sliding friction of the objects (MuJoCo takes the max of the pair)
     wrist: WristServo = field(default_factory=WristServo)
 
 
@@ -141,7 +142,7 @@ class HandObjectTrackingEnv(EnvBase):
     # -- model -------------------------------------------------------------------------------
     def _build_model(self):
         cfg, bank = self.cfg, self.bank
-        objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=self._garage(k))
+        objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=self._garage(k), friction=cfg.object_friction)
                 for k, n in enumerate(bank.all_objects)]
         spec = build_scene(SceneConfig(hands=self.sides, actuation="independent", objects=objs, wrist=cfg.wrist))
         # what the env reads each step besides qpos/qvel comes from sensors (see physics.py): tracked
