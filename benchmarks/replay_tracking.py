@@ -1,10 +1,13 @@
 """How well PD replay of the retargeted reference (zero residual) tracks each demonstration.
 
-    python benchmarks/replay_tracking.py [--robot inspire] [--grip 0.0 0.01] [--root <dataset>]
+    python benchmarks/replay_tracking.py [--robot inspire] [--grip 0.0 0.01] [--squeeze 0.0 0.02] [--root <dataset>]
 
 Rolls every demo of the robot's kind from frame 0 with the base command only (no terminations) and
 prints the object position error (mean / max, mm), the fingertip error to the reference (mm) and the
 mean simulated vs human finger forces (N). ``--grip`` adds the replay's force-proportional closure.
+``--squeeze r`` adds a hand-written closed-loop closure on top (a probe of what a residual could do,
+not a policy): each finger's flexion offset grows by r (action units) per step while its human force
+exceeds 0.3 N and its simulated force is below 0.5 N, and shrinks by r when the human finger is free.
 """
 
 from __future__ import annotations
@@ -23,9 +26,10 @@ def main() -> None:
     ap.add_argument("--grip", type=float, nargs="+", default=[0.0, 0.01])
     ap.add_argument("--root", default=None)
     ap.add_argument("--split", default="null")
+    ap.add_argument("--squeeze", type=float, nargs="+", default=[0.0])
     args = ap.parse_args()
     torch.set_num_threads(1)
-    for grip in args.grip:
+    for grip, squeeze in ((g, q) for g in args.grip for q in args.squeeze):
         ov = [f"robot={args.robot}", f"dataset.split={args.split}", "env.terminate_on_hand=false",
               "env.terminate_on_object=false", "env.missed_contact=false", f"env.replay_grip={grip}"]
         if args.root:
@@ -37,8 +41,16 @@ def main() -> None:
         base = env.base_env
         td = env.reset()
         obj, tip, fs, fh, alive = [], [], [], [], []
+        offset = torch.zeros(n, base.num_hands, 5)
         for _ in range(base.bank.max_len - 1):
-            td["action"] = base.base_action()
+            action = base.base_action().reshape(n, base.num_hands, 18)
+            if squeeze:
+                f_sim = td[K.F_SIM].reshape(n, base.num_hands, 5)
+                f_hum = base.ref("f_human", 1)
+                offset += squeeze * ((f_hum > 0.3) & (f_sim < 0.5)).float() - squeeze * (f_hum < 0.1).float()
+                offset.clamp_(0.0, 1.0)
+                action[..., :12] += offset[..., base._joint_finger] * base._flex_mask
+            td["action"] = action.clamp(-1, 1).reshape(n, -1)
             td = env.step(td)
             nxt = td["next"]
             ctx = base._reward_context(nxt)
@@ -53,8 +65,9 @@ def main() -> None:
         m = torch.stack(alive).float()
         ob, tp, s, h = (torch.stack(x) for x in (obj, tip, fs, fh))
         mean = lambda x: (x * m).sum(0) / m.sum(0)
-        print(f"replay grip={grip} ({args.robot}, {n} demos): object error mean {1e3 * mean(ob).mean():.1f} mm, "
-              f"max {1e3 * (ob * m).max():.1f} mm; fingertip error {1e3 * mean(tp).mean():.1f} mm; "
+        print(f"replay grip={grip} squeeze={squeeze} ({args.robot}, {n} demos): "
+              f"object error mean {1e3 * mean(ob).mean():.1f} mm, max {1e3 * (ob * m).max():.1f} mm; "
+              f"fingertip error {1e3 * mean(tp).mean():.1f} mm; "
               f"mean finger force sim {mean(s).mean():.2f} N vs human {mean(h).mean():.2f} N")
         for i, sid in enumerate(base.bank.ids):
             print(f"   {sid:<22} object {1e3 * mean(ob)[i]:6.1f} mm  tips {1e3 * mean(tp)[i]:5.1f} mm  "
