@@ -1,6 +1,7 @@
 """How well PD replay of the retargeted reference (zero residual) tracks each demonstration.
 
     python benchmarks/replay_tracking.py [--robot inspire] [--grip 0.0 0.01] [--squeeze 0.0 0.02] [--root <dataset>]
+                                         [--override +dataset.retarget.pad_squeeze=0.003 ...]
 
 Rolls every demo of the robot's kind from frame 0 with the base command only (no terminations) and
 prints the object position error (mean / max, mm), the fingertip error to the reference (mm) and the
@@ -27,6 +28,7 @@ def main() -> None:
     ap.add_argument("--root", default=None)
     ap.add_argument("--split", default="null")
     ap.add_argument("--squeeze", type=float, nargs="+", default=[0.0])
+    ap.add_argument("--override", nargs="*", default=[], help="extra Hydra overrides, e.g. +dataset.retarget.x=y")
     args = ap.parse_args()
     torch.set_num_threads(1)
     for grip, squeeze in ((g, q) for g in args.grip for q in args.squeeze):
@@ -34,6 +36,7 @@ def main() -> None:
               "env.terminate_on_object=false", "env.missed_contact=false", f"env.replay_grip={grip}"]
         if args.root:
             ov.append(f"dataset.root={args.root}")
+        ov += args.override
         cfg = compose_config(ov)
         probe = make_env(cfg=cfg, num_envs=1)
         n = probe.base_env.bank.num_demos
