@@ -129,10 +129,9 @@ def test_gravity_and_friction_curricula(synth_root):
     assert ev.base_env.physics_scales() == (1.0, 1.0) and ev.base_env.mj_model.opt.gravity[2] == pytest.approx(-9.81)
     rough = make_env(cfg=_cfg(synth_root, "inspire", "dataset.max_sequences=4", "env.object_friction=2.0"), num_envs=2,
                      eval_mode=True)
-    for env, mu in ((ev, 1.0), (rough, 2.0)):  # the objects' collision geoms (visual ones do not collide)
-        mm, geoms = env.base_env.mj_model, env.base_env._obj_geoms
-        col = geoms[(mm.geom_contype[geoms] != 0) | (mm.geom_conaffinity[geoms] != 0)]
-        assert len(col) > 0
+    for env, mu in ((ev, 1.0), (rough, 2.0)):  # _obj_geoms: the objects' collision geoms
+        mm, col = env.base_env.mj_model, env.base_env._obj_geoms
+        assert len(col) > 0 and ((mm.geom_contype[col] != 0) | (mm.geom_conaffinity[col] != 0)).all()
         np.testing.assert_allclose(mm.geom_friction[col, 0], mu)
 
 

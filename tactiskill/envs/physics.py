@@ -40,10 +40,6 @@ _INPUT_FIELDS = {"ctrl": mujoco.mjtState.mjSTATE_CTRL, "xfrc": mujoco.mjtState.m
 _INPUTS = sum(int(b) for b in _INPUT_FIELDS.values())
 
 
-class PhysicsError(RuntimeError):
-    pass
-
-
 def add_net_contact_sensor(spec: mujoco.MjSpec, body: str, name: str | None = None):
     """Add a 3-D sensor: the net contact force (world frame) that every other body exerts on ``body``,
     summed over its contacts (MuJoCo's ``<contact body1=... data="force" reduce="netforce"/>``).

@@ -132,8 +132,9 @@ class HandObjectTrackingEnv(EnvBase):
         self._object_table()
         self._rng = torch.Generator().manual_seed(seed)
         self._g0 = self.mj_model.opt.gravity.copy()
-        self._obj_geoms = np.array([g for g in range(self.mj_model.ngeom)
-                                    if self.mj_model.geom_bodyid[g] in set(self._obj_body.values())], dtype=int)
+        m, obj_bodies = self.mj_model, set(self._obj_body.values())  # the objects' collision geoms
+        self._obj_geoms = np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] in obj_bodies
+                                    and (m.geom_contype[g] or m.geom_conaffinity[g])], dtype=int)
         self._friction0 = self.mj_model.geom_friction[self._obj_geoms, 0].copy()
         self._physics_scales = None
         self._apply_curricula()
@@ -336,13 +337,12 @@ class HandObjectTrackingEnv(EnvBase):
             tgt_q = _quat_mul(_quat_mul(dq[1], dq[0]), ref_q)
         else:
             tgt_q = _quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
-        ctrl = self.backend.ctrl.copy()
-        mpos, mquat = self.backend.mocap_pos.copy(), self.backend.mocap_quat.copy()
-        ctrl[:, self._finger_act] = q_target.numpy()  # the wrist servos' ctrl stays 0 (they track mocap)
-        mpos[:, self._mocap] = tgt_p.numpy()
-        mquat[:, self._mocap] = tgt_q.numpy()
+        be = self.backend  # the inputs are written in place; the wrist servos' ctrl stays 0 (they track mocap)
+        be.ctrl[:, self._finger_act] = q_target.numpy()
+        be.mocap_pos[:, self._mocap] = tgt_p.numpy()
+        be.mocap_quat[:, self._mocap] = tgt_q.numpy()
         self._apply_curricula()
-        bad = torch.as_tensor(self.backend.step(ctrl, mpos, mquat))
+        bad = torch.as_tensor(be.step())
         self.frame += 1
         self._ref_rows.clear()
         self.steps += 1
@@ -366,6 +366,7 @@ class HandObjectTrackingEnv(EnvBase):
         be, n = self.backend, self.num_worlds
         f32 = lambda a: torch.from_numpy(a).float()
         qpos, qvel, sens = f32(be.qpos), f32(be.qvel), f32(be.sensordata)
+        self._sens = sens  # float32 sensordata of this step, also read by _reward_context
         wq, wv = qpos[:, self._i_wq], qvel[:, self._i_wv]  # [n, h, 4], [n, h, 3]
         ww = _rotate(wq, qvel[:, self._i_ww])  # the free joint's angular velocity is in the body frame
         body = sens[:, self._i_points]  # [n, h, 15, 3]
@@ -432,8 +433,7 @@ class HandObjectTrackingEnv(EnvBase):
 
     def _reward_context(self, td) -> RewardContext:
         n, h = self.num_worlds, self.num_hands
-        sens = torch.from_numpy(self.backend.sensordata).float()
-        tau, wrench = sens[:, self._i_tau], sens[:, self._i_wrench]  # [n, h, 12], [n, h, 6]
+        tau, wrench = self._sens[:, self._i_tau], self._sens[:, self._i_wrench]  # [n, h, 12], [n, h, 6]
         return RewardContext({
             "tip_pos": td[K.TIP_POS], "ref_tip_pos": self.ref("tips"),
             "body_pos": td[K.BODY_POS], "ref_body_pos": self.ref("bodies"),

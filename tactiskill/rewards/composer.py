@@ -34,10 +34,13 @@ class RewardComposer:
             self.terms[name] = (KERNELS[kernel], float(weight), spec)
         if not self.terms:
             raise ValueError("reward: no active terms")
+        # exp(-k·error) terms are evaluated together; the others one by one
         self._exp = [n for n, (fn, _, _) in self.terms.items() if hasattr(fn, "error")]
-        self._exp_params = {n: {p: v for p, v in self.terms[n][2].items() if p != "k"} for n in self._exp}
+        self._exp_calls = [(self.terms[n][0].error, {p: v for p, v in self.terms[n][2].items() if p != "k"})
+                           for n in self._exp]
         self._neg_k = torch.tensor([-float(self.terms[n][2]["k"]) for n in self._exp])
         self._w_exp = torch.tensor([self.terms[n][1] for n in self._exp])
+        self._other = [(n, *self.terms[n]) for n in self.terms if n not in self._exp]
 
     @property
     def active_terms(self) -> list[str]:
@@ -47,20 +50,15 @@ class RewardComposer:
         """Weighted terms and their sum. Terms of :func:`~.kernels.exp_kernel` kernels are evaluated together:
         their errors stacked, then one exp / sum-over-hands / weighting for all of them (the same values
         as calling each kernel, in a handful of ops instead of a few per term)."""
-        out, errs = {}, []
-        for name, (fn, w, kw) in self.terms.items():
-            if name in self._exp:
-                errs.append(fn.error(ctx, **self._exp_params[name]))
-            else:
-                out[name] = w * fn(ctx, **kw)
-        total = None
-        if errs:
-            vals = torch.exp(torch.stack(errs) * self._neg_k[:, None, None]).sum(-1) * self._w_exp[:, None]
+        out, total = {}, None
+        if self._exp:
+            errs = torch.stack([err(ctx, **params) for err, params in self._exp_calls])  # [T, N, H]
+            vals = torch.exp(errs * self._neg_k[:, None, None]).sum(-1) * self._w_exp[:, None]
             out.update(zip(self._exp, vals.unbind(0)))
             total = vals.sum(0)
-        for name in self.terms:
-            if name not in self._exp:
-                total = out[name] if total is None else total + out[name]
+        for name, fn, w, kw in self._other:
+            out[name] = w * fn(ctx, **kw)
+            total = out[name] if total is None else total + out[name]
         out = {name: out[name] for name in self.terms}  # config order
         # a sum of finite terms is finite, and a non-finite term makes the sum non-finite: one check
         if not bool(torch.isfinite(total).all()):

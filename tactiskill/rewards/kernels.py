@@ -17,10 +17,11 @@ from collections.abc import Callable
 import torch
 
 from ..envs.demos import LEVEL1, LEVEL2, TRACKED_FRAMES
+from ..envs.inspire import FINGERS
 from . import tactile
 
 KERNELS: dict[str, Callable] = {}
-FINGER_INDEX = {"thumb": 0, "index": 1, "middle": 2, "ring": 3, "pinky": 4}
+FINGER_INDEX = {f: i for i, f in enumerate(FINGERS)}
 
 
 def register(name: str):
