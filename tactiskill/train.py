@@ -25,8 +25,8 @@ from . import keys as K
 from .envs.factory import make_env
 from .envs.tracking_env import FAILURE_CAUSES
 from .loggers import RunLogger
-from .objectives.policy import ComposeAction, make_actor, make_base, make_critic, make_policy, normalizers
-from .objectives.ppo import LRSchedule, make_loss, update
+from .objectives.policy import BoundsLoss, ComposeAction, make_actor, make_base, make_critic, make_policy, normalizers
+from .objectives.ppo import LRSchedule, make_loss, make_optimizer, update
 
 log = logging.getLogger(__name__)
 STAGES = ("residual", "imitator")
@@ -112,10 +112,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
     # env, modules, loss
     env = make_env(cfg=cfg, seed=seed)
-    policy, actor, _ = build_policy(cfg, env, load_imitator(cfg))
+    policy, actor, compose = build_policy(cfg, env, load_imitator(cfg))
     critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], cfg.algo.critic_cells)
     loss, gae = make_loss(actor, critic, cfg.algo)
-    optim = torch.optim.Adam(loss.parameters(), lr=float(cfg.algo.lr))
+    optim = make_optimizer(loss, cfg.algo)
+    bounds = BoundsLoss(actor, compose)
     sched = LRSchedule(optim, str(cfg.algo.lr_schedule), float(cfg.algo.lr), float(cfg.algo.kl_target))
     actor_norm, critic_norm = normalizers(actor, critic)
 
@@ -175,7 +176,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         t_collect = time.perf_counter() - t_last
         t0 = time.perf_counter()
         torch.set_num_threads(update_threads)
-        train_stats = update(data, loss, gae, optim, cfg.algo, gen)
+        train_stats = update(data, loss, gae, optim, cfg.algo, gen, bounds, critic.module)
         torch.set_num_threads(collect_threads)
         update_norms(data)  # after the update: the batch's log-probs were computed with the old statistics
         t_update = time.perf_counter() - t0

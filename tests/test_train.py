@@ -136,3 +136,66 @@ def test_multiprocess_collection(tmp_path, synth_root):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert C.load(run / C.CHECKPOINT)["frames"] == 256
     assert [s for s, _ in _csv(run, "reward/total")] == [128, 256]
+
+
+def test_bounds_loss_pulls_a_mean_outside_the_action_box_back():
+    from tensordict import TensorDict
+
+    from tactiskill.objectives.policy import BoundsLoss, ComposeAction, make_actor
+
+    actor = make_actor(7, 1, [16], wrist=False, log_std_init=-1.6, init_gain=0.01)
+    compose = ComposeAction(1, finger_scale=0.5, wrist_scale=1.0, wrist=False)
+    bounds = BoundsLoss(actor, compose)
+    last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.fill_(0.4)  # mean residual 0.4 -> composed finger command base + 0.2
+    base = torch.zeros(4, 18)
+    base[:, :12] = 0.9  # fingers near the upper limit: 0.9 + 0.2 leaves the box by 0.1 on every finger dim
+    td = TensorDict({K.OBSERVATION: torch.randn(4, 7), K.BASE_ACTION: base}, [4])
+    loss, frac = bounds(td)
+    assert loss.item() == pytest.approx(12 * 0.1 ** 2, rel=1e-4)
+    assert frac.item() == pytest.approx(12 / 18)
+    loss.backward()
+    assert (last.bias.grad > 0).all()  # descent lowers the mean back toward the box
+    base[:, :12] = 0.5  # inside the box: no penalty, no gradient
+    inside, frac = bounds(TensorDict({K.OBSERVATION: torch.randn(4, 7), K.BASE_ACTION: base}, [4]))
+    assert inside.item() == 0.0 and frac.item() == 0.0
+    assert torch.equal(compose(base, torch.full((4, 12), 10.0)).clamp(-1, 1), compose(base, torch.full((4, 12), 10.0)))
+
+
+def test_value_normalisation_keeps_predictions_and_tracks_the_targets():
+    from tactiskill.objectives.policy import CriticNet
+
+    critic = CriticNet(5, [16], value_decay=0.5)
+    x = torch.randn(32, 5)
+    before = critic(x)
+    targets = 40.0 + 5.0 * torch.randn(256)
+    critic.update_value_stats(targets)  # first batch: the statistics become the batch's
+    assert critic.value_mean.item() == pytest.approx(targets.mean().item(), rel=1e-5)
+    assert critic.value_std.item() == pytest.approx(targets.std(unbiased=False).item(), rel=1e-3)
+    assert torch.allclose(critic(x), before, atol=1e-4)  # PopArt: the update does not move any prediction
+    critic.update_value_stats(torch.full((256,), 80.0))  # later batches move them by the decay
+    assert critic.value_mean.item() == pytest.approx(0.5 * targets.mean().item() + 40.0, rel=1e-4)
+    assert torch.allclose(critic(x), before, atol=1e-3)
+    with pytest.raises(FloatingPointError, match="value target"):
+        critic.update_value_stats(torch.tensor([1.0, float("nan")]))
+
+
+def test_kl_schedule_moves_the_actor_lr_only():
+    from tactiskill.objectives.policy import make_actor, make_critic
+    from tactiskill.objectives.ppo import LRSchedule, make_loss, make_optimizer
+
+    algo = OmegaConf.create({"clip_epsilon": 0.2, "entropy_coef": 0.0, "critic_coef": 1.0, "clip_value": True,
+                             "gamma": 0.99, "lmbda": 0.95, "lr": 3e-4, "critic_lr": 1e-3})
+    loss, _ = make_loss(make_actor(7, 1, [16], False, -1.6, 0.01), make_critic(9, [16]), algo)
+    optim = make_optimizer(loss, algo)
+    sched = LRSchedule(optim, "adaptive", 3e-4, kl_target=0.01)
+    sched.step(kl=1.0, progress=0.1)  # KL far above target: the actor's lr drops
+    assert optim.param_groups[0]["lr"] == pytest.approx(2e-4) and optim.param_groups[1]["lr"] == pytest.approx(1e-3)
+    n_actor = sum(p.numel() for p in optim.param_groups[0]["params"])
+    assert n_actor == sum(p.numel() for p in loss.actor_network_params.flatten_keys().values(True, True))
+    algo.critic_lr = None  # null: one schedule for both
+    optim = make_optimizer(loss, algo)
+    LRSchedule(optim, "adaptive", 3e-4, kl_target=0.01).step(kl=1.0, progress=0.1)
+    assert [g["lr"] for g in optim.param_groups] == pytest.approx([2e-4, 2e-4])

@@ -8,6 +8,7 @@ epochs: 5
 lr: 3.0e-4
 lr_schedule: adaptive      # adaptive (KL target, as the kinematic baseline) | linear | constant
 kl_target: 0.01
+critic_lr: 3.0e-4          # the critic's own constant lr (null: follows the actor's schedule)
 gamma: 0.99
 lmbda: 0.95
 clip_epsilon: 0.2
@@ -15,6 +16,7 @@ clip_value: true
 critic_coef: 1.0
 entropy_coef: 0.0
 max_grad_norm: 1.0         # clipped separately for actor and critic
+bounds_loss_coef: 1.0      # x sum relu(|base + scale * mu| - 1)^2: keeps the mean command inside the box
 reward_scale: 0.1          # rewards x this before GAE (values stay O(10))
 actor_cells: [512, 256, 128]
 critic_cells: [512, 256, 128]

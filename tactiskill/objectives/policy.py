@@ -83,12 +83,33 @@ class ComposeAction(nn.Module):
         self.h, self.fs, self.ws, self.wrist = num_hands, float(finger_scale), float(wrist_scale), bool(wrist)
 
     def forward(self, base_action: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+        return self.unclamped(base_action, residual).clamp(-1.0, 1.0)
+
+    def unclamped(self, base_action: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+        """base (+) scaled residual before the clamp to the action box [-1, 1]."""
         lead = base_action.shape[:-1]
         base = base_action.reshape(*lead, self.h, 18)
         res = residual.reshape(*lead, self.h, 18 if self.wrist else 12)
-        fingers = (base[..., :12] + self.fs * res[..., :12]).clamp(-1.0, 1.0)
+        fingers = base[..., :12] + self.fs * res[..., :12]
         wrist = base[..., 12:] + self.ws * res[..., 12:] if self.wrist else base[..., 12:]
-        return torch.cat([fingers, wrist.clamp(-1.0, 1.0)], -1).reshape(*lead, self.h * 18)
+        return torch.cat([fingers, wrist], -1).reshape(*lead, self.h * 18)
+
+
+class BoundsLoss(nn.Module):
+    """Penalty on the policy mean's composed command leaving the action box: sum over dims of
+    relu(|base + scale * mu| - 1)^2, batch mean (the kinematic baseline's rl_games ``bounds_loss``, on the
+    composed action). Without it, residual means at a clamped joint feel no gradient back and drift
+    outward, then hold the finger at its limit when the reference moves away."""
+
+    def __init__(self, actor: ProbabilisticActor, compose: ComposeAction):
+        super().__init__()
+        self.actor, self.compose = actor, compose
+
+    def forward(self, td) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, fraction of mean command dims outside the box)."""
+        mu = self.actor.get_dist(td.select(K.OBSERVATION, K.BASE_ACTION).clone(False)).mean
+        excess = (self.compose.unclamped(td.get(K.BASE_ACTION), mu).abs() - 1.0).clamp(min=0.0)
+        return excess.pow(2).sum(-1).mean(), (excess > 0).float().mean()
 
 
 class ImitatorBase(nn.Module):
@@ -104,13 +125,42 @@ class ImitatorBase(nn.Module):
 
 
 class CriticNet(nn.Module):
-    def __init__(self, obs_dim: int, cells):
+    """Value network on the normalised critic observation, predicting a normalised value:
+    V = mean + std * net(x) with (mean, std) moving statistics of the value targets (the kinematic
+    baseline's ``normalize_value``). :meth:`update_value_stats` moves them PopArt-style (van Hasselt et
+    al. 2016): the last layer is rescaled so every prediction is unchanged by the update."""
+
+    def __init__(self, obs_dim: int, cells, value_decay: float = 0.1):
         super().__init__()
         self.norm = RunningNorm(obs_dim)
         self.net = mlp(obs_dim, 1, cells, init_gain=1.0)
+        self.register_buffer("value_mean", torch.zeros(()))
+        self.register_buffer("value_sq", torch.ones(()))
+        self.register_buffer("value_updates", torch.zeros((), dtype=torch.long))
+        self.decay = float(value_decay)
+
+    @property
+    def value_std(self) -> torch.Tensor:
+        return (self.value_sq - self.value_mean ** 2).clamp(min=1e-4).sqrt()
+
+    @torch.no_grad()
+    def update_value_stats(self, targets: torch.Tensor) -> None:
+        """Move (mean, std) toward the batch's value targets (the first batch sets them)."""
+        t = targets.detach().reshape(-1).to(self.value_mean.dtype)
+        if not torch.all(torch.isfinite(t)):
+            raise FloatingPointError("CriticNet.update_value_stats: non-finite value target in the batch")
+        beta = 1.0 if int(self.value_updates) == 0 else self.decay
+        old_mean, old_std = self.value_mean.clone(), self.value_std
+        self.value_mean.lerp_(t.mean(), beta)
+        self.value_sq.lerp_(t.pow(2).mean(), beta)
+        self.value_updates += 1
+        new_std = self.value_std
+        last = [m for m in self.net.modules() if isinstance(m, nn.Linear)][-1]
+        last.weight.mul_(old_std / new_std)
+        last.bias.copy_((old_std * last.bias + old_mean - self.value_mean) / new_std)
 
     def forward(self, critic_observation: torch.Tensor) -> torch.Tensor:
-        return self.net(self.norm(critic_observation))
+        return self.value_mean + self.value_std * self.net(self.norm(critic_observation))
 
 
 def residual_dim(num_hands: int, wrist: bool) -> int:

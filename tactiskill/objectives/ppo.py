@@ -29,15 +29,29 @@ def make_loss(actor, critic, algo) -> tuple[ClipPPOLoss, GAE]:
     return loss, gae
 
 
+def make_optimizer(loss: ClipPPOLoss, algo) -> torch.optim.Adam:
+    """Adam over the actor (param group 0, the scheduled lr) and the critic (group 1: ``algo.critic_lr``,
+    held constant, so the KL-adaptive actor schedule cannot starve the value fit; null: the actor's)."""
+    actor = list(loss.actor_network_params.flatten_keys().values(True, True))
+    critic = list(loss.critic_network_params.flatten_keys().values(True, True))
+    critic_lr = algo.get("critic_lr")
+    return torch.optim.Adam([{"params": actor, "lr": float(algo.lr), "scheduled": True},
+                             {"params": critic, "lr": float(algo.lr if critic_lr is None else critic_lr),
+                              "scheduled": critic_lr is None}])
+
+
 class LRSchedule:
     """``adaptive``: lr /= 1.5 when KL > 2 * target, *= 1.5 when KL < target / 2 (clamped to
-    [1e-6, 1e-2]); ``linear``: lr0 -> 0 over the run; ``constant``."""
+    [1e-6, 1e-2]); ``linear``: lr0 -> 0 over the run; ``constant``. Applies to the optimiser's param
+    groups marked ``scheduled`` (all groups when none is marked)."""
 
     def __init__(self, optim: torch.optim.Optimizer, kind: str, lr: float, kl_target: float = 0.008):
         if kind not in SCHEDULES:
             raise KeyError(f"algo.lr_schedule: unknown {kind!r}; choose one of {SCHEDULES}")
         self.optim, self.kind, self.lr0, self.kl_target = optim, kind, float(lr), float(kl_target)
         self.lr = float(lr)
+        groups = optim.param_groups
+        self.groups = [g for g in groups if g.get("scheduled", True)] or groups
 
     def step(self, kl: float, progress: float) -> float:
         if self.kind == "adaptive" and math.isfinite(kl):
@@ -47,7 +61,7 @@ class LRSchedule:
                 self.lr = min(self.lr * 1.5, 1e-2)
         elif self.kind == "linear":
             self.lr = self.lr0 * max(1.0 - progress, 0.0)
-        for g in self.optim.param_groups:
+        for g in self.groups:
             g["lr"] = self.lr
         return self.lr
 
@@ -56,17 +70,25 @@ class LRSchedule:
 
     def load_state_dict(self, state: dict) -> None:
         self.lr = float(state["lr"])
-        for g in self.optim.param_groups:
+        for g in self.groups:
             g["lr"] = self.lr
 
 
 def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
-           generator: torch.Generator) -> dict[str, float]:
-    """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches."""
+           generator: torch.Generator, bounds=None, critic=None) -> dict[str, float]:
+    """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches. ``bounds`` (a
+    :class:`~tactiskill.objectives.policy.BoundsLoss`) adds ``algo.bounds_loss_coef`` x its penalty;
+    ``critic`` (a :class:`~tactiskill.objectives.policy.CriticNet`) gets its value statistics moved to
+    this batch's targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on
+    the normalised value, as in the kinematic baseline, not on raw returns of O(10-100))."""
     batch = batch.clone(False)
     batch.set(("next", K.REWARD), batch.get(("next", K.REWARD)) * float(algo.reward_scale))
     with torch.no_grad():
         gae(batch)
+    if critic is not None:
+        critic.update_value_stats(batch.get("value_target"))
+        if algo.clip_value:
+            loss.clip_value.fill_(float(algo.clip_epsilon) * float(critic.value_std))
     flat = batch.reshape(-1)
     n, mb = flat.shape[0], int(algo.minibatch)
     if mb > n:
@@ -75,11 +97,18 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
     critic_params = list(loss.critic_network_params.flatten_keys().values(True, True))
     sums: dict[str, float] = {}
     count = 0
+    coef = float(algo.get("bounds_loss_coef", 0.0))
+    if coef < 0:
+        raise ValueError(f"algo.bounds_loss_coef must be >= 0, got {coef}")
     for _ in range(int(algo.epochs)):
         perm = torch.randperm(n, generator=generator)
         for i in range(0, n - mb + 1, mb):
-            out = loss(flat[perm[i: i + mb]])
+            td = flat[perm[i: i + mb]]
+            out = loss(td)
             total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+            if bounds is not None:
+                out["loss_bounds"], out["mean_out_of_box"] = bounds(td)
+                total = total + coef * out["loss_bounds"]
             optim.zero_grad(set_to_none=True)
             total.backward()
             gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm))
@@ -89,10 +118,13 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
                     "kl_approx": out.get("kl_approx", torch.tensor(float("nan"))),
                     "clip_fraction": out.get("clip_fraction", torch.tensor(float("nan"))),
                     "grad_norm_actor": gn_a, "grad_norm_critic": gn_c}
+            vals.update({k: out[k] for k in ("loss_bounds", "mean_out_of_box") if k in out.keys()})
             for k, v in vals.items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
             count += 1
     stats = {k: v / max(count, 1) for k, v in sums.items()}
     stats["advantage_std"] = float(batch.get("advantage").std())
     stats["value_target_mean"] = float(batch.get("value_target").mean())
+    if critic is not None:
+        stats["value_std"] = float(critic.value_std)
     return stats
