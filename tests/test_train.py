@@ -162,6 +162,20 @@ def test_bounds_loss_pulls_a_mean_outside_the_action_box_back():
     inside, frac = bounds(TensorDict({K.OBSERVATION: torch.randn(4, 7), K.BASE_ACTION: base}, [4]))
     assert inside.item() == 0.0 and frac.item() == 0.0
     assert torch.equal(compose(base, torch.full((4, 12), 10.0)).clamp(-1, 1), compose(base, torch.full((4, 12), 10.0)))
+    # inside the PPO update the penalty reuses the loss's own forward pass: same value, same gradient
+    from tactiskill.objectives.policy import make_critic
+    from tactiskill.objectives.ppo import make_loss
+
+    algo = OmegaConf.create({"clip_epsilon": 0.2, "entropy_coef": 0.0, "critic_coef": 1.0, "clip_value": False,
+                             "gamma": 0.99, "lmbda": 0.95})
+    ppo, _ = make_loss(actor, make_critic(3, [8]), algo)
+    base[:, :12] = 0.9
+    td = TensorDict({K.OBSERVATION: torch.randn(4, 7), K.BASE_ACTION: base, K.CRITIC_OBSERVATION: torch.randn(4, 3),
+                     K.RESIDUAL: torch.randn(4, 12), f"{K.RESIDUAL}_log_prob": torch.zeros(4),
+                     "advantage": torch.randn(4, 1), "value_target": torch.randn(4, 1), K.STATE_VALUE: torch.randn(4, 1)}, [4])
+    ppo(td)
+    reused, _ = bounds.penalty(base, ppo.last_dist.mean)
+    assert reused.item() == pytest.approx(bounds(td)[0].item(), rel=1e-6) and reused.requires_grad
 
 
 def test_value_normalisation_keeps_predictions_and_tracks_the_targets():

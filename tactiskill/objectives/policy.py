@@ -106,9 +106,13 @@ class BoundsLoss(nn.Module):
         self.actor, self.compose = actor, compose
 
     def forward(self, td) -> tuple[torch.Tensor, torch.Tensor]:
-        """(loss, fraction of mean command dims outside the box)."""
+        """(loss, fraction of mean command dims outside the box) of the actor's mean on ``td``."""
         mu = self.actor.get_dist(td.select(K.OBSERVATION, K.BASE_ACTION).clone(False)).mean
-        excess = (self.compose.unclamped(td.get(K.BASE_ACTION), mu).abs() - 1.0).clamp(min=0.0)
+        return self.penalty(td.get(K.BASE_ACTION), mu)
+
+    def penalty(self, base_action: torch.Tensor, mu: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The same for a given mean residual ``mu`` (e.g. the PPO loss's own forward pass)."""
+        excess = (self.compose.unclamped(base_action, mu).abs() - 1.0).clamp(min=0.0)
         return excess.pow(2).sum(-1).mean(), (excess > 0).float().mean()
 
 

@@ -20,8 +20,21 @@ from .. import keys as K
 SCHEDULES = ("adaptive", "linear", "constant")
 
 
+class _ClipPPOLoss(ClipPPOLoss):
+    """ClipPPOLoss that keeps the current policy distribution of its last call (``last_dist``), so
+    penalties on the policy mean (the bounds loss) reuse its forward pass instead of running the actor
+    a second time per minibatch."""
+
+    last_dist = None
+
+    def _log_weight(self, tensordict, adv_shape):
+        out = super()._log_weight(tensordict, adv_shape)
+        self.last_dist = out[1]
+        return out
+
+
 def make_loss(actor, critic, algo) -> tuple[ClipPPOLoss, GAE]:
-    loss = ClipPPOLoss(actor, critic, clip_epsilon=float(algo.clip_epsilon), entropy_bonus=float(algo.entropy_coef) > 0,
+    loss = _ClipPPOLoss(actor, critic, clip_epsilon=float(algo.clip_epsilon), entropy_bonus=float(algo.entropy_coef) > 0,
                        entropy_coeff=float(algo.entropy_coef) or None, critic_coeff=float(algo.critic_coef),
                        loss_critic_type="l2", normalize_advantage=True,
                        clip_value=float(algo.clip_epsilon) if algo.clip_value else None)
@@ -77,7 +90,9 @@ class LRSchedule:
 def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
            generator: torch.Generator, bounds=None, critic=None) -> dict[str, float]:
     """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches. ``bounds`` (a
-    :class:`~tactiskill.objectives.policy.BoundsLoss`) adds ``algo.bounds_loss_coef`` x its penalty;
+    :class:`~tactiskill.objectives.policy.BoundsLoss`) adds ``algo.bounds_loss_coef`` x its penalty and
+    ``algo.residual_l2_coef`` x the squared policy mean (a prior toward the base where no advantage
+    consistently asks for a correction);
     ``critic`` (a :class:`~tactiskill.objectives.policy.CriticNet`) gets its value statistics moved to
     this batch's targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on
     the normalised value, as in the kinematic baseline, not on raw returns of O(10-100))."""
@@ -97,9 +112,10 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
     critic_params = list(loss.critic_network_params.flatten_keys().values(True, True))
     sums: dict[str, float] = {}
     count = 0
-    coef = float(algo.get("bounds_loss_coef", 0.0))
-    if coef < 0:
-        raise ValueError(f"algo.bounds_loss_coef must be >= 0, got {coef}")
+    coef, l2 = float(algo.get("bounds_loss_coef", 0.0)), float(algo.get("residual_l2_coef", 0.0))
+    for name, v in (("bounds_loss_coef", coef), ("residual_l2_coef", l2)):
+        if v < 0:
+            raise ValueError(f"algo.{name} must be >= 0, got {v}")
     for _ in range(int(algo.epochs)):
         perm = torch.randperm(n, generator=generator)
         for i in range(0, n - mb + 1, mb):
@@ -107,8 +123,12 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
             out = loss(td)
             total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
             if bounds is not None:
-                out["loss_bounds"], out["mean_out_of_box"] = bounds(td)
+                mu = loss.last_dist.mean
+                out["loss_bounds"], out["mean_out_of_box"] = bounds.penalty(td.get(K.BASE_ACTION), mu)
                 total = total + coef * out["loss_bounds"]
+                if l2 > 0:
+                    out["loss_residual_l2"] = mu.pow(2).sum(-1).mean()
+                    total = total + l2 * out["loss_residual_l2"]
             optim.zero_grad(set_to_none=True)
             total.backward()
             gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm))
@@ -118,7 +138,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
                     "kl_approx": out.get("kl_approx", torch.tensor(float("nan"))),
                     "clip_fraction": out.get("clip_fraction", torch.tensor(float("nan"))),
                     "grad_norm_actor": gn_a, "grad_norm_critic": gn_c}
-            vals.update({k: out[k] for k in ("loss_bounds", "mean_out_of_box") if k in out.keys()})
+            vals.update({k: out[k] for k in ("loss_bounds", "mean_out_of_box", "loss_residual_l2") if k in out.keys()})
             for k, v in vals.items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
             count += 1
