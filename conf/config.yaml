@@ -22,9 +22,10 @@ demo:
 
 hydra:
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task}
+    dir: ${tactiskill.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task}}  # resume=<dir>: that dir
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
+  output_subdir: ${tactiskill.run_dir:${resume},.hydra,.hydra_resume}  # a resume keeps the run's own .hydra/
   job:
     chdir: false

@@ -19,6 +19,10 @@ from .data.io import atomic_write_text
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
+# hydra.run.dir / output_subdir: a resumed run logs into its own directory (instead of opening a new,
+# empty one) and keeps that run's .hydra/ record; resumed=None gives the resume directory itself
+OmegaConf.register_new_resolver("tactiskill.run_dir", lambda resume, new, resumed=None: (resumed or resume) if resume else new,
+                                replace=True)
 
 
 def _resume_config(run_dir: Path) -> DictConfig:

@@ -99,6 +99,9 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     assert logged - killed["frames"] <= 128  # lost at most one checkpoint interval (one iteration)
     res = _run([f"resume={run}"], timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
+    # Hydra logged the resume into the run itself, keeping the run's own .hydra/ record
+    assert "logger=wandb" in (run / ".hydra" / "overrides.yaml").read_text()
+    assert f"resume={run}" in (run / ".hydra_resume" / "overrides.yaml").read_text()
     final = C.load(ckpt_path)
     assert final["frames"] == 5120 and final["run_id"] == killed["run_id"]
     steps = [s for s, _ in _csv(run, "reward/total")]
