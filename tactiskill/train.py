@@ -67,15 +67,16 @@ def export_dict(cfg: DictConfig, env, actor) -> dict:
 
 def _collector(cfg: DictConfig, env, policy, frames_per_batch: int):
     workers = int(cfg.algo.collector.workers)
+    # the policy is feed-forward (no recurrent state): the collector must not add env transforms
     if workers <= 1:
         return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                         exploration_type=ExplorationType.RANDOM)
+                         exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
     n = int(cfg.env.num_envs)
     if n % workers:
         raise ValueError(f"env.num_envs={n} must be divisible by algo.collector.workers={workers}")
     make = EnvCreator(lambda: make_env(cfg=cfg, num_envs=n // workers, seed=int(cfg.seed)))
     return MultiSyncCollector([make] * workers, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                              exploration_type=ExplorationType.RANDOM)
+                              exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
 
 
 def batch_stats(data, terms: list[str]) -> dict[str, float]:
