@@ -18,14 +18,16 @@ entropy_coef: 0.0
 max_grad_norm: 1.0         # clipped separately for actor and critic
 bounds_loss_coef: 1.0      # x sum relu(|base + scale * mu| - 1)^2: keeps the mean command inside the box
 residual_l2_coef: 0.0      # x sum mu^2: pulls the residual mean toward 0 (the base) unless advantages disagree
-reward_scale: 0.1          # rewards x this before GAE (values stay O(10))
+reward_scale: 0.1          # rewards x this before GAE (returns O(10-100); the critic predicts them normalised)
 actor_cells: [512, 256, 128]
 critic_cells: [512, 256, 128]
 residual:
-  finger_scale: 1.0        # action units (joint range / 2) per residual unit (the baseline uses 2)
+  finger_scale: 0.25       # action units (joint range / 2) per residual unit (the baseline uses 2 over a
+                           # learned imitator; over PD replay the useful corrections are ~0.05 units:
+                           # pressing 2 N needs ~0.01 rad at kp 10, a 1.5 mm pad gap ~0.03 rad)
   wrist: false             # also learn a wrist residual (6 per hand)
   wrist_scale: 1.0
-  log_std_init: -1.6       # initial residual std 0.2 (x finger_scale)
+  log_std_init: -1.6       # initial residual std 0.2 (x finger_scale = 0.05 action units, ~0.04 rad)
   init_gain: 0.01          # last actor layer: the policy starts as its base
 collector:
   workers: 1               # > 1: a TorchRL MultiSyncCollector over that many env processes
