@@ -19,10 +19,18 @@ from .data.io import atomic_write_text
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
-# hydra.run.dir / output_subdir: a resumed run logs into its own directory (instead of opening a new,
-# empty one) and keeps that run's .hydra/ record; resumed=None gives the resume directory itself
-OmegaConf.register_new_resolver("tactiskill.run_dir", lambda resume, new, resumed=None: (resumed or resume) if resume else new,
-                                replace=True)
+
+
+def _on_resume(resume, fresh, resumed=None):
+    """``${tactiskill.run_dir:${resume},<fresh>[,<resumed>]}``: ``fresh`` for a new run; on resume,
+    ``resumed`` (default: the resumed run's directory). hydra.run.dir and output_subdir use it, so a
+    resumed process logs into its run (not a new, empty directory) and keeps the run's own .hydra/."""
+    if not resume:
+        return fresh
+    return resume if resumed is None else resumed
+
+
+OmegaConf.register_new_resolver("tactiskill.run_dir", _on_resume, replace=True)
 
 
 def _resume_config(run_dir: Path) -> DictConfig:

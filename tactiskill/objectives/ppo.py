@@ -89,13 +89,14 @@ class LRSchedule:
 
 def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
            generator: torch.Generator, bounds=None, critic=None) -> dict[str, float]:
-    """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches. ``bounds`` (a
-    :class:`~tactiskill.objectives.policy.BoundsLoss`) adds ``algo.bounds_loss_coef`` x its penalty and
-    ``algo.residual_l2_coef`` x the squared policy mean (a prior toward the base where no advantage
-    consistently asks for a correction);
-    ``critic`` (a :class:`~tactiskill.objectives.policy.CriticNet`) gets its value statistics moved to
-    this batch's targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on
-    the normalised value, as in the kinematic baseline, not on raw returns of O(10-100))."""
+    """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches.
+
+    ``bounds`` (a :class:`~tactiskill.objectives.policy.BoundsLoss`) adds ``algo.bounds_loss_coef`` x
+    its penalty; ``algo.residual_l2_coef`` > 0 adds that x the squared policy mean (a prior toward the
+    base where no advantage consistently asks for a correction). ``critic`` (a
+    :class:`~tactiskill.objectives.policy.CriticNet`) has its value statistics moved to this batch's
+    targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on the
+    normalised value, as in the kinematic baseline, not on raw returns of O(10-100))."""
     batch = batch.clone(False)
     batch.set(("next", K.REWARD), batch.get(("next", K.REWARD)) * float(algo.reward_scale))
     with torch.no_grad():
@@ -122,13 +123,13 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
             td = flat[perm[i: i + mb]]
             out = loss(td)
             total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+            mu = loss.last_dist.mean  # the policy mean of this minibatch, from the loss's forward pass
             if bounds is not None:
-                mu = loss.last_dist.mean
                 out["loss_bounds"], out["mean_out_of_box"] = bounds.penalty(td.get(K.BASE_ACTION), mu)
                 total = total + coef * out["loss_bounds"]
-                if l2 > 0:
-                    out["loss_residual_l2"] = mu.pow(2).sum(-1).mean()
-                    total = total + l2 * out["loss_residual_l2"]
+            if l2 > 0:
+                out["loss_residual_l2"] = mu.pow(2).sum(-1).mean()
+                total = total + l2 * out["loss_residual_l2"]
             optim.zero_grad(set_to_none=True)
             total.backward()
             gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm))
