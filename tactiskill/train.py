@@ -25,7 +25,8 @@ from . import keys as K
 from .envs.factory import make_env
 from .envs.tracking_env import FAILURE_CAUSES
 from .loggers import RunLogger
-from .objectives.policy import BoundsLoss, ComposeAction, make_actor, make_base, make_critic, make_policy, normalizers
+from .objectives.policy import (BoundsLoss, ComposeAction, ResidualPrior, make_actor, make_base, make_critic, make_policy,
+                                normalizers)
 from .objectives.ppo import LRSchedule, make_loss, make_optimizer, update
 
 log = logging.getLogger(__name__)
@@ -118,6 +119,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     loss, gae = make_loss(actor, critic, cfg.algo)
     optim = make_optimizer(loss, cfg.algo)
     bounds = BoundsLoss(actor, compose)
+    prior = ResidualPrior(env.base_env._joint_finger, env.base_env.num_hands, bool(cfg.algo.residual.wrist),
+                          str(cfg.algo.get("residual_l2_gate", "all")), float(cfg.reward.tau))
     sched = LRSchedule(optim, str(cfg.algo.lr_schedule), float(cfg.algo.lr), float(cfg.algo.kl_target))
     actor_norm, critic_norm = normalizers(actor, critic)
 
@@ -177,7 +180,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         t_collect = time.perf_counter() - t_last
         t0 = time.perf_counter()
         torch.set_num_threads(update_threads)
-        train_stats = update(data, loss, gae, optim, cfg.algo, gen, bounds, critic.module)
+        train_stats = update(data, loss, gae, optim, cfg.algo, gen, bounds, critic.module, prior)
         torch.set_num_threads(collect_threads)
         update_norms(data)  # after the update: the batch's log-probs were computed with the old statistics
         t_update = time.perf_counter() - t0

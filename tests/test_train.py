@@ -216,3 +216,25 @@ def test_kl_schedule_moves_the_actor_lr_only():
     optim = make_optimizer(loss, algo)
     LRSchedule(optim, "adaptive", 3e-4, kl_target=0.01).step(kl=1.0, progress=0.1)
     assert [g["lr"] for g in optim.param_groups] == pytest.approx([2e-4, 2e-4])
+
+
+def test_free_gated_residual_prior_spares_the_pressing_fingers():
+    from tensordict import TensorDict
+
+    from tactiskill.envs.tracking_env import FINGERS
+    from tactiskill.objectives.policy import ResidualPrior
+
+    joints = ["thumb_yaw", "thumb_pitch", "thumb_a", "thumb_b", "index_a", "index_b", "middle_a", "middle_b",
+              "ring_a", "ring_b", "pinky_a", "pinky_b"]
+    joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in joints])
+    f_human = torch.zeros(2, 10)
+    f_human[0, FINGERS.index("index")] = 2.0  # hand 0 of world 0 presses with the index
+    td = TensorDict({K.TACTILE_TARGET: f_human}, [2])
+    mu = torch.ones(2, 24)
+    free = ResidualPrior(joint_finger, 2, wrist=False, gate="free", tau=0.3)
+    assert free(td, mu).item() == pytest.approx((22 + 24) / 2)  # the two index joints of world 0 are exempt
+    assert ResidualPrior(joint_finger, 2, wrist=False).forward(td, mu).item() == pytest.approx(24.0)
+    wrist = ResidualPrior(joint_finger, 2, wrist=True, gate="free")
+    assert wrist(td, torch.ones(2, 36)).item() == pytest.approx((34 + 36) / 2)  # wrist dims always weighed
+    with pytest.raises(KeyError, match="residual_l2_gate"):
+        ResidualPrior(joint_finger, 1, wrist=False, gate="contact")

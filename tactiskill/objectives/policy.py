@@ -116,6 +116,32 @@ class BoundsLoss(nn.Module):
         return excess.pow(2).sum(-1).mean(), (excess > 0).float().mean()
 
 
+class ResidualPrior(nn.Module):
+    """The residual prior sum_d w_d mu_d^2 (batch mean): ``gate="all"`` weighs every residual dim 1;
+    ``gate="free"`` only the joints of fingers the human is not pressing with (F_human < ``tau``), so
+    free fingers follow the base while the contact fingers stay free to press (wrist dims always 1)."""
+
+    GATES = ("all", "free")
+
+    def __init__(self, joint_finger: torch.Tensor, num_hands: int, wrist: bool, gate: str = "all", tau: float = 0.3):
+        super().__init__()
+        if gate not in self.GATES:
+            raise KeyError(f"algo.residual_l2_gate: unknown {gate!r}; choose one of {self.GATES}")
+        self.register_buffer("joint_finger", torch.as_tensor(joint_finger, dtype=torch.long))
+        self.h, self.wrist, self.gate, self.tau = int(num_hands), bool(wrist), gate, float(tau)
+
+    def forward(self, td, mu: torch.Tensor) -> torch.Tensor:
+        sq = mu.pow(2)
+        if self.gate == "all":
+            return sq.sum(-1).mean()
+        lead = mu.shape[:-1]
+        free = (td.get(K.TACTILE_TARGET).reshape(*lead, self.h, 5) < self.tau).to(mu.dtype)
+        w = free[..., self.joint_finger]  # [..., h, 12]
+        if self.wrist:
+            w = torch.cat([w, torch.ones(*lead, self.h, 6, dtype=mu.dtype)], -1)
+        return (w.reshape(*lead, -1) * sq).sum(-1).mean()
+
+
 class ImitatorBase(nn.Module):
     """A frozen stage-1 policy as the base: its deterministic command, compose(0, mu(obs, 0))."""
 

@@ -88,12 +88,13 @@ class LRSchedule:
 
 
 def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
-           generator: torch.Generator, bounds=None, critic=None) -> dict[str, float]:
+           generator: torch.Generator, bounds=None, critic=None, prior=None) -> dict[str, float]:
     """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches.
 
     ``bounds`` (a :class:`~tactiskill.objectives.policy.BoundsLoss`) adds ``algo.bounds_loss_coef`` x
-    its penalty; ``algo.residual_l2_coef`` > 0 adds that x the squared policy mean (a prior toward the
-    base where no advantage consistently asks for a correction). ``critic`` (a
+    its penalty; ``algo.residual_l2_coef`` > 0 adds that x ``prior`` (a
+    :class:`~tactiskill.objectives.policy.ResidualPrior`; default: the squared policy mean), a prior
+    toward the base where no advantage consistently asks for a correction. ``critic`` (a
     :class:`~tactiskill.objectives.policy.CriticNet`) has its value statistics moved to this batch's
     targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on the
     normalised value, as in the kinematic baseline, not on raw returns of O(10-100))."""
@@ -128,7 +129,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
                 out["loss_bounds"], out["mean_out_of_box"] = bounds.penalty(td.get(K.BASE_ACTION), mu)
                 total = total + coef * out["loss_bounds"]
             if l2 > 0:
-                out["loss_residual_l2"] = mu.pow(2).sum(-1).mean()
+                out["loss_residual_l2"] = prior(td, mu) if prior is not None else mu.pow(2).sum(-1).mean()
                 total = total + l2 * out["loss_residual_l2"]
             optim.zero_grad(set_to_none=True)
             total.backward()
