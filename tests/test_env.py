@@ -147,3 +147,19 @@ def test_torch_quaternion_helpers_match_the_numpy_geometry():
     np.testing.assert_allclose(quat_from_rotvec(v).numpy(), G.from_axis_angle(v.numpy() / theta[:, None], theta),
                                atol=1e-12)
     np.testing.assert_allclose(quat_from_rotvec(torch.zeros(1, 3)).numpy(), [[1.0, 0.0, 0.0, 0.0]])
+
+
+def test_evaluation_rollout_records_each_reward_term(synth_root):
+    from tactiskill.evaluation.rollout import rollout
+    from tactiskill.train import build_policy
+
+    cfg = _cfg(synth_root, "inspire")
+    e = make_env(cfg=cfg, split=None, eval_mode=True, per_demo=True)
+    policy, _, _ = build_policy(cfg, e)
+    episodes = rollout(e, policy, max_steps=12)
+    terms = e.base_env.reward.active_terms
+    for ep in episodes:
+        assert set(ep.terms) == set(terms)
+        # the weighted terms are the env reward: their per-step means times the steps give the summed return
+        assert sum(ep.terms.values()) * ep.steps == pytest.approx(ep.reward, rel=1e-4, abs=1e-4)
+        assert ep.terms["object_pos"] > 0.0

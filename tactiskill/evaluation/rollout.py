@@ -32,6 +32,7 @@ class Episode:
     reward: float  # summed env reward
     objects: list[str]  # each hand's object
     meshes: list[str]  # their mesh files
+    terms: dict[str, float]  # each weighted reward term's mean per-step value
 
 
 def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
@@ -49,6 +50,7 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
     completed = torch.zeros(n, dtype=torch.bool)
     cause = torch.zeros(n, dtype=torch.long)
     total = torch.zeros(n)
+    terms = {t: torch.zeros(n) for t in be.reward.active_terms}
     td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(horizon):
@@ -59,6 +61,8 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
             done = nxt[K.DONE].reshape(n)
             steps += alive.long()
             total += torch.where(alive, nxt[K.REWARD].reshape(n), torch.zeros(n))
+            for t, acc in terms.items():
+                acc += torch.where(alive, nxt[K.reward_key(t)].reshape(n), torch.zeros(n))
             newly = alive & done
             completed |= newly & nxt[K.SUCCESS].reshape(n)
             cause = torch.where(newly, nxt[K.FAILURE_CAUSE].reshape(n), cause)
@@ -78,7 +82,7 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
         d = int(be.demo_idx[w])
         out.append(Episode(bank.ids[d], t, bool(completed[w]), FAILURE_CAUSES[int(cause[w])], hands, data["qpos"][w, :t],
                            data["ref_qpos"][w, :t], float(total[w]), list(bank.obj_names[d]),
-                           [bank.obj_mesh[o] for o in bank.obj_names[d]]))
+                           [bank.obj_mesh[o] for o in bank.obj_names[d]], {k: float(v[w]) / t for k, v in terms.items()}))
     return out
 
 
