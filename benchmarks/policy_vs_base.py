@@ -65,6 +65,5 @@ def main() -> None:
     print(f"{'total':<16} {sum(term_means['policy'].values()):8.3f} {sum(term_means['base'].values()):8.3f}")
 
 
-
 if __name__ == "__main__":
     main()
