@@ -3,9 +3,10 @@
     python benchmarks/train_throughput.py [--worlds 64] [--iterations 8] [--robot inspire]
 
 Env-only: the same transformed env stepped with the PD-replay base action (terminations and resets
-on, as in training). Training: the quickstart's TorchRL collector + ``ClipPPOLoss`` update loop
-(``algo`` defaults), after one warm-up iteration. Both in the same process, so the ratio is the
-fraction of env throughput that survives policy inference, storage and learning.
+on, as in training). Training: the quickstart's TorchRL collector + PPO update (``ClipPPOLoss``,
+bounds penalty, value normalisation, the two-group optimiser; ``algo`` defaults), after one warm-up
+iteration. Both in the same process, so the ratio is the fraction of env throughput that survives
+policy inference, storage and learning.
 """
 
 from __future__ import annotations
@@ -14,14 +15,12 @@ import argparse
 import time
 
 import torch
-from torchrl.collectors import Collector
-from torchrl.envs import ExplorationType
 
 from tactiskill import keys as K
 from tactiskill.envs.factory import compose_config, make_env
-from tactiskill.objectives.policy import make_critic
-from tactiskill.objectives.ppo import make_loss, update
-from tactiskill.train import build_policy
+from tactiskill.objectives.policy import BoundsLoss, make_critic
+from tactiskill.objectives.ppo import make_loss, make_optimizer, update
+from tactiskill.train import _collector, build_policy
 
 
 def env_only(env, steps: int) -> float:
@@ -35,21 +34,21 @@ def env_only(env, steps: int) -> float:
 
 
 def training(cfg, env, iterations: int) -> tuple[float, float]:
-    policy, actor, _ = build_policy(cfg, env)
+    policy, actor, compose = build_policy(cfg, env)
     critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], cfg.algo.critic_cells)
     loss, gae = make_loss(actor, critic, cfg.algo)
-    optim = torch.optim.Adam(loss.parameters(), lr=float(cfg.algo.lr))
+    optim = make_optimizer(loss, cfg.algo)
+    bounds = BoundsLoss(actor, compose)
     gen = torch.Generator().manual_seed(0)
     threads = torch.get_num_threads()
-    col = Collector(env, policy, frames_per_batch=int(cfg.algo.frames_per_batch), total_frames=-1,
-                    exploration_type=ExplorationType.RANDOM)
+    col = _collector(cfg, env, policy, int(cfg.algo.frames_per_batch))
     frames, t_update, t0 = 0, 0.0, None
     for i, data in enumerate(col):
         if i == 1:
             t0, frames, t_update = time.perf_counter(), 0, 0.0
         tu = time.perf_counter()
         torch.set_num_threads(threads)
-        update(data, loss, gae, optim, cfg.algo, gen)
+        update(data, loss, gae, optim, cfg.algo, gen, bounds, critic.module)
         torch.set_num_threads(1)
         t_update += time.perf_counter() - tu
         frames += data.numel()
