@@ -3,10 +3,10 @@
     python benchmarks/train_throughput.py [--worlds 64] [--iterations 8] [--robot inspire]
 
 Env-only: the same transformed env stepped with the PD-replay base action (terminations and resets
-on, as in training). Training: the quickstart's TorchRL collector + PPO update (``ClipPPOLoss``,
-bounds penalty, value normalisation, the two-group optimiser; ``algo`` defaults), after one warm-up
-iteration. Both in the same process, so the ratio is the fraction of env throughput that survives
-policy inference, storage and learning.
+on, as in training). Training: the quickstart's TorchRL collector + PPO update (the train module's
+``make_learner``: ``ClipPPOLoss``, value normalisation, the two-group optimiser, the mean penalties;
+``algo`` defaults), after one warm-up iteration. Both in the same process, so the ratio is the
+fraction of env throughput that survives policy inference, storage and learning.
 """
 
 from __future__ import annotations
@@ -18,9 +18,7 @@ import torch
 
 from tactiskill import keys as K
 from tactiskill.envs.factory import compose_config, make_env
-from tactiskill.objectives.policy import BoundsLoss, make_critic
-from tactiskill.objectives.ppo import make_loss, make_optimizer, update
-from tactiskill.train import _collector, build_policy
+from tactiskill.train import _collector, build_policy, make_learner
 
 
 def env_only(env, steps: int) -> float:
@@ -35,10 +33,7 @@ def env_only(env, steps: int) -> float:
 
 def training(cfg, env, iterations: int) -> tuple[float, float]:
     policy, actor, compose = build_policy(cfg, env)
-    critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], cfg.algo.critic_cells)
-    loss, gae = make_loss(actor, critic, cfg.algo)
-    optim = make_optimizer(loss, cfg.algo)
-    bounds = BoundsLoss(actor, compose)
+    learner = make_learner(cfg, env, actor, compose)
     gen = torch.Generator().manual_seed(0)
     threads = torch.get_num_threads()
     col = _collector(cfg, env, policy, int(cfg.algo.frames_per_batch))
@@ -48,7 +43,7 @@ def training(cfg, env, iterations: int) -> tuple[float, float]:
             t0, frames, t_update = time.perf_counter(), 0, 0.0
         tu = time.perf_counter()
         torch.set_num_threads(threads)
-        update(data, loss, gae, optim, cfg.algo, gen, bounds, critic.module)
+        learner.update(data, gen)
         torch.set_num_threads(1)
         t_update += time.perf_counter() - tu
         frames += data.numel()

@@ -11,6 +11,7 @@ import math
 import random
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import EnvCreator, ExplorationType
+from torchrl.modules import ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
 from . import checkpoint as C
@@ -64,6 +68,35 @@ def export_dict(cfg: DictConfig, env, actor) -> dict:
             "residual": OmegaConf.to_container(cfg.algo.residual, resolve=True),
             "actor": actor.state_dict(),
             "config": OmegaConf.to_container(cfg, resolve=True)}
+
+
+@dataclass
+class Learner:
+    """What one PPO update needs, built once from the config (:func:`make_learner`): the critic, loss,
+    GAE, optimiser and the penalties on the policy mean. The train loop and the throughput benchmark
+    share it."""
+
+    critic: ValueOperator
+    loss: ClipPPOLoss
+    gae: GAE
+    optim: torch.optim.Optimizer
+    bounds: BoundsLoss
+    prior: ResidualPrior
+    algo: DictConfig
+
+    def update(self, batch, generator: torch.Generator) -> dict[str, float]:
+        return update(batch, self.loss, self.gae, self.optim, self.algo, generator, self.critic.module, self.bounds,
+                      self.prior)
+
+
+def make_learner(cfg: DictConfig, env, actor, compose: ComposeAction) -> Learner:
+    algo, be = cfg.algo, env.base_env
+    critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], algo.critic_cells)
+    loss, gae = make_loss(actor, critic, algo)
+    bounds = BoundsLoss(compose, float(algo.get("bounds_loss_coef", 1.0)))
+    prior = ResidualPrior(be._joint_finger, be.num_hands, bool(algo.residual.wrist), str(algo.get("residual_l2_gate", "all")),
+                          float(cfg.reward.tau), float(algo.get("residual_l2_coef", 0.0)))
+    return Learner(critic, loss, gae, make_optimizer(loss, algo), bounds, prior, algo)
 
 
 def _collector(cfg: DictConfig, env, policy, frames_per_batch: int):
@@ -115,12 +148,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     # env, modules, loss
     env = make_env(cfg=cfg, seed=seed)
     policy, actor, compose = build_policy(cfg, env, load_imitator(cfg))
-    critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], cfg.algo.critic_cells)
-    loss, gae = make_loss(actor, critic, cfg.algo)
-    optim = make_optimizer(loss, cfg.algo)
-    bounds = BoundsLoss(actor, compose)
-    prior = ResidualPrior(env.base_env._joint_finger, env.base_env.num_hands, bool(cfg.algo.residual.wrist),
-                          str(cfg.algo.get("residual_l2_gate", "all")), float(cfg.reward.tau))
+    learner = make_learner(cfg, env, actor, compose)
+    critic, optim = learner.critic, learner.optim
     sched = LRSchedule(optim, str(cfg.algo.lr_schedule), float(cfg.algo.lr), float(cfg.algo.kl_target))
     actor_norm, critic_norm = normalizers(actor, critic)
 
@@ -180,7 +209,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         t_collect = time.perf_counter() - t_last
         t0 = time.perf_counter()
         torch.set_num_threads(update_threads)
-        train_stats = update(data, loss, gae, optim, cfg.algo, gen, bounds, critic.module, prior)
+        train_stats = learner.update(data, gen)
         torch.set_num_threads(collect_threads)
         update_norms(data)  # after the update: the batch's log-probs were computed with the old statistics
         t_update = time.perf_counter() - t0

@@ -148,7 +148,8 @@ def test_bounds_loss_pulls_a_mean_outside_the_action_box_back():
 
     actor = make_actor(7, 1, [16], wrist=False, log_std_init=-1.6, init_gain=0.01)
     compose = ComposeAction(1, finger_scale=0.5, wrist_scale=1.0, wrist=False)
-    bounds = BoundsLoss(actor, compose)
+    bounds = BoundsLoss(compose, coef=1.0)
+    mean = lambda td: actor.get_dist(td.select(K.OBSERVATION, K.BASE_ACTION).clone(False)).mean
     last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
     with torch.no_grad():
         last.weight.zero_()
@@ -156,13 +157,13 @@ def test_bounds_loss_pulls_a_mean_outside_the_action_box_back():
     base = torch.zeros(4, 18)
     base[:, :12] = 0.9  # fingers near the upper limit: 0.9 + 0.2 leaves the box by 0.1 on every finger dim
     td = TensorDict({K.OBSERVATION: torch.randn(4, 7), K.BASE_ACTION: base}, [4])
-    loss, frac = bounds(td)
+    loss, frac = bounds(base, mean(td))
     assert loss.item() == pytest.approx(12 * 0.1 ** 2, rel=1e-4)
     assert frac.item() == pytest.approx(12 / 18)
     loss.backward()
     assert (last.bias.grad > 0).all()  # descent lowers the mean back toward the box
     base[:, :12] = 0.5  # inside the box: no penalty, no gradient
-    inside, frac = bounds(TensorDict({K.OBSERVATION: torch.randn(4, 7), K.BASE_ACTION: base}, [4]))
+    inside, frac = bounds(base, mean(TensorDict({K.OBSERVATION: torch.randn(4, 7), K.BASE_ACTION: base}, [4])))
     assert inside.item() == 0.0 and frac.item() == 0.0
     assert torch.equal(compose(base, torch.full((4, 12), 10.0)).clamp(-1, 1), compose(base, torch.full((4, 12), 10.0)))
     # inside the PPO update the penalty reuses the loss's own forward pass: same value, same gradient
@@ -177,8 +178,10 @@ def test_bounds_loss_pulls_a_mean_outside_the_action_box_back():
                      K.RESIDUAL: torch.randn(4, 12), f"{K.RESIDUAL}_log_prob": torch.zeros(4),
                      "advantage": torch.randn(4, 1), "value_target": torch.randn(4, 1), K.STATE_VALUE: torch.randn(4, 1)}, [4])
     ppo(td)
-    reused, _ = bounds.penalty(base, ppo.last_dist.mean)
-    assert reused.item() == pytest.approx(bounds(td)[0].item(), rel=1e-6) and reused.requires_grad
+    reused, _ = bounds(base, ppo.last_dist.mean)
+    assert reused.item() == pytest.approx(bounds(base, mean(td))[0].item(), rel=1e-6) and reused.requires_grad
+    with pytest.raises(ValueError, match="algo.bounds_loss_coef"):
+        BoundsLoss(compose, coef=-1.0)
 
 
 def test_value_normalisation_keeps_predictions_and_tracks_the_targets():

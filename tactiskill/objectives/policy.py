@@ -95,40 +95,46 @@ class ComposeAction(nn.Module):
         return torch.cat([fingers, wrist], -1).reshape(*lead, self.h * 18)
 
 
+def _coef(name: str, value: float) -> float:
+    value = float(value)
+    if not value >= 0.0:
+        raise ValueError(f"algo.{name} must be >= 0, got {value}")
+    return value
+
+
 class BoundsLoss(nn.Module):
     """Penalty on the policy mean's composed command leaving the action box: sum over dims of
     relu(|base + scale * mu| - 1)^2, batch mean (the kinematic baseline's rl_games ``bounds_loss``, on the
-    composed action). Without it, residual means at a clamped joint feel no gradient back and drift
-    outward, then hold the finger at its limit when the reference moves away."""
+    composed action), weighted by ``coef`` (``algo.bounds_loss_coef``) in the update. Without it, residual
+    means at a clamped joint feel no gradient back and drift outward, then hold the finger at its limit
+    when the reference moves away."""
 
-    def __init__(self, actor: ProbabilisticActor, compose: ComposeAction):
+    def __init__(self, compose: ComposeAction, coef: float = 1.0):
         super().__init__()
-        self.actor, self.compose = actor, compose
+        self.compose, self.coef = compose, _coef("bounds_loss_coef", coef)
 
-    def forward(self, td) -> tuple[torch.Tensor, torch.Tensor]:
-        """(loss, fraction of mean command dims outside the box) of the actor's mean on ``td``."""
-        mu = self.actor.get_dist(td.select(K.OBSERVATION, K.BASE_ACTION).clone(False)).mean
-        return self.penalty(td.get(K.BASE_ACTION), mu)
-
-    def penalty(self, base_action: torch.Tensor, mu: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The same for a given mean residual ``mu`` (e.g. the PPO loss's own forward pass)."""
+    def forward(self, base_action: torch.Tensor, mu: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, fraction of mean command dims outside the box) for the mean residual ``mu``."""
         excess = (self.compose.unclamped(base_action, mu).abs() - 1.0).clamp(min=0.0)
         return excess.pow(2).sum(-1).mean(), (excess > 0).float().mean()
 
 
 class ResidualPrior(nn.Module):
-    """The residual prior sum_d w_d mu_d^2 (batch mean): ``gate="all"`` weighs every residual dim 1;
-    ``gate="free"`` only the joints of fingers the human is not pressing with (F_human < ``tau``), so
-    free fingers follow the base while the contact fingers stay free to press (wrist dims always 1)."""
+    """The residual prior sum_d w_d mu_d^2 (batch mean), weighted by ``coef`` (``algo.residual_l2_coef``;
+    0: off) in the update: ``gate="all"`` weighs every residual dim 1; ``gate="free"`` only the joints of
+    fingers the human is not pressing with (F_human < ``tau``), so free fingers follow the base while the
+    contact fingers stay free to press (wrist dims always 1)."""
 
     GATES = ("all", "free")
 
-    def __init__(self, joint_finger: torch.Tensor, num_hands: int, wrist: bool, gate: str = "all", tau: float = 0.3):
+    def __init__(self, joint_finger: torch.Tensor, num_hands: int, wrist: bool, gate: str = "all", tau: float = 0.3,
+                 coef: float = 0.0):
         super().__init__()
         if gate not in self.GATES:
             raise KeyError(f"algo.residual_l2_gate: unknown {gate!r}; choose one of {self.GATES}")
         self.register_buffer("joint_finger", torch.as_tensor(joint_finger, dtype=torch.long))
         self.h, self.wrist, self.gate, self.tau = int(num_hands), bool(wrist), gate, float(tau)
+        self.coef = _coef("residual_l2_coef", coef)
 
     def forward(self, td, mu: torch.Tensor) -> torch.Tensor:
         sq = mu.pow(2)

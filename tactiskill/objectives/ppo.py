@@ -2,8 +2,8 @@
 
 Defaults follow the paper's table (lr 3e-4, gamma 0.99, lambda 0.95, 5 epochs) and the kinematic
 baseline's PPO (clip 0.2, clipped value loss, no entropy bonus, gradient norm 1.0, KL-adaptive lr with
-target 0.008). Rewards are multiplied by ``reward_scale`` before GAE (values stay O(10)); actor and
-critic gradients are clipped separately so the critic's larger gradients never throttle the actor.
+target 0.008). Rewards are multiplied by ``reward_scale`` before GAE and the critic predicts normalised
+values; actor and critic gradients are clipped separately so the critic's never throttle the actor.
 """
 
 from __future__ import annotations
@@ -88,16 +88,15 @@ class LRSchedule:
 
 
 def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
-           generator: torch.Generator, bounds=None, critic=None, prior=None) -> dict[str, float]:
+           generator: torch.Generator, critic=None, bounds=None, prior=None) -> dict[str, float]:
     """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches.
 
-    ``bounds`` (a :class:`~tactiskill.objectives.policy.BoundsLoss`) adds ``algo.bounds_loss_coef`` x
-    its penalty; ``algo.residual_l2_coef`` > 0 adds that x ``prior`` (a
-    :class:`~tactiskill.objectives.policy.ResidualPrior`; default: the squared policy mean), a prior
-    toward the base where no advantage consistently asks for a correction. ``critic`` (a
-    :class:`~tactiskill.objectives.policy.CriticNet`) has its value statistics moved to this batch's
-    targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on the
-    normalised value, as in the kinematic baseline, not on raw returns of O(10-100))."""
+    ``critic`` (a :class:`~tactiskill.objectives.policy.CriticNet`) has its value statistics moved to
+    this batch's targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on
+    the normalised value, as in the kinematic baseline, not on raw returns of O(10-100)). ``bounds`` (a
+    :class:`~tactiskill.objectives.policy.BoundsLoss`) and ``prior`` (a
+    :class:`~tactiskill.objectives.policy.ResidualPrior`, used when its coef > 0) add their coef x their
+    penalty on the policy mean, taken from the loss's own forward pass."""
     batch = batch.clone(False)
     batch.set(("next", K.REWARD), batch.get(("next", K.REWARD)) * float(algo.reward_scale))
     with torch.no_grad():
@@ -114,10 +113,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
     critic_params = list(loss.critic_network_params.flatten_keys().values(True, True))
     sums: dict[str, float] = {}
     count = 0
-    coef, l2 = float(algo.get("bounds_loss_coef", 0.0)), float(algo.get("residual_l2_coef", 0.0))
-    for name, v in (("bounds_loss_coef", coef), ("residual_l2_coef", l2)):
-        if v < 0:
-            raise ValueError(f"algo.{name} must be >= 0, got {v}")
+    prior = prior if prior is not None and prior.coef > 0 else None
     for _ in range(int(algo.epochs)):
         perm = torch.randperm(n, generator=generator)
         for i in range(0, n - mb + 1, mb):
@@ -126,11 +122,11 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
             total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
             mu = loss.last_dist.mean  # the policy mean of this minibatch, from the loss's forward pass
             if bounds is not None:
-                out["loss_bounds"], out["mean_out_of_box"] = bounds.penalty(td.get(K.BASE_ACTION), mu)
-                total = total + coef * out["loss_bounds"]
-            if l2 > 0:
-                out["loss_residual_l2"] = prior(td, mu) if prior is not None else mu.pow(2).sum(-1).mean()
-                total = total + l2 * out["loss_residual_l2"]
+                out["loss_bounds"], out["mean_out_of_box"] = bounds(td.get(K.BASE_ACTION), mu)
+                total = total + bounds.coef * out["loss_bounds"]
+            if prior is not None:
+                out["loss_residual_l2"] = prior(td, mu)
+                total = total + prior.coef * out["loss_residual_l2"]
             optim.zero_grad(set_to_none=True)
             total.backward()
             gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm))
