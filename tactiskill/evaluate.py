@@ -39,10 +39,11 @@ def _base_only(policy):
 
     from . import keys as K
 
-    base, _, compose = policy.module
-    zero = TensorDictModule(lambda b: torch.zeros(*b.shape[:-1], compose.module.h * (18 if compose.module.wrist else 12)),
+    base, compose = policy.module[0], policy.module[-1].module  # (base, actor, [gate,] compose)
+    zero = TensorDictModule(lambda b: torch.zeros(*b.shape[:-1], compose.h * (18 if compose.wrist else 12)),
                             in_keys=[K.BASE_ACTION], out_keys=[K.RESIDUAL])
-    return TensorDictSequential(base, zero, compose)
+    return TensorDictSequential(base, zero, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],
+                                                             out_keys=[K.ACTION]))
 
 
 def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep_episodes: bool = False) -> dict:

@@ -29,8 +29,8 @@ from . import keys as K
 from .envs.factory import make_env
 from .envs.tracking_env import FAILURE_CAUSES
 from .loggers import RunLogger
-from .objectives.policy import (BoundsLoss, ComposeAction, ResidualPrior, make_actor, make_base, make_critic, make_policy,
-                                normalizers)
+from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, ResidualPrior, make_actor, make_base,
+                                make_critic, make_policy, normalizers)
 from .objectives.ppo import LRSchedule, make_loss, make_optimizer, update
 
 log = logging.getLogger(__name__)
@@ -56,7 +56,19 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
         actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain)
     compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist)
     base = make_base(base_kind(cfg), be, float(cfg.base.grip), imitator)
-    return make_policy(base, actor, compose), actor, compose
+    return make_policy(base, actor, compose, contact_gate(cfg, env)), actor, compose
+
+
+def contact_gate(cfg: DictConfig, env) -> ContactGate | None:
+    """``algo.residual.gate``: ``none`` (the residual acts on every dim) or ``contact`` (:class:`ContactGate`)."""
+    r, be = cfg.algo.residual, env.base_env
+    kind = str(r.get("gate", "none"))
+    if kind not in GATES:
+        raise KeyError(f"algo.residual.gate: unknown {kind!r}; choose one of {GATES}")
+    if kind == "none" or cfg.algo.stage == "imitator":
+        return None
+    return ContactGate(be._joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
+                       float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)))
 
 
 def export_dict(cfg: DictConfig, env, actor) -> dict:

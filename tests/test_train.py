@@ -241,3 +241,59 @@ def test_free_gated_residual_prior_spares_the_pressing_fingers():
     assert wrist(td, torch.ones(2, 36)).item() == pytest.approx((34 + 36) / 2)  # wrist dims always weighed
     with pytest.raises(KeyError, match="residual_l2_gate"):
         ResidualPrior(joint_finger, 1, wrist=False, gate="contact")
+
+
+def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
+    from tactiskill.envs.factory import make_env
+    from tactiskill.envs.tracking_env import FINGERS
+    from tactiskill.evaluate import _base_only
+    from tactiskill.objectives.policy import BoundsLoss, ComposeAction, ContactGate, residual_net
+    from tactiskill.train import build_policy
+
+    joints = ["thumb_yaw", "thumb_pitch", "thumb_a", "thumb_b", "index_a", "index_b", "middle_a", "middle_b",
+              "ring_a", "ring_b", "pinky_a", "pinky_b"]
+    jf = torch.tensor([FINGERS.index(n.split("_")[0]) for n in joints])
+    f = torch.zeros(2, 5)
+    d = torch.full((2, 5), 0.05)
+    f[0, FINGERS.index("index")] = 2.0  # world 0 presses with the index
+    d[1, FINGERS.index("thumb")] = 0.004  # world 1's human thumb is about to touch
+    w = ContactGate(jf, 1, wrist=False, tau=0.3, distance=0.01, floor=0.0)(f, d)
+    assert w[0].tolist() == [1.0 if j.startswith("index") else 0.0 for j in joints]
+    assert w[1].tolist() == [1.0 if j.startswith("thumb") else 0.0 for j in joints]
+    floor = ContactGate(jf, 1, wrist=True, tau=0.3, distance=0.01, floor=0.25)(f, d)
+    assert floor.shape == (2, 18) and floor[0, 0].item() == 0.25 and floor[0, 12:].tolist() == [1.0] * 6
+    compose = ComposeAction(1, finger_scale=0.5, wrist_scale=1.0, wrist=False)
+    base, res = torch.zeros(2, 18), torch.full((2, 12), 0.4)
+    out = compose(base, res, w)
+    assert torch.equal(out[:, :12], 0.2 * w) and torch.equal(out[:, 12:], base[:, 12:])
+    base[:, :12] = 0.9  # the bounds penalty sees the gated command: only the gated-on dims leave the box
+    loss, frac = BoundsLoss(compose)(base, res, w)
+    assert loss.item() == pytest.approx((2 + 4) * 0.1 ** 2 / 2, rel=1e-4) and frac.item() == pytest.approx(6 / 36)
+    with pytest.raises(ValueError, match="gate_floor"):
+        ContactGate(jf, 1, wrist=False, tau=0.3, distance=0.01, floor=1.5)
+
+    # through the config: the policy writes the gate it used, free fingers get exactly the base command
+    cfg = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "algo.residual.gate=contact", *CHEAP])
+    env = make_env(cfg=cfg, num_envs=4, seed=0)
+    policy, actor, _ = build_policy(cfg, env)
+    last = [m for m in residual_net(actor).modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.fill_(0.5)
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(30):  # until some world's human is in contact
+            td = policy(env.reset() if _ == 0 else td)
+            if (td[K.RESIDUAL_GATE] > 0).any() and (td[K.RESIDUAL_GATE] == 0).any():
+                break
+            td = env.step(td)["next"]
+        gate = td[K.RESIDUAL_GATE]
+        assert (gate > 0).any() and (gate == 0).any()
+        base_cmd = _base_only(policy)(td.clone())[K.ACTION]
+    fingers = td[K.ACTION].reshape(4, 1, 18)[..., :12].reshape(4, 12)
+    free = gate == 0
+    assert torch.equal(fingers[free], base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[free])
+    assert (fingers[~free] != base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[~free]).all()
+    with pytest.raises(KeyError, match="algo.residual.gate"):
+        build_policy(compose_config([f"dataset.root={synth_root}", "algo.residual.gate=always", *CHEAP]), env)

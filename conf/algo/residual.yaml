@@ -26,6 +26,10 @@ residual:
   finger_scale: 0.25       # action units (joint range / 2) per residual unit (the baseline uses 2 over a
                            # learned imitator; over PD replay the useful corrections are ~0.05 units:
                            # pressing 2 N needs ~0.01 rad at kp 10, a 1.5 mm pad gap ~0.03 rad)
+  gate: none               # none | contact: a finger's residual acts only while the human presses with it
+                           # (F_human > reward.tau) or its fingertip is within gate_distance of the object
+  gate_floor: 0.0          # residual weight of the other fingers (0: they follow the base exactly)
+  gate_distance: 0.01      # m, human fingertip-object distance that opens the gate
   wrist: false             # also learn a wrist residual (6 per hand)
   wrist_scale: 1.0
   log_std_init: -1.6       # initial residual std 0.2 (x finger_scale = 0.05 action units, ~0.04 rad)

@@ -76,23 +76,62 @@ class ResidualNet(nn.Module):
 
 
 class ComposeAction(nn.Module):
-    """action = base (+) scaled residual; residual dims are 12 (fingers) or 18 (+ wrist) per hand."""
+    """action = base (+) scaled residual; residual dims are 12 (fingers) or 18 (+ wrist) per hand.
+
+    An optional per-dim ``weight`` (``[..., residual dims]``, see :class:`ContactGate`) multiplies the
+    residual before it is added."""
 
     def __init__(self, num_hands: int, finger_scale: float, wrist_scale: float, wrist: bool):
         super().__init__()
         self.h, self.fs, self.ws, self.wrist = num_hands, float(finger_scale), float(wrist_scale), bool(wrist)
 
-    def forward(self, base_action: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
-        return self.unclamped(base_action, residual).clamp(-1.0, 1.0)
+    def forward(self, base_action: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
+        return self.unclamped(base_action, residual, weight).clamp(-1.0, 1.0)
 
-    def unclamped(self, base_action: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
-        """base (+) scaled residual before the clamp to the action box [-1, 1]."""
+    def unclamped(self, base_action: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor | None = None
+                  ) -> torch.Tensor:
+        """base (+) scaled (and gated) residual before the clamp to the action box [-1, 1]."""
         lead = base_action.shape[:-1]
+        if weight is not None:
+            residual = residual * weight
         base = base_action.reshape(*lead, self.h, 18)
         res = residual.reshape(*lead, self.h, 18 if self.wrist else 12)
         fingers = base[..., :12] + self.fs * res[..., :12]
         wrist = base[..., 12:] + self.ws * res[..., 12:] if self.wrist else base[..., 12:]
         return torch.cat([fingers, wrist], -1).reshape(*lead, self.h * 18)
+
+
+GATES = ("none", "contact")  # algo.residual.gate
+
+
+class ContactGate(nn.Module):
+    """Per-dim weight of the residual from the demonstration's contact signals (``algo.residual.gate``):
+    a finger's joints get weight 1 while the human presses with it (F_human > ``tau``) or its human
+    fingertip is within ``distance`` of the object, ``floor`` otherwise; wrist dims always 1. With floor
+    0 the fingers the human does not use follow the base exactly, and the residual acts where the
+    demonstration has contact. Both signals are deployable targets (the actor's ``tip_distance`` and the
+    human force reference), not simulator state."""
+
+    def __init__(self, joint_finger: torch.Tensor, num_hands: int, wrist: bool, tau: float, distance: float,
+                 floor: float):
+        super().__init__()
+        if not 0.0 <= float(floor) <= 1.0:
+            raise ValueError(f"algo.residual.gate_floor must be in [0, 1], got {floor}")
+        if not float(distance) >= 0.0:
+            raise ValueError(f"algo.residual.gate_distance must be >= 0 (m), got {distance}")
+        self.register_buffer("joint_finger", torch.as_tensor(joint_finger, dtype=torch.long))
+        self.h, self.wrist = int(num_hands), bool(wrist)
+        self.tau, self.distance, self.floor = float(tau), float(distance), float(floor)
+
+    def forward(self, tactile_target: torch.Tensor, tip_distance: torch.Tensor) -> torch.Tensor:
+        lead = tactile_target.shape[:-1]
+        f = tactile_target.reshape(*lead, self.h, 5)
+        d = tip_distance.reshape(*lead, self.h, 5)
+        on = ((f > self.tau) | (d < self.distance)).to(f.dtype)
+        w = (self.floor + (1.0 - self.floor) * on)[..., self.joint_finger]  # [..., H, 12]
+        if self.wrist:
+            w = torch.cat([w, w.new_ones(*w.shape[:-1], 6)], -1)
+        return w.reshape(*lead, -1)
 
 
 def _coef(name: str, value: float) -> float:
@@ -113,9 +152,11 @@ class BoundsLoss(nn.Module):
         super().__init__()
         self.compose, self.coef = compose, _coef("bounds_loss_coef", coef)
 
-    def forward(self, base_action: torch.Tensor, mu: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(loss, fraction of mean command dims outside the box) for the mean residual ``mu``."""
-        excess = (self.compose.unclamped(base_action, mu).abs() - 1.0).clamp(min=0.0)
+    def forward(self, base_action: torch.Tensor, mu: torch.Tensor, weight: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, fraction of mean command dims outside the box) for the mean residual ``mu`` (gated by
+        ``weight`` as the policy composed it, see :class:`ContactGate`)."""
+        excess = (self.compose.unclamped(base_action, mu, weight).abs() - 1.0).clamp(min=0.0)
         return excess.pow(2).sum(-1).mean(), (excess > 0).float().mean()
 
 
@@ -255,10 +296,15 @@ def make_critic(critic_dim: int, cells) -> ValueOperator:
     return ValueOperator(CriticNet(critic_dim, cells), in_keys=[K.CRITIC_OBSERVATION], out_keys=[K.STATE_VALUE])
 
 
-def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction) -> TensorDictSequential:
-    """The collector's policy: base -> residual actor -> composed env action."""
-    return TensorDictSequential(base, actor, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],
-                                                              out_keys=[K.ACTION]))
+def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction,
+                gate: ContactGate | None = None) -> TensorDictSequential:
+    """The collector's policy: base -> residual actor -> (contact gate ->) composed env action."""
+    if gate is None:
+        return TensorDictSequential(base, actor, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],
+                                                                  out_keys=[K.ACTION]))
+    return TensorDictSequential(
+        base, actor, TensorDictModule(gate, in_keys=[K.TACTILE_TARGET, K.TIP_DISTANCE], out_keys=[K.RESIDUAL_GATE]),
+        TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL, K.RESIDUAL_GATE], out_keys=[K.ACTION]))
 
 
 def normalizers(*modules: nn.Module) -> list[RunningNorm]:
