@@ -283,8 +283,9 @@ def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
         for _ in range(30):  # until some world's human is in contact
-            td = policy(env.reset() if _ == 0 else td)
+            td = policy(td)
             if (td[K.RESIDUAL_GATE] > 0).any() and (td[K.RESIDUAL_GATE] == 0).any():
                 break
             td = env.step(td)["next"]
