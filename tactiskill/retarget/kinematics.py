@@ -31,6 +31,7 @@ KEYPOINT_FRAMES = {
 TIP_WEIGHTS = {"thumb": 25.0, "index": 20.0, "middle": 10.0, "ring": 7.0, "pinky": 5.0}
 TIP_KEYPOINTS = (4, 8, 12, 16, 20)
 PAD_DEPTH = 0.005  # m from a tip site to the pad surface (fingers 5.1 mm, thumb ~5 mm)
+DISTAL_LINKS = {f: "thumb_distal" if f == "thumb" else f"{f}_intermediate" for f in FINGERS}  # carry the tip pads
 
 # Sample points on the palm-facing surfaces of the distal links, for penetration checks (link frame, m)
 _FINGER_PAD_SAMPLES = [(-0.0059, y, -0.005) for y in (0.005, 0.015, 0.025, 0.035)]

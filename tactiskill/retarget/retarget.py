@@ -104,6 +104,7 @@ class _Params(torch.nn.Module):
 def _optimise(params: _Params, loss_fn, iters: int, lr: float):
     opt = torch.optim.Adam([{"params": [params.theta], "lr": lr * 5}, {"params": [params.r6], "lr": lr},
                             {"params": [params.dp], "lr": lr * 0.1}])
+    loss = torch.zeros(())
     for _ in range(iters):
         opt.zero_grad()
         loss = loss_fn()
