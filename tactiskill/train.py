@@ -52,11 +52,13 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
     algo, be = cfg.algo, env.base_env
     r = algo.residual
     obs_dim = env.observation_spec[K.OBSERVATION].shape[-1]
+    gate = contact_gate(cfg, env)
     if actor is None:
-        actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain)
+        actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain,
+                           gated=gate is not None)
     compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist)
     base = make_base(base_kind(cfg), be, float(cfg.base.grip), imitator)
-    return make_policy(base, actor, compose, contact_gate(cfg, env)), actor, compose
+    return make_policy(base, actor, compose, gate), actor, compose
 
 
 def contact_gate(cfg: DictConfig, env) -> ContactGate | None:

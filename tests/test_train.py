@@ -296,5 +296,17 @@ def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
     free = gate == 0
     assert torch.equal(fingers[free], base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[free])
     assert (fingers[~free] != base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[~free]).all()
+    # the likelihood counts only the dims that reach the env: gated-off samples leave PPO's ratio alone
+    from tactiskill.objectives.policy import GatedNormal
+
+    dist = actor.get_dist(td)
+    assert isinstance(dist, GatedNormal)
+    moved = td[K.RESIDUAL].clone()
+    moved[free] += 1.0
+    assert torch.allclose(dist.log_prob(moved), dist.log_prob(td[K.RESIDUAL]))
+    moved[~free] += 1.0
+    touching = (~free).any(-1)  # worlds with some finger in contact
+    assert (dist.log_prob(moved)[touching] < dist.log_prob(td[K.RESIDUAL])[touching]).all()
+    assert (dist.log_prob(moved)[~touching] == 0).all()
     with pytest.raises(KeyError, match="algo.residual.gate"):
         build_policy(compose_config([f"dataset.root={synth_root}", "algo.residual.gate=always", *CHEAP]), env)

@@ -13,6 +13,7 @@ starts near zero (last layer gain ``init_gain``) so the composite policy starts 
 from __future__ import annotations
 
 import torch
+import torch.distributions as D
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torch import nn
@@ -265,7 +266,8 @@ def make_base(kind: str, env: HandObjectTrackingEnv, grip: float = 0.0, imitator
 def actor_from_export(export: dict) -> ProbabilisticActor:
     """Rebuild an exported actor (network, normaliser statistics and residual std)."""
     r, h = export["residual"], int(export["num_hands"])
-    actor = make_actor(int(export["obs_dim"]), h, export["cells"], r["wrist"], r["log_std_init"], r["init_gain"])
+    actor = make_actor(int(export["obs_dim"]), h, export["cells"], r["wrist"], r["log_std_init"], r["init_gain"],
+                       gated=is_gated(r, str(export.get("stage", "residual"))))
     actor.load_state_dict(export["actor"])
     return actor
 
@@ -280,16 +282,46 @@ def exported_actor_net(export: dict) -> tuple[ResidualNet, ComposeAction]:
     return residual_net(actor_from_export(export)), ComposeAction(h, r["finger_scale"], r["wrist_scale"], r["wrist"])
 
 
-def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: float, init_gain: float
-               ) -> ProbabilisticActor:
+class GatedNormal(D.Independent):
+    """A diagonal normal over the residual whose log-probability and entropy count only the dims the
+    contact gate lets through (``gate > 0``, :class:`ContactGate`). A gated-off dim's sample never
+    reaches the env, so leaving it in PPO's likelihood ratio would add noise that no return can explain
+    (and clip updates for it); sampling and the mean are the plain normal's."""
+
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, gate: torch.Tensor):
+        super().__init__(D.Normal(loc, scale), 1)
+        self.mask = (gate > 0).to(loc.dtype)
+
+    def log_prob(self, value: torch.Tensor) -> torch.Tensor:
+        return (self.base_dist.log_prob(value) * self.mask).sum(-1)
+
+    def entropy(self) -> torch.Tensor:
+        return (self.base_dist.entropy() * self.mask).sum(-1)
+
+    @property
+    def deterministic_sample(self) -> torch.Tensor:
+        return self.base_dist.loc
+
+
+def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: float, init_gain: float,
+               gated: bool = False) -> ProbabilisticActor:
+    """The residual actor; ``gated``: its distribution is a :class:`GatedNormal` over the contact gate
+    (``residual_gate``, written before the actor runs, see :func:`make_policy`)."""
     r = residual_dim(num_hands, wrist)
     net = ResidualNet(obs_dim, 18 * num_hands, r, cells, init_gain)
     head = TensorDictSequential(
         TensorDictModule(net, in_keys=[K.OBSERVATION, K.BASE_ACTION], out_keys=["loc_raw"]),
         TensorDictModule(AddStateIndependentNormalScale(r, init_value=log_std_init), in_keys=["loc_raw"],
                          out_keys=["loc", "scale"]))
+    if gated:
+        return ProbabilisticActor(head, in_keys={"loc": "loc", "scale": "scale", "gate": K.RESIDUAL_GATE},
+                                  out_keys=[K.RESIDUAL], distribution_class=GatedNormal, return_log_prob=True)
     return ProbabilisticActor(head, in_keys=["loc", "scale"], out_keys=[K.RESIDUAL], distribution_class=IndependentNormal,
                               return_log_prob=True)
+
+
+def is_gated(export_or_residual: dict, stage: str) -> bool:
+    return stage != "imitator" and str(export_or_residual.get("gate", "none")) == "contact"
 
 
 def make_critic(critic_dim: int, cells) -> ValueOperator:
@@ -298,12 +330,12 @@ def make_critic(critic_dim: int, cells) -> ValueOperator:
 
 def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction,
                 gate: ContactGate | None = None) -> TensorDictSequential:
-    """The collector's policy: base -> residual actor -> (contact gate ->) composed env action."""
+    """The collector's policy: base -> (contact gate ->) residual actor -> composed env action."""
     if gate is None:
         return TensorDictSequential(base, actor, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],
                                                                   out_keys=[K.ACTION]))
     return TensorDictSequential(
-        base, actor, TensorDictModule(gate, in_keys=[K.TACTILE_TARGET, K.TIP_DISTANCE], out_keys=[K.RESIDUAL_GATE]),
+        base, TensorDictModule(gate, in_keys=[K.TACTILE_TARGET, K.TIP_DISTANCE], out_keys=[K.RESIDUAL_GATE]), actor,
         TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL, K.RESIDUAL_GATE], out_keys=[K.ACTION]))
 
 
