@@ -52,7 +52,7 @@ def main() -> None:
                 f_hum = base.ref("f_human", 1)
                 offset += squeeze * ((f_hum > 0.3) & (f_sim < 0.5)).float() - squeeze * (f_hum < 0.1).float()
                 offset.clamp_(0.0, 1.0)
-                action[..., :12] += offset[..., base._joint_finger] * base._flex_mask
+                action[..., :12] += offset[..., base.joint_finger] * base.flex_mask
             td["action"] = action.clamp(-1, 1).reshape(n, -1)
             td = env.step(td)
             nxt = td["next"]

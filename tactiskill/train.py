@@ -69,7 +69,7 @@ def contact_gate(cfg: DictConfig, env) -> ContactGate | None:
         raise KeyError(f"algo.residual.gate: unknown {kind!r}; choose one of {GATES}")
     if kind == "none" or cfg.algo.stage == "imitator":
         return None
-    return ContactGate(be._joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
+    return ContactGate(be.joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
                        float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)))
 
 
@@ -108,7 +108,7 @@ def make_learner(cfg: DictConfig, env, actor, compose: ComposeAction) -> Learner
     critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], algo.critic_cells)
     loss, gae = make_loss(actor, critic, algo)
     bounds = BoundsLoss(compose, float(algo.get("bounds_loss_coef", 1.0)))
-    prior = ResidualPrior(be._joint_finger, be.num_hands, bool(algo.residual.wrist), str(algo.get("residual_l2_gate", "all")),
+    prior = ResidualPrior(be.joint_finger, be.num_hands, bool(algo.residual.wrist), str(algo.get("residual_l2_gate", "all")),
                           float(cfg.reward.tau), float(algo.get("residual_l2_coef", 0.0)))
     return Learner(critic, loss, gae, make_optimizer(loss, algo), bounds, prior, algo)
 

@@ -157,3 +157,77 @@ def test_show_overlays_human_keypoints_on_the_retargeted_robot(synth_root, tmp_p
     red = (img[..., 0] > 150) & (img[..., 1] < 80) & (img[..., 2] < 80)
     assert red.sum() > 20  # the human fingertip markers are drawn
     assert img.std() > 10
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_full_collision_model_matches_mujoco_geom_distances(side):
+    """The full model's pad distances are MuJoCo's own distances between each distal link's collision
+    geometry and the object (the sparse tip-site estimate can be off by a centimetre)."""
+    from tactiskill.envs.inspire import FINGERS
+    from tactiskill.retarget.kinematics import DISTAL_LINKS
+    from tactiskill.retarget.retarget import surface_distances
+
+    kin = hand_kinematics(side, "full")
+    size = 0.03  # a ball: smooth, so the link's surface sampling (8 mm) is the only approximation
+    sdf = ObjectSDF(trimesh.creation.icosphere(subdivisions=4, radius=size))
+    spec = hand_spec(side)
+    box = spec.worldbody.add_body(name="box", mocap=True)
+    box.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[size, 0, 0])
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(2)
+    fromto = np.zeros(6)
+    box_geom = model.body("box").geomadr[0]
+    errors, checked = [], 0
+    while checked < 12:
+        q = rng.uniform(kin.lower.numpy(), kin.upper.numpy())
+        for j, name in enumerate(kin.joint_names):
+            data.joint(name).qpos = q[j]
+        mujoco.mj_kinematics(model, data)
+        f = rng.integers(5)
+        link = model.body(DISTAL_LINKS[FINGERS[f]])
+        # the box just beside the distal link, on a random side
+        direction = G.normalize(rng.normal(size=3))
+        data.mocap_pos[0] = data.xpos[link.id] + direction * (size + rng.uniform(0.004, 0.02))
+        mujoco.mj_kinematics(model, data)
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == link.id and model.geom_contype[g]]
+        truth = min(mujoco.mj_geomDistance(model, data, g, box_geom, 0.1, fromto) for g in geoms)
+        if not 0.0 < truth < 0.01:
+            continue
+        t = lambda x: torch.tensor(np.asarray(x), dtype=torch.float32)[None]
+        _, tips, samples = kin.world_points(t(q), t(np.zeros(3)), t(np.eye(3)))
+        _, pads = surface_distances(kin, sdf, tips, samples, t(data.mocap_pos[0]), t(np.eye(3)))
+        errors.append(abs(pads[0, f].item() - truth))
+        checked += 1
+    assert np.max(errors) < 0.0015 and np.mean(errors) < 0.0008, errors
+
+
+def test_full_collision_model_refinement_keeps_the_whole_hand_out_and_smooth(synth_root):
+    """The full model refines against every collision geom of the hand: measured on that geometry the
+    reference stays out of the object where the sparse model lets the thumb and palm in, and the
+    penetration fix stays smooth in time."""
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget.process import _hand_quality, process_sequence
+    from tactiskill.retarget.retarget import HandSolution, _t
+
+    ds = TactiDexDataset(synth_root)
+    sid = _rh_sequence(ds)
+    full_cfg = RetargetConfig(collision_model="full")
+    full = process_sequence(ds, sid, full_cfg)
+    sparse = process_sequence(ds, sid, RetargetConfig())
+    kin = hand_kinematics("right", "full")
+    obj = full.objects[full.hands["right"].object]
+    sdf = ObjectSDF(trimesh.load(ds.object_mesh(full.hands["right"].object), force="mesh"))
+    o_pos, o_rot = _t(obj.pos), _t(G.to_matrix(obj.quat))
+
+    def measured(demo):
+        h = demo.hands["right"]
+        sol = HandSolution(h.wrist_pos, h.wrist_quat, h.q, h.tips, h.bodies)
+        return _hand_quality(sol, h.human_tips, h.contact, sdf, o_pos, o_rot, kin, full_cfg)
+
+    q_full, q_sparse = measured(full), measured(sparse)
+    print("full", q_full, "sparse", q_sparse)
+    assert q_full["max_penetration_mm"] <= 2.0 < q_sparse["max_penetration_mm"]
+    assert np.percentile(np.abs(np.diff(full.hands["right"].q, axis=0)).max(1), 99) < 0.15  # rad per 60 Hz frame
+    with pytest.raises(KeyError, match="collision_model"):
+        hand_kinematics("right", "dense")

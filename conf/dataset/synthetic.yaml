@@ -9,3 +9,5 @@ max_sequences: null
 retarget:
   keypoint_scale: 1.0
   refine: true
+  collision_model: sparse    # sparse | full: refine against every collision geom of the hand (palm and
+                             # thumb links included), pads = the distal links' geometry (README: retargeting)

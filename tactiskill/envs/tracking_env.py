@@ -210,8 +210,8 @@ class HandObjectTrackingEnv(EnvBase):
         self._tip_threshold = torch.tensor(cfg.tip_threshold, dtype=torch.float32)
         self._lead = (cfg.wrist.kv_pos / cfg.wrist.kp_pos, cfg.wrist.kv_rot / cfg.wrist.kp_rot)
         # which finger each of the 12 joints belongs to, and which joints flex (all but the thumb yaw)
-        self._joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in self.finger_joints])
-        self._flex_mask = torch.tensor([0.0 if "yaw" in n else 1.0 for n in self.finger_joints])
+        self.joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in self.finger_joints])
+        self.flex_mask = torch.tensor([0.0 if "yaw" in n else 1.0 for n in self.finger_joints])
 
     def _garage(self, k):
         """Parking spot of object k: far from the hands and from each other, in the air. A parked object
@@ -255,7 +255,7 @@ class HandObjectTrackingEnv(EnvBase):
         """The PD-replay base command of every world (see :func:`replay_command`)."""
         grip = self.cfg.replay_grip if grip is None else grip
         return replay_command(self.ref("q", 1), self.ref("f_human", 1), self.q_lower, self.q_upper, grip,
-                              self._joint_finger, self._flex_mask)
+                              self.joint_finger, self.flex_mask)
 
     # -- TorchRL API -------------------------------------------------------------------------
     def close(self, *, raise_if_closed: bool = True):

@@ -47,7 +47,7 @@ class ReplayBase(nn.Module):
         b = env.bank
         self.q, self.f, self.length = b.q, b.f_human, b.length  # plain attributes: not in the state dict
         self.lower, self.upper, self.grip = env.q_lower, env.q_upper, float(grip)
-        self.joint_finger, self.flex_mask = env._joint_finger, env._flex_mask
+        self.joint_finger, self.flex_mask = env.joint_finger, env.flex_mask
 
     def forward(self, demo_index: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
         nxt = torch.minimum(frame + 1, self.length[demo_index] - 1)

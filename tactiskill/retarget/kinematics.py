@@ -42,11 +42,50 @@ SURFACE_SAMPLES = {
 }
 
 
+COLLISION_MODELS = ("sparse", "full")  # RetargetConfig.collision_model
+DISTAL_SPACING, LINK_SPACING = 0.008, 0.016  # m between surface samples of the pad links / the other links
+
+
+def link_surface(model: mujoco.MjModel, body: str, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """A link's collision geometry as points and radii in its body frame, such that the geometry's
+    signed distance to an object is min_i(sdf(p_i) - r_i): a box is a grid on its surface (radius 0),
+    a capsule or cylinder its axis (radius = the geom's; a cylinder's flat caps count as rounded)."""
+    pts, rad = [], []
+    bid = model.body(body).id
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != bid or not (model.geom_contype[g] or model.geom_conaffinity[g]):
+            continue
+        size, kind = model.geom_size[g], int(model.geom_type[g])
+        if kind == int(mujoco.mjtGeom.mjGEOM_BOX):
+            axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / spacing)) + 1)) for h in size]
+            grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+            local = grid[np.isclose(np.abs(grid), size, atol=1e-9).any(-1)]  # surface points only
+            r = np.zeros(len(local))
+        elif kind in (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER)):
+            z = np.linspace(-size[1], size[1], max(2, int(np.ceil(2 * size[1] / spacing)) + 1))
+            local = np.stack([np.zeros_like(z), np.zeros_like(z), z], -1)
+            r = np.full(len(local), size[0])
+        else:
+            raise ValueError(f"link_surface: geom {model.geom(g).name!r} of {body!r} is not a box, capsule or cylinder")
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+        pts.append(local @ rot.reshape(3, 3).T + model.geom_pos[g])
+        rad.append(r)
+    if not pts:
+        return np.zeros((0, 3)), np.zeros(0)
+    return np.concatenate(pts), np.concatenate(rad)
+
+
 class HandKinematics:
     """FK of one Inspire hand: joint order ``joint_names``; all outputs in metres."""
 
-    def __init__(self, side: str, dtype=torch.float32, device="cpu"):
-        self.side = side
+    def __init__(self, side: str, dtype=torch.float32, device="cpu", collision: str = "sparse"):
+        """``collision``: ``sparse`` checks a few hand-placed points on the finger links and models each
+        pad as the tip site minus :data:`PAD_DEPTH`; ``full`` samples every collision geom of the hand
+        (palm and thumb links included) from the MuJoCo model, and a pad is its distal link's geometry."""
+        if collision not in COLLISION_MODELS:
+            raise KeyError(f"dataset.retarget.collision_model: unknown {collision!r}; choose one of {COLLISION_MODELS}")
+        self.side, self.collision = side, collision
         self.chain = pk.build_chain_from_mjcf(hand_spec(side).to_xml()).to(dtype=dtype, device=device)
         self.joint_names = self.chain.get_joint_parameter_names()
         lo, hi = self.chain.get_joint_limits()
@@ -63,10 +102,36 @@ class HandKinematics:
         if side == "left":  # link-local y mirrors on the left hand
             mirror = torch.tensor([1.0, -1.0, 1.0], dtype=dtype, device=device)
             self.samples = [(link, pts * mirror) for link, pts in self.samples]
+        self.sample_radius = torch.zeros(sum(len(p) for _, p in self.samples), dtype=dtype, device=device)
+        self.pad_index = None  # [5, P] sample indices of each finger's distal link (full model)
+        if collision == "full":
+            self._full_surface(dtype, device)
         self.dtype, self.device = dtype, device
         self._frames = list(dict.fromkeys([*(KEYPOINT_FRAMES[k] for k in self.keypoints), *self.tip_frames,
                                            *(s for s, _ in self.samples)]))
         self._frame_indices = self.chain.get_frame_indices(*self._frames)
+
+    def _full_surface(self, dtype, device) -> None:
+        model = hand_spec(self.side).compile()  # the MuJoCo model's own (per-side) collision geometry
+        frames = set(self.chain.get_frame_names(exclude_fixed=False))
+        distal = {DISTAL_LINKS[f]: f for f in FINGERS}
+        self.samples, radius, pads, start = [], [], {}, 0
+        for b in range(1, model.nbody):
+            name = model.body(b).name
+            if name not in frames:
+                continue
+            pts, r = link_surface(model, name, DISTAL_SPACING if name in distal else LINK_SPACING)
+            if not len(pts):
+                continue
+            self.samples.append((name, torch.tensor(pts, dtype=dtype, device=device)))
+            radius.append(torch.tensor(r, dtype=dtype, device=device))
+            if name in distal:
+                pads[distal[name]] = torch.arange(start, start + len(pts))
+            start += len(pts)
+        width = max(len(p) for p in pads.values())
+        self.sample_radius = torch.cat(radius)
+        self.pad_index = torch.stack([torch.cat([pads[f], pads[f][-1:].expand(width - len(pads[f]))])
+                                      for f in FINGERS]).to(device)
 
     def local_all(self, q: torch.Tensor) -> dict:
         """Transforms (base frame) of every frame the points need, {name: [B, 4, 4]}."""
@@ -88,9 +153,9 @@ class HandKinematics:
         return to_world(kp), to_world(tips), to_world(samples)
 
 
-@lru_cache(maxsize=4)
-def hand_kinematics(side: str) -> HandKinematics:
-    return HandKinematics(side)
+@lru_cache(maxsize=8)
+def hand_kinematics(side: str, collision: str = "sparse") -> HandKinematics:
+    return HandKinematics(side, collision=collision)
 
 
 def rot6d_to_matrix(x: torch.Tensor) -> torch.Tensor:

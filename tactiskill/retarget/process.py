@@ -33,9 +33,8 @@ from .retarget import (
     RetargetConfig,
     _t,
     kinematic_retarget,
-    object_frame,
-    pad_distance,
     scaled_keypoints,
+    surface_distances,
     tactile_refine,
 )
 
@@ -141,9 +140,19 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
         h.update((ds.root / ds.manifest["calibrations"][hand.calibration_id]).read_bytes())
     for name in seq.objects:
         h.update(ds.object_mesh(name).read_bytes())
-    h.update(json.dumps(cfg.to_dict(), sort_keys=True).encode())
+    h.update(json.dumps(_key_config(cfg), sort_keys=True).encode())
     h.update(f"process-v{PROCESS_VERSION}".encode())
     return h.hexdigest()[:24]
+
+
+# options of the full collision model (added after the cache format's version): with the default sparse
+# model they change nothing and are not hashed, so existing caches of the same results stay valid
+_FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix")
+
+
+def _key_config(cfg: RetargetConfig) -> dict:
+    d = cfg.to_dict()
+    return d if cfg.collision_model != "sparse" else {k: v for k, v in d.items() if k not in _FULL_MODEL_OPTIONS}
 
 
 def cache_path(key: str) -> Path:
@@ -169,8 +178,7 @@ def _hand_quality(sol: HandSolution, human_tips, active, sdf, o_pos, o_rot, kin,
     err = np.linalg.norm(sol.tips - human_tips, axis=-1)
     with torch.no_grad():
         _, tips, samples = kin.world_points(_t(sol.q), _t(sol.wrist_pos), _t(G.to_matrix(sol.wrist_quat)))
-        phi_tip = pad_distance(sdf, tips, o_pos, o_rot).numpy()
-        phi_s = sdf(object_frame(samples, o_pos, o_rot)).numpy()
+        phi_s, phi_tip = (x.numpy() for x in surface_distances(kin, sdf, tips, samples, o_pos, o_rot))
     pen = max(float(np.max(np.maximum(-phi_tip, 0.0))), float(np.max(np.maximum(-phi_s, 0.0))) if phi_s.size else 0.0)
     near = np.abs(phi_tip) <= cfg.consistency_distance
     consistency = float(near[active].mean()) if active.any() else 1.0
@@ -196,7 +204,7 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
     hands, quality = {}, {}
     joint_names = None
     for side, h in al.hands.items():
-        kin = hand_kinematics(side)
+        kin = hand_kinematics(side, cfg.collision_model)
         joint_names = list(kin.joint_names)
         human_tips = scaled_keypoints(h.keypoints, h.wrist_pos, cfg.keypoint_scale)[:, list(TIP_KEYPOINTS)]
         # the object this hand works with: the nearest to its fingertips while it presses

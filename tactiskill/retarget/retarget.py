@@ -57,6 +57,9 @@ class RetargetConfig:
     penetration_weight: float = 300.0
     penetration_iters: int = 40
     consistency_distance: float = 0.005
+    smooth_fix: float = 1.0  # full model: temporal smoothness of the penetration fix (joints, wrist x100, rotation)
+    collision_model: str = "sparse"  # sparse (hand-placed finger points, pad = tip site - depth) | full (every
+    #                                   collision geom of the hand from the MuJoCo model; pad = distal link)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -150,9 +153,23 @@ def object_frame(points: torch.Tensor, obj_pos: torch.Tensor, obj_rot: torch.Ten
     return torch.einsum("tji,tnj->tni", obj_rot, points - obj_pos[:, None])
 
 
-def pad_distance(sdf: ObjectSDF, tips_world, obj_pos, obj_rot) -> torch.Tensor:
-    """Signed distance (m) from each fingertip pad to the object surface, [T, 5]."""
-    return sdf(object_frame(tips_world, obj_pos, obj_rot)) - PAD_DEPTH
+def surface_distances(kin: HandKinematics, sdf: ObjectSDF, tips_world, samples_world, obj_pos, obj_rot
+                      ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Signed distances (m, < 0 inside) to the object of the hand's surface samples [T, S] and of each
+    fingertip pad [T, 5]: with ``kin.collision == "full"`` the samples carry radii and a pad is its
+    distal link's collision geometry; with ``sparse`` a pad is its tip site minus :data:`PAD_DEPTH`."""
+    surface = sdf(object_frame(samples_world, obj_pos, obj_rot)) - kin.sample_radius
+    if kin.pad_index is not None:
+        return surface, surface[..., kin.pad_index].amin(-1)
+    return surface, sdf(object_frame(tips_world, obj_pos, obj_rot)) - PAD_DEPTH
+
+
+def penetration(kin: HandKinematics, surface: torch.Tensor, pads: torch.Tensor, squeeze: float) -> torch.Tensor:
+    """Squared penetration per frame [T]: surface samples below 0 (full model: below -squeeze, the pads'
+    own allowance, since pads are samples too), pads below -squeeze."""
+    if kin.pad_index is not None:
+        return torch.relu(-surface - squeeze).pow(2).sum(-1)
+    return torch.relu(-surface).pow(2).sum(-1) + torch.relu(-pads - squeeze).pow(2).sum(-1)
 
 
 def contact_intervals(active: np.ndarray) -> list[tuple[int, int]]:
@@ -192,11 +209,14 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
 
         def ref_loss():
             kp, tips, samples = prm.points()
-            phi = pad_distance(sdf, tips, o_pos[ref:ref + 1], o_rot[ref:ref + 1])
+            surface, phi = surface_distances(kin, sdf, tips, samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1])
             fit = (((kp - target[ref:ref + 1]) ** 2).sum(-1) * wk).sum(-1).mean()
             attract = (act_ref * (phi + cfg.pad_squeeze) ** 2).sum()
             repel = ((1 - act_ref) * torch.relu(cfg.clearance - phi) ** 2).sum()
-            pen = torch.relu(-sdf(object_frame(samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1]))).pow(2).sum()
+            if kin.pad_index is None:  # sparse: the samples may not enter, pads are attracted or repelled
+                pen = torch.relu(-surface).pow(2).sum()
+            else:
+                pen = penetration(kin, surface, phi, cfg.pad_squeeze).sum()
             return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen
 
         _optimise(prm, ref_loss, cfg.refine_iters, cfg.lr)
@@ -215,10 +235,12 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             p, _ = prm_i.pose()
             fit = (((kp - target[seg]) ** 2).sum(-1) * w * cfg.propagation_fit).sum(-1).mean()
             follow = (act_i * ((tips - goal) ** 2).sum(-1)).sum(-1).mean() * cfg.anchor_weight
-            phi = pad_distance(sdf, tips, o_pos[seg], o_rot[seg])
+            surface, phi = surface_distances(kin, sdf, tips, samples, o_pos[seg], o_rot[seg])
             stick = (act_i * (phi + cfg.pad_squeeze) ** 2).sum(-1).mean() * cfg.surface_weight * 100
             smooth = (cfg.smooth_q * 10 * ((q[1:] - q[:-1]) ** 2).sum(-1).mean()
                       + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean())
+            if kin.pad_index is not None:  # full model: the propagated grasp must not enter the object either
+                stick = stick + cfg.penetration_weight * 100 * penetration(kin, surface, phi, cfg.pad_squeeze).mean()
             return fit + follow + stick + smooth
 
         _optimise(prm_i, prop_loss, cfg.refine_iters, cfg.lr)
@@ -234,12 +256,16 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
 
     def pen_loss():
         _, tips, samples = prm.points()
-        phi_s = sdf(object_frame(samples, o_pos, o_rot))
-        phi_t = pad_distance(sdf, tips, o_pos, o_rot)
-        pen = torch.relu(-phi_s).pow(2).sum(-1).mean() + torch.relu(-phi_t - cfg.pad_squeeze).pow(2).sum(-1).mean()
+        phi_s, phi_t = surface_distances(kin, sdf, tips, samples, o_pos, o_rot)
+        pen = penetration(kin, phi_s, phi_t, cfg.pad_squeeze).mean()
         keep = ((prm.q() - q_ref) ** 2).sum(-1).mean() * 1e-3 + (prm.dp ** 2).sum(-1).mean() * 10.0
         stick = (act_all * (phi_t + cfg.pad_squeeze) ** 2).sum(-1).mean()
-        return cfg.penetration_weight * 100 * pen + keep + cfg.surface_weight * 10 * stick
+        loss = cfg.penetration_weight * 100 * pen + keep + cfg.surface_weight * 10 * stick
+        if kin.pad_index is not None:  # full model: larger corrections, kept smooth in time
+            q, (p, r) = prm.q(), prm.pose()
+            loss = loss + cfg.smooth_fix * (((q[1:] - q[:-1]) ** 2).sum(-1).mean() + 100 * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()
+                                            + ((r[1:] - r[:-1]) ** 2).sum((-1, -2)).mean())
+        return loss
 
     _optimise(prm, pen_loss, cfg.penetration_iters, cfg.lr * 0.5)
     return _solution(prm)
