@@ -39,7 +39,7 @@ def _base_only(policy):
 
     from . import keys as K
 
-    base, compose = policy.module[0], policy.module[-1].module  # (base, actor, [gate,] compose)
+    base, compose = policy.module[0], policy.module[-1].module  # (base, [gate,] actor, compose)
     zero = TensorDictModule(lambda b: torch.zeros(*b.shape[:-1], compose.h * (18 if compose.wrist else 12)),
                             in_keys=[K.BASE_ACTION], out_keys=[K.RESIDUAL])
     return TensorDictSequential(base, zero, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],

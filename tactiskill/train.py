@@ -29,8 +29,8 @@ from . import keys as K
 from .envs.factory import make_env
 from .envs.tracking_env import FAILURE_CAUSES
 from .loggers import RunLogger
-from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, ResidualPrior, make_actor, make_base,
-                                make_critic, make_policy, normalizers)
+from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, ResidualPrior, is_gated, make_actor,
+                                make_base, make_critic, make_policy, normalizers)
 from .objectives.ppo import LRSchedule, make_loss, make_optimizer, update
 
 log = logging.getLogger(__name__)
@@ -67,7 +67,7 @@ def contact_gate(cfg: DictConfig, env) -> ContactGate | None:
     kind = str(r.get("gate", "none"))
     if kind not in GATES:
         raise KeyError(f"algo.residual.gate: unknown {kind!r}; choose one of {GATES}")
-    if kind == "none" or cfg.algo.stage == "imitator":
+    if not is_gated(r, str(cfg.algo.stage)):
         return None
     return ContactGate(be.joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
                        float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)))

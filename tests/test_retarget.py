@@ -171,13 +171,14 @@ def test_full_collision_model_matches_mujoco_geom_distances(side):
     size = 0.03  # a ball: smooth, so the link's surface sampling (8 mm) is the only approximation
     sdf = ObjectSDF(trimesh.creation.icosphere(subdivisions=4, radius=size))
     spec = hand_spec(side)
-    box = spec.worldbody.add_body(name="box", mocap=True)
-    box.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[size, 0, 0])
+    ball = spec.worldbody.add_body(name="ball", mocap=True)
+    ball.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[size, 0, 0])
     model = spec.compile()
     data = mujoco.MjData(model)
     rng = np.random.default_rng(2)
     fromto = np.zeros(6)
-    box_geom = model.body("box").geomadr[0]
+    ball_geom = model.body("ball").geomadr[0]
+    t = lambda x: torch.tensor(np.asarray(x), dtype=torch.float32)[None]  # noqa: E731
     errors, checked = [], 0
     while checked < 12:
         q = rng.uniform(kin.lower.numpy(), kin.upper.numpy())
@@ -186,15 +187,14 @@ def test_full_collision_model_matches_mujoco_geom_distances(side):
         mujoco.mj_kinematics(model, data)
         f = rng.integers(5)
         link = model.body(DISTAL_LINKS[FINGERS[f]])
-        # the box just beside the distal link, on a random side
+        # the ball just beside the distal link, on a random side
         direction = G.normalize(rng.normal(size=3))
         data.mocap_pos[0] = data.xpos[link.id] + direction * (size + rng.uniform(0.004, 0.02))
         mujoco.mj_kinematics(model, data)
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == link.id and model.geom_contype[g]]
-        truth = min(mujoco.mj_geomDistance(model, data, g, box_geom, 0.1, fromto) for g in geoms)
+        truth = min(mujoco.mj_geomDistance(model, data, g, ball_geom, 0.1, fromto) for g in geoms)
         if not 0.0 < truth < 0.01:
             continue
-        t = lambda x: torch.tensor(np.asarray(x), dtype=torch.float32)[None]
         _, tips, samples = kin.world_points(t(q), t(np.zeros(3)), t(np.eye(3)))
         _, pads = surface_distances(kin, sdf, tips, samples, t(data.mocap_pos[0]), t(np.eye(3)))
         errors.append(abs(pads[0, f].item() - truth))

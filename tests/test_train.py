@@ -221,15 +221,24 @@ def test_kl_schedule_moves_the_actor_lr_only():
     assert [g["lr"] for g in optim.param_groups] == pytest.approx([2e-4, 2e-4])
 
 
+# joint -> finger layout of one hand's 12 finger joints (names only carry the finger)
+JOINTS = ["thumb_yaw", "thumb_pitch", "thumb_a", "thumb_b", "index_a", "index_b", "middle_a", "middle_b",
+          "ring_a", "ring_b", "pinky_a", "pinky_b"]
+
+
+def _joint_finger() -> torch.Tensor:
+    from tactiskill.envs.tracking_env import FINGERS
+
+    return torch.tensor([FINGERS.index(n.split("_")[0]) for n in JOINTS])
+
+
 def test_free_gated_residual_prior_spares_the_pressing_fingers():
     from tensordict import TensorDict
 
     from tactiskill.envs.tracking_env import FINGERS
     from tactiskill.objectives.policy import ResidualPrior
 
-    joints = ["thumb_yaw", "thumb_pitch", "thumb_a", "thumb_b", "index_a", "index_b", "middle_a", "middle_b",
-              "ring_a", "ring_b", "pinky_a", "pinky_b"]
-    joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in joints])
+    joint_finger = _joint_finger()
     f_human = torch.zeros(2, 10)
     f_human[0, FINGERS.index("index")] = 2.0  # hand 0 of world 0 presses with the index
     td = TensorDict({K.TACTILE_TARGET: f_human}, [2])
@@ -250,9 +259,8 @@ def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
     from tactiskill.objectives.policy import BoundsLoss, ComposeAction, ContactGate, residual_net
     from tactiskill.train import build_policy
 
-    joints = ["thumb_yaw", "thumb_pitch", "thumb_a", "thumb_b", "index_a", "index_b", "middle_a", "middle_b",
-              "ring_a", "ring_b", "pinky_a", "pinky_b"]
-    jf = torch.tensor([FINGERS.index(n.split("_")[0]) for n in joints])
+    jf = _joint_finger()
+    joints = JOINTS
     f = torch.zeros(2, 5)
     d = torch.full((2, 5), 0.05)
     f[0, FINGERS.index("index")] = 2.0  # world 0 presses with the index

@@ -105,6 +105,15 @@ class ComposeAction(nn.Module):
 GATES = ("none", "contact")  # algo.residual.gate
 
 
+def finger_weights_to_dims(w: torch.Tensor, joint_finger: torch.Tensor, wrist: bool) -> torch.Tensor:
+    """Per-finger weights ``[..., H, 5]`` as per-residual-dim weights ``[..., H * (12 | 18)]``: each joint
+    takes its finger's weight, wrist dims 1."""
+    w = w[..., joint_finger]  # [..., H, 12]
+    if wrist:
+        w = torch.cat([w, w.new_ones(*w.shape[:-1], 6)], -1)
+    return w.flatten(-2)
+
+
 class ContactGate(nn.Module):
     """Per-dim weight of the residual from the demonstration's contact signals (``algo.residual.gate``):
     a finger's joints get weight 1 while the human presses with it (F_human > ``tau``) or its human
@@ -129,10 +138,7 @@ class ContactGate(nn.Module):
         f = tactile_target.reshape(*lead, self.h, 5)
         d = tip_distance.reshape(*lead, self.h, 5)
         on = ((f > self.tau) | (d < self.distance)).to(f.dtype)
-        w = (self.floor + (1.0 - self.floor) * on)[..., self.joint_finger]  # [..., H, 12]
-        if self.wrist:
-            w = torch.cat([w, w.new_ones(*w.shape[:-1], 6)], -1)
-        return w.reshape(*lead, -1)
+        return finger_weights_to_dims(self.floor + (1.0 - self.floor) * on, self.joint_finger, self.wrist)
 
 
 def _coef(name: str, value: float) -> float:
@@ -182,12 +188,8 @@ class ResidualPrior(nn.Module):
         sq = mu.pow(2)
         if self.gate == "all":
             return sq.sum(-1).mean()
-        lead = mu.shape[:-1]
-        free = (td.get(K.TACTILE_TARGET).reshape(*lead, self.h, 5) < self.tau).to(mu.dtype)
-        w = free[..., self.joint_finger]  # [..., h, 12]
-        if self.wrist:
-            w = torch.cat([w, torch.ones(*lead, self.h, 6, dtype=mu.dtype)], -1)
-        return (w.reshape(*lead, -1) * sq).sum(-1).mean()
+        free = (td.get(K.TACTILE_TARGET).reshape(*mu.shape[:-1], self.h, 5) < self.tau).to(mu.dtype)
+        return (finger_weights_to_dims(free, self.joint_finger, self.wrist) * sq).sum(-1).mean()
 
 
 class ImitatorBase(nn.Module):
@@ -320,8 +322,9 @@ def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: f
                               return_log_prob=True)
 
 
-def is_gated(export_or_residual: dict, stage: str) -> bool:
-    return stage != "imitator" and str(export_or_residual.get("gate", "none")) == "contact"
+def is_gated(residual: dict, stage: str) -> bool:
+    """Whether a run's actor is gated (``algo.residual`` of its config or export; stage 1 never is)."""
+    return stage != "imitator" and str(residual.get("gate", "none")) == "contact"
 
 
 def make_critic(critic_dim: int, cells) -> ValueOperator:
