@@ -5,8 +5,11 @@
 Rolls the run's exported policy and its base alone (zero residual) from frame 0 on every sequence of
 the split (deterministic, the run's config) and prints, for each: the steps survived, the mean
 fingertip error over the frames both survived, split by whether the human finger presses
-(F_human > reward.tau) or is free, and the mean simulated force on the pressing frames; then the mean
-per-step value of every weighted reward term, policy vs base, and their totals. A policy that scores
+(F_human > reward.tau) or is free, and the mean simulated force on the pressing frames; then MPJPE and
+TipErr as the evaluation computes them (each episode over its own frames) next to the same means over
+the frames both survived (an episode one method survives longer also averages its errors over the
+harder frames the other never reached); then the mean per-step value of every weighted reward term,
+policy vs base, and their totals. A policy that scores
 less reward per step than its base on its own objective is not optimising it well.
 """
 
@@ -23,6 +26,7 @@ from tactiskill import checkpoint as C
 from tactiskill.envs.factory import make_env
 from tactiskill.evaluate import _base_only
 from tactiskill.evaluation.rollout import rollout
+from tactiskill.metrics import mpjpe, tip_err
 from tactiskill.objectives.policy import actor_from_export
 from tactiskill.train import build_policy, load_imitator
 
@@ -44,6 +48,7 @@ def main() -> None:
     term_means = {name: {t: float(np.average([e.terms[t] for e in ep], weights=steps[name])) for t in terms}
                   for name, ep in eps.items()}
     pooled = {k: [] for k in ("policy_press", "base_press", "policy_free", "base_free")}
+    kin = {k: [] for k in ("mpjpe", "tip_err", "mpjpe_common", "tip_err_common")}
     for p, b in zip(eps["policy"], eps["base"]):
         t = min(p.steps, b.steps)
         line = [f"{p.sequence:<22} steps {p.steps:4d} / {b.steps:4d}"]
@@ -56,13 +61,26 @@ def main() -> None:
             line.append(f"{name} tips {1e3 * err[on].mean() if on.any() else float('nan'):5.1f} pressing / "
                         f"{1e3 * err[~on].mean():5.1f} free mm, F_sim pressing {f.mean() if on.any() else float('nan'):.2f} N")
         print("  ".join(line))
+        for suffix, frames in (("", None), ("_common", t)):  # own frames (as the evaluation), shared frames
+            (p_mpjpe, p_tip), (b_mpjpe, b_tip) = (_kinematic(e, frames or e.steps) for e in (p, b))
+            kin["mpjpe" + suffix].append((p_mpjpe, b_mpjpe))
+            kin["tip_err" + suffix].append((p_tip, b_tip))
     mm = {k: 1e3 * np.concatenate(v).mean() for k, v in pooled.items()}
     print(f"all sequences: fingertip error pressing {mm['policy_press']:.2f} vs {mm['base_press']:.2f} mm, "
           f"free {mm['policy_free']:.2f} vs {mm['base_free']:.2f} mm (policy vs base)")
+    for k, v in kin.items():
+        pol, bas = np.mean(v, 0)
+        print(f"{k:<15} {pol:.3f} vs {bas:.3f} cm (policy vs base{', frames both survived' if 'common' in k else ''})")
     print(f"{'term':<16} {'policy':>8} {'base':>8}")
     for t in terms:
         print(f"{t:<16} {term_means['policy'][t]:8.3f} {term_means['base'][t]:8.3f}")
     print(f"{'total':<16} {sum(term_means['policy'].values()):8.3f} {sum(term_means['base'].values()):8.3f}")
+
+
+def _kinematic(ep, t: int) -> tuple[float, float]:
+    """(MPJPE, TipErr) in cm of an episode over its first ``t`` frames, averaged over hands."""
+    return (float(np.mean([mpjpe(h.joint_pos[:t], h.joint_pos_ref[:t]) for h in ep.hands])),
+            float(np.mean([tip_err(h.tip_pos[:t], h.tip_pos_ref[:t]) for h in ep.hands])))
 
 
 if __name__ == "__main__":
