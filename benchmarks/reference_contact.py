@@ -22,12 +22,7 @@ import torch
 from tactiskill.envs.factory import compose_config, make_env
 from tactiskill.envs.inspire import FINGERS
 from tactiskill.envs.scene import HAND_PREFIX
-from tactiskill.retarget.kinematics import DISTAL_LINKS
-
-
-def _geoms(m: mujoco.MjModel, body: str) -> list[int]:
-    b = m.body(body).id
-    return [g for g in range(m.ngeom) if m.geom_bodyid[g] == b and (m.geom_contype[g] or m.geom_conaffinity[g])]
+from tactiskill.retarget.kinematics import DISTAL_LINKS, collision_geoms
 
 
 def main() -> None:
@@ -48,8 +43,8 @@ def main() -> None:
     gaps_all = []
     for w, sid in enumerate(bank.ids):
         for h, side in enumerate(bank.sides):
-            obj = _geoms(m, bank.obj_names[w][h])
-            pads = [_geoms(m, HAND_PREFIX[side] + DISTAL_LINKS[f]) for f in FINGERS]
+            obj = collision_geoms(m, bank.obj_names[w][h])
+            pads = [collision_geoms(m, HAND_PREFIX[side] + DISTAL_LINKS[f]) for f in FINGERS]
             gaps = []
             for t in range(0, int(bank.length[w]), args.stride):
                 active = bank.contact[w, t, h].numpy()

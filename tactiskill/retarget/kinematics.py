@@ -46,15 +46,18 @@ COLLISION_MODELS = ("sparse", "full")  # RetargetConfig.collision_model
 DISTAL_SPACING, LINK_SPACING = 0.008, 0.016  # m between surface samples of the pad links / the other links
 
 
+def collision_geoms(model: mujoco.MjModel, body: str) -> list[int]:
+    """Ids of the geoms of ``body`` that take part in collisions (contype or conaffinity set)."""
+    bid = model.body(body).id
+    return [g for g in range(model.ngeom) if model.geom_bodyid[g] == bid and (model.geom_contype[g] or model.geom_conaffinity[g])]
+
+
 def link_surface(model: mujoco.MjModel, body: str, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """A link's collision geometry as points and radii in its body frame, such that the geometry's
     signed distance to an object is min_i(sdf(p_i) - r_i): a box is a grid on its surface (radius 0),
     a capsule or cylinder its axis (radius = the geom's; a cylinder's flat caps count as rounded)."""
     pts, rad = [], []
-    bid = model.body(body).id
-    for g in range(model.ngeom):
-        if model.geom_bodyid[g] != bid or not (model.geom_contype[g] or model.geom_conaffinity[g]):
-            continue
+    for g in collision_geoms(model, body):
         size, kind = model.geom_size[g], int(model.geom_type[g])
         if kind == int(mujoco.mjtGeom.mjGEOM_BOX):
             axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / spacing)) + 1)) for h in size]
