@@ -33,6 +33,11 @@ def test_check_env_specs_and_paper_observation_sizes(env):
     assert td[K.CRITIC_OBSERVATION].shape == (4, critic)
     assert e.action_spec.shape == (4, 18 * (2 if "bimanual" in robot else 1))
     assert e.mj_model.nu == e.action_spec.shape[-1]
+    # the actor's tactile slot (last, 5 per hand) is the human force target at the current frame (paper §4.2)
+    h = e.base_env.num_hands
+    f_human = e.base_env.ref("f_human").reshape(4, 5 * h)
+    torch.testing.assert_close(td[K.OBSERVATION][:, -5 * h:], f_human)
+    torch.testing.assert_close(td[K.TACTILE_TARGET], f_human)
 
 
 def test_transforms_add_their_keys_at_reset_and_work_on_a_bare_tensordict(env):
@@ -41,8 +46,8 @@ def test_transforms_add_their_keys_at_reset_and_work_on_a_bare_tensordict(env):
     base = e.base_env
     bare = TensorDict({k: v for k, v in td.items() if k in base.observation_spec.keys()}, batch_size=td.batch_size)
     out = bare.clone()
-    for t in observation_transforms(base.bank, ["proprio", "future_ref", "bps", "tip_distance"],
-                                    ["proprio", "future_ref", "bps", "tip_distance", "privileged"]):
+    for t in observation_transforms(base.bank, ["proprio", "future_ref", "bps", "tactile_target"],
+                                    ["proprio", "future_ref", "bps", "tactile_target", "privileged"]):
         for k in t.out_keys:
             assert k in td.keys(), k  # present right after reset
             assert k not in out.keys()

@@ -119,8 +119,8 @@ class ContactGate(nn.Module):
     a finger's joints get weight 1 while the human presses with it (F_human > ``tau``) or its human
     fingertip is within ``distance`` of the object, ``floor`` otherwise; wrist dims always 1. With floor
     0 the fingers the human does not use follow the base exactly, and the residual acts where the
-    demonstration has contact. Both signals are deployable targets (the actor's ``tip_distance`` and the
-    human force reference), not simulator state."""
+    demonstration has contact. Both signals come from the demonstration (the human force reference the
+    actor observes and the human fingertip-object distance), not from simulator state."""
 
     def __init__(self, joint_finger: torch.Tensor, num_hands: int, wrist: bool, tau: float, distance: float,
                  floor: float):
