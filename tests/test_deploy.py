@@ -148,7 +148,7 @@ def test_pty_hand_protocol_and_corrupt_response():
 
 
 def test_export_then_play_whole_trajectory_on_pty(tmp_path, synth_root):
-    cheap = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "+dataset.retarget.penetration_iters=10"]
+    cheap = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
     run = tmp_path / "run"
     env = {**os.environ, "WANDB_SILENT": "true"}
     proc = subprocess.run([sys.executable, "-m", "tactiskill", f"dataset.root={synth_root}", "logger=csv", "experiment=smoke",

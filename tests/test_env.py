@@ -10,7 +10,7 @@ from tactiskill import keys as K
 from tactiskill.envs.factory import compose_config, make_env
 from tactiskill.envs.transforms import observation_transforms
 
-CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "+dataset.retarget.penetration_iters=10"]
+CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
 ROBOTS = {"inspire": (376, 425), "inspire_bimanual": (752, 850)}
 
 

@@ -214,7 +214,7 @@ def test_full_collision_model_refinement_keeps_the_whole_hand_out_and_smooth(syn
     sid = _rh_sequence(ds)
     full_cfg = RetargetConfig(collision_model="full")
     full = process_sequence(ds, sid, full_cfg)
-    sparse = process_sequence(ds, sid, RetargetConfig())
+    sparse = process_sequence(ds, sid, RetargetConfig(collision_model="sparse", penetration_iters=40))
     kin = hand_kinematics("right", "full")
     obj = full.objects[full.hands["right"].object]
     sdf = ObjectSDF(trimesh.load(ds.object_mesh(full.hands["right"].object), force="mesh"))

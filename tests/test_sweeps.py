@@ -18,7 +18,7 @@ from tactiskill.rewards.composer import RewardComposer
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = sorted((ROOT / "sweeps").glob("*.yaml"))
-CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "+dataset.retarget.penetration_iters=10"]
+CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
 
 
 def _grid_extremes(params: dict) -> list[dict]:

@@ -9,6 +9,7 @@ defaults:
 algo:
   name: imitator
   stage: imitator
+  residual_l2_coef: 0.0    # no prior: the stage-1 policy outputs the whole command, not a residual
   residual:
     finger_scale: 1.0
     wrist: true

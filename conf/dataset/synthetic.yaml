@@ -9,5 +9,7 @@ max_sequences: null
 retarget:
   keypoint_scale: 1.0
   refine: true
-  collision_model: sparse    # sparse | full: refine against every collision geom of the hand (palm and
-                             # thumb links included), pads = the distal links' geometry (README: retargeting)
+  collision_model: full      # full: refine against every collision geom of the hand (palm and thumb links
+                             # included), pads = the distal links' geometry | sparse: hand-placed finger
+                             # points, pad = tip site - depth (README: retargeting)
+  penetration_iters: 160     # iterations of the full model's smooth penetration fix (converged; 40 is not)
