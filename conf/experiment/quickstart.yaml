@@ -1,6 +1,6 @@
 # The default run: residual over PD replay on the embedded synthetic data, single right hand,
-# about 10-11.5 minutes on 2 CPU cores (fresh clone, install and data preparation included;
-# measured 9 min 34 s and 11 min 24 s).
+# about 14 minutes on 2 CPU cores (fresh clone, install and data preparation included; measured
+# 13 min 59 s: install 1.4 min, data 0.8, retargeting 4.1, training 6.3, evaluation and video 1.2).
 name: quickstart
 total_frames: 800_000
 checkpoint_every: 10       # iterations
