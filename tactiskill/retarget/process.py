@@ -145,8 +145,8 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
     return h.hexdigest()[:24]
 
 
-# options of the full collision model (added after the cache format's version): with the default sparse
-# model they change nothing and are not hashed, so existing caches of the same results stay valid
+# options of the full collision model (added after the cache format's version): with the sparse model
+# they change nothing and are not hashed, so sparse caches made before they existed stay valid
 _FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix")
 
 

@@ -55,7 +55,7 @@ class RetargetConfig:
     inactive_weight: float = 0.3
     clearance: float = 0.004
     penetration_weight: float = 300.0
-    penetration_iters: int = 160  # the full model's smooth fix converges in ~160 (40: pads ~4 mm off the surface)
+    penetration_iters: int = 160  # the full model's smooth fix converges by ~160 (at 40 pads stay mm off)
     consistency_distance: float = 0.005
     smooth_fix: float = 1.0  # full model: temporal smoothness of the penetration fix (joints, wrist x100, rotation)
     collision_model: str = "full"  # full (every collision geom of the hand from the MuJoCo model; pad = distal
