@@ -24,6 +24,9 @@ from tactiskill.data.format import (
 )
 from tactiskill.data.glove import GloveModel, press_protocol
 
+# Hydra overrides for a cheap retargeting (few optimiser iterations) on the small test datasets
+CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
+
 
 def finger_forces_to_taxels(f: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Spread finger forces [K, 5] over each finger's taxels, concentrated on 2-3 tip taxels."""

@@ -17,6 +17,7 @@ from tactiskill.deploy.player import load_commands, play, safe_stream
 from tactiskill.deploy.retarget import CoupledHand, retarget_12_to_6
 from tactiskill.deploy.sim_hand import SimulatedHand
 from tactiskill.deploy.transport import DeviceError, SerialHand
+from .conftest import CHEAP
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -148,12 +149,11 @@ def test_pty_hand_protocol_and_corrupt_response():
 
 
 def test_export_then_play_whole_trajectory_on_pty(tmp_path, synth_root):
-    cheap = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
     run = tmp_path / "run"
     env = {**os.environ, "WANDB_SILENT": "true"}
     proc = subprocess.run([sys.executable, "-m", "tactiskill", f"dataset.root={synth_root}", "logger=csv", "experiment=smoke",
                            "experiment.total_frames=128", "env.num_envs=8", "algo.frames_per_batch=128", "algo.minibatch=64",
-                           "dataset.split=train", "dataset.max_sequences=1", "experiment.eval_splits=[eval]", *cheap,
+                           "dataset.split=train", "dataset.max_sequences=1", "experiment.eval_splits=[eval]", *CHEAP,
                            f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = tmp_path / "traj.npz"

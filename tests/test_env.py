@@ -9,8 +9,8 @@ from torchrl.envs.utils import check_env_specs
 from tactiskill import keys as K
 from tactiskill.envs.factory import compose_config, make_env
 from tactiskill.envs.transforms import observation_transforms
+from .conftest import CHEAP
 
-CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
 ROBOTS = {"inspire": (376, 425), "inspire_bimanual": (752, 850)}
 
 

@@ -15,10 +15,10 @@ from omegaconf import OmegaConf
 from tactiskill import search as S
 from tactiskill.envs.factory import compose_config, env_config
 from tactiskill.rewards.composer import RewardComposer
+from .conftest import CHEAP
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = sorted((ROOT / "sweeps").glob("*.yaml"))
-CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
 
 
 def _grid_extremes(params: dict) -> list[dict]:

@@ -18,9 +18,9 @@ from tactiskill import keys as K
 from tactiskill.envs.factory import compose_config
 from tactiskill.objectives.policy import actor_from_export
 from tactiskill.rewards.composer import RewardComposer
+from .conftest import CHEAP
 
 ROOT = Path(__file__).resolve().parents[1]
-CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
 TINY = ["experiment=smoke", "env.num_envs=8", "algo.frames_per_batch=128", "algo.minibatch=64", "algo.epochs=2",
         "dataset.split=train", "dataset.max_sequences=2", "experiment.eval_splits=[eval]", *CHEAP]
 
