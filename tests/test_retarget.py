@@ -231,3 +231,28 @@ def test_full_collision_model_refinement_keeps_the_whole_hand_out_and_smooth(syn
     assert np.percentile(np.abs(np.diff(full.hands["right"].q, axis=0)).max(1), 99) < 0.15  # rad per 60 Hz frame
     with pytest.raises(KeyError, match="collision_model"):
         hand_kinematics("right", "dense")
+
+
+def test_parallel_processing_matches_in_process_and_fills_the_cache(synth_root, tmp_path, monkeypatch):
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget import process as P
+
+    ds = TactiDexDataset(synth_root)
+    ids = list(ds.ids)[:3]
+    cheap = RetargetConfig(iters=20, refine_iters=5, penetration_iters=5)
+    out = {}
+    for workers in (1, 2):
+        monkeypatch.setenv("TACTISKILL_CACHE", str(tmp_path / f"cache{workers}"))
+        assert P.uncached(ds, ids, cheap) == ids
+        rows = list(P.process_dataset(ds, cheap, ids, progress=False, workers=workers))
+        assert [d.sequence_id for d, _, _ in rows] == ids and not any(hit for _, hit, _ in rows)
+        assert P.uncached(ds, ids, cheap) == []
+        out[workers] = [d for d, _, _ in rows]
+        assert all(hit for _, hit, _ in P.process_dataset(ds, cheap, ids, progress=False, workers=workers))
+    for a, b in zip(out[1], out[2]):
+        for side in a.hands:
+            np.testing.assert_allclose(a.hands[side].q, b.hands[side].q, atol=1e-5)
+    # a sequence that cannot be processed is named
+    monkeypatch.setenv("TACTISKILL_CACHE", str(tmp_path / "cache_bad"))
+    with pytest.raises(Exception, match="no_such_sequence"):
+        list(P.process_dataset(ds, cheap, [ids[0], "no_such_sequence"], progress=False, workers=2))

@@ -6,6 +6,7 @@ seed: 0
 split: train
 sequences: null              # null: every sequence of the split that has the robot's hands
 max_sequences: null
+workers: null                # processes that retarget uncached sequences (null: min(CPU cores, 4); 1: in-process)
 retarget:
   keypoint_scale: 1.0
   refine: true

@@ -52,14 +52,14 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_process(args) -> int:
-    from ..retarget.process import process_dataset
+    from ..retarget.process import default_workers, process_dataset
     from ..retarget.retarget import RetargetConfig
     from .dataset import TactiDexDataset
 
     ds = TactiDexDataset(args.root)
     cfg = RetargetConfig(refine=not args.no_refine, keypoint_scale=args.keypoint_scale)
     rows = []
-    for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences):
+    for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences, workers=args.workers or default_workers()):
         for side, q in demo.quality.items():
             rows.append((demo.sequence_id, side, q))
     print(f"{'sequence':<22}{'hand':<6}{'tip err mean/max (cm)':>24}{'max pen. (mm)':>16}{'contact consist.':>18}")
@@ -112,6 +112,7 @@ def main(argv=None) -> int:
     p.add_argument("--sequences", nargs="*", default=None)
     p.add_argument("--no-refine", action="store_true")
     p.add_argument("--keypoint-scale", type=float, default=1.0)
+    p.add_argument("--workers", type=int, default=None, help="processes for uncached sequences (default: min(cores, 4))")
     p.set_defaults(fn=_cmd_process)
     p = sub.add_parser("layout", help="draw the taxel -> region figure")
     p.add_argument("--out", default="docs/taxel_layout.png")

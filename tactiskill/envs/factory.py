@@ -15,7 +15,7 @@ from torchrl.envs import Compose, TransformedEnv
 
 from ..data.dataset import TactiDexDataset
 from ..data.default import ensure_default_dataset
-from ..retarget.process import load_or_process
+from ..retarget.process import default_workers, process_dataset, uncached
 from ..retarget.retarget import RetargetConfig
 from ..rewards.composer import RewardComposer
 from .demos import build_bank
@@ -48,8 +48,9 @@ def dataset_root(cfg: DictConfig) -> Path:
     return Path(d.root) if d.root else ensure_default_dataset(int(d.num_sequences), int(d.seed))
 
 
-def load_demos(cfg: DictConfig, split: str | None = None):
-    """Processed demos of the split whose hands match the robot (RH/LH single, BiH bimanual)."""
+def split_ids(cfg: DictConfig, split: str | None = None) -> tuple[TactiDexDataset, list[str]]:
+    """The dataset (restricted to ``split``, default ``dataset.split``) and its sequences whose hands match
+    the robot (RH/LH single, BiH bimanual), or ``dataset.sequences``."""
     d = cfg.dataset
     root = dataset_root(cfg)
     ds = TactiDexDataset(root, split=split or d.split)
@@ -59,8 +60,40 @@ def load_demos(cfg: DictConfig, split: str | None = None):
         ids = ids[: int(d.max_sequences)]
     if not ids:
         raise ValueError(f"dataset: no {want} sequences in split {split or d.split!r} of {root}")
-    rcfg = RetargetConfig(**OmegaConf.to_container(d.retarget, resolve=True))
-    demos = [load_or_process(ds, sid, rcfg)[0] for sid in ids]
+    return ds, ids
+
+
+def _retarget(cfg: DictConfig) -> tuple[RetargetConfig, int]:
+    d = cfg.dataset
+    return RetargetConfig(**OmegaConf.to_container(d.retarget, resolve=True)), int(d.get("workers") or default_workers())
+
+
+def prepare_splits(cfg: DictConfig, splits) -> None:
+    """Retarget into the cache every uncached sequence the listed splits use (None: ``dataset.split``),
+    all of them in one pool of ``dataset.workers`` processes, so a small split does not run alone."""
+    ids, ds = [], None
+    for split in splits:
+        try:
+            ds, some = split_ids(cfg, split)
+        except ValueError:  # an empty split fails where it is used, with its own message
+            continue
+        ids += [i for i in some if i not in ids]
+    if ds is None:
+        return
+    rcfg, workers = _retarget(cfg)
+    everything = TactiDexDataset(ds.root)
+    todo = uncached(everything, ids, rcfg)
+    if todo:
+        for _ in process_dataset(everything, rcfg, todo, progress=True, workers=workers):
+            pass
+
+
+def load_demos(cfg: DictConfig, split: str | None = None):
+    """Processed demos of the split whose hands match the robot (see :func:`split_ids`)."""
+    ds, ids = split_ids(cfg, split)
+    rcfg, workers = _retarget(cfg)
+    demos = [demo for demo, _, _ in process_dataset(ds, rcfg, ids, progress=bool(uncached(ds, ids, rcfg)),
+                                                    workers=workers)]
     return ds, demos
 
 

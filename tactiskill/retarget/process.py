@@ -12,7 +12,10 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -233,14 +236,58 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
                          joint_names, hands, objects, quality)
 
 
-def process_dataset(ds: TactiDexDataset, cfg: RetargetConfig | None = None, ids=None, progress=True):
-    """Process (or load from cache) every sequence; yields (demo, from_cache, seconds)."""
+def _process_worker(root: str, seq_id: str, cfg: dict) -> tuple[str, float]:
+    """One sequence in a worker process (its own single torch thread); the result lands in the cache."""
+    torch.set_num_threads(1)
+    t = time.perf_counter()
+    load_or_process(TactiDexDataset(root), seq_id, RetargetConfig(**cfg))
+    return seq_id, time.perf_counter() - t
+
+
+def default_workers() -> int:
+    return max(1, min(os.cpu_count() or 1, 4))
+
+
+def uncached(ds: TactiDexDataset, ids, cfg: RetargetConfig) -> list[str]:
+    """The sequences of ``ids`` whose processed demo under ``cfg`` is not in the cache yet."""
+    return [sid for sid in ids if not cache_path(cache_key(ds, sid, cfg)).is_file()]
+
+
+def process_dataset(ds: TactiDexDataset, cfg: RetargetConfig | None = None, ids=None, progress=True,
+                    workers: int = 1):
+    """Process (or load from cache) every sequence; yields (demo, from_cache, seconds) in ``ids`` order.
+
+    ``workers`` > 1 retargets the sequences missing from the cache in that many processes first (each
+    writes its cache entry atomically); the demos are then read back from the cache."""
+    cfg = cfg or RetargetConfig()
     ids = list(ids or ds.ids)
+    todo = uncached(ds, ids, cfg)
+    workers = min(int(workers), len(todo))
+    done: dict[str, float] = {}
     t0 = time.perf_counter()
+    if workers > 1:
+        # fork, as the synthetic generator: spawn would re-run a user's unguarded script in every worker;
+        # each worker runs one torch thread
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            futs = {pool.submit(_process_worker, str(ds.root), sid, cfg.to_dict()): sid for sid in todo}
+            for i, fut in enumerate(as_completed(futs)):
+                try:
+                    sid, sec = fut.result()
+                except Exception as exc:
+                    raise RuntimeError(f"retargeting sequence {futs[fut]!r} of {ds.root} failed: {exc}") from exc
+                done[sid] = sec
+                if progress:
+                    rate = (i + 1) / (time.perf_counter() - t0)
+                    print(f"[process] {i + 1}/{len(todo)} {sid} {sec:.1f}s ({workers} workers)  "
+                          f"ETA {(len(todo) - i - 1) / rate:.0f}s", flush=True)
     for i, sid in enumerate(ids):
         t = time.perf_counter()
         demo, hit = load_or_process(ds, sid, cfg)
-        if progress:
+        if sid in done:
+            yield demo, False, done[sid]
+            continue
+        if progress and (workers <= 1 or not hit):
             rate = (i + 1) / (time.perf_counter() - t0)
             print(f"[process] {i + 1}/{len(ids)} {sid} {'(cache)' if hit else ''} "
                   f"{time.perf_counter() - t:.1f}s  ETA {(len(ids) - i - 1) / rate:.0f}s", flush=True)
