@@ -40,10 +40,12 @@ def _base_only(policy):
     from . import keys as K
 
     base, compose = policy.module[0], policy.module[-1].module  # (base, [gate,] actor, compose)
-    zero = TensorDictModule(lambda b: torch.zeros(*b.shape[:-1], compose.h * (18 if compose.wrist else 12)),
+    zero = TensorDictModule(lambda b: torch.zeros(*b.shape[:-1], compose.dim),
                             in_keys=[K.BASE_ACTION], out_keys=[K.RESIDUAL])
-    return TensorDictSequential(base, zero, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],
-                                                             out_keys=[K.ACTION]))
+    # a zero residual moves nothing, gate or grip synergy alike (its tactile input is then irrelevant)
+    act = TensorDictModule(lambda b, r: compose.unclamped(b, r, None, b.new_zeros(*b.shape[:-1], 5 * compose.h))
+                           .clamp(-1.0, 1.0), in_keys=[K.BASE_ACTION, K.RESIDUAL], out_keys=[K.ACTION])
+    return TensorDictSequential(base, zero, act)
 
 
 def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep_episodes: bool = False) -> dict:

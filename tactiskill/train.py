@@ -26,11 +26,11 @@ from tqdm import tqdm
 
 from . import checkpoint as C
 from . import keys as K
-from .envs.factory import make_env
+from .envs.factory import make_env, prepare_splits
 from .envs.tracking_env import FAILURE_CAUSES
 from .loggers import RunLogger
-from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, ResidualPrior, is_gated, make_actor,
-                                make_base, make_critic, make_policy, normalizers)
+from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, GripSynergy, ResidualPrior, has_grip,
+                                is_gated, make_actor, make_base, make_critic, make_policy, normalizers)
 from .objectives.ppo import LRSchedule, make_loss, make_optimizer, update
 
 log = logging.getLogger(__name__)
@@ -53,12 +53,24 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
     r = algo.residual
     obs_dim = env.observation_spec[K.OBSERVATION].shape[-1]
     gate = contact_gate(cfg, env)
+    grip = grip_synergy(cfg, env)
     if actor is None:
         actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain,
-                           gated=gate is not None)
-    compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist)
+                           gated=gate is not None, grip=grip is not None)
+    compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, grip)
     base = make_base(base_kind(cfg), be, float(cfg.base.grip), imitator)
     return make_policy(base, actor, compose, gate), actor, compose
+
+
+def grip_synergy(cfg: DictConfig, env) -> GripSynergy | None:
+    """``algo.residual.grip_scale`` (rad/N per unit; 0: off): the residual's grip unit per hand."""
+    r, be = cfg.algo.residual, env.base_env
+    scale = float(r.get("grip_scale", 0.0) or 0.0)
+    if scale < 0.0:
+        raise ValueError(f"algo.residual.grip_scale must be >= 0 (rad/N per unit; 0: off), got {scale}")
+    if not has_grip(r, str(cfg.algo.stage)):
+        return None
+    return GripSynergy(be.joint_finger, be.flex_mask, be.q_lower, be.q_upper, be.num_hands, scale)
 
 
 def contact_gate(cfg: DictConfig, env) -> ContactGate | None:
@@ -70,7 +82,8 @@ def contact_gate(cfg: DictConfig, env) -> ContactGate | None:
     if not is_gated(r, str(cfg.algo.stage)):
         return None
     return ContactGate(be.joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
-                       float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)))
+                       float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)),
+                       grip=has_grip(r, str(cfg.algo.stage)))
 
 
 def export_dict(cfg: DictConfig, env, actor) -> dict:
@@ -109,7 +122,7 @@ def make_learner(cfg: DictConfig, env, actor, compose: ComposeAction) -> Learner
     loss, gae = make_loss(actor, critic, algo)
     bounds = BoundsLoss(compose, float(algo.get("bounds_loss_coef", 1.0)))
     prior = ResidualPrior(be.joint_finger, be.num_hands, bool(algo.residual.wrist), str(algo.get("residual_l2_gate", "all")),
-                          float(cfg.reward.tau), float(algo.get("residual_l2_coef", 0.0)))
+                          float(cfg.reward.tau), float(algo.get("residual_l2_coef", 0.0)), grip=compose.grip is not None)
     return Learner(critic, loss, gae, make_optimizer(loss, algo), bounds, prior, algo)
 
 
@@ -159,7 +172,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     np.random.seed(seed)
     random.seed(seed)
 
-    # env, modules, loss
+    # env, modules, loss (the training and evaluation splits retargeted first, in parallel)
+    prepare_splits(cfg, [None, *cfg.experiment.eval_splits])
     env = make_env(cfg=cfg, seed=seed)
     policy, actor, compose = build_policy(cfg, env, load_imitator(cfg))
     learner = make_learner(cfg, env, actor, compose)

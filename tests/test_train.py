@@ -318,3 +318,71 @@ def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
     assert (dist.log_prob(moved)[~touching] == 0).all()
     with pytest.raises(KeyError, match="algo.residual.gate"):
         build_policy(compose_config([f"dataset.root={synth_root}", "algo.residual.gate=always", *CHEAP]), env)
+
+
+def test_grip_synergy_squeezes_the_pressing_fingers_in_the_human_pattern(synth_root):
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from tactiskill.envs.factory import make_env
+    from tactiskill.envs.tracking_env import FINGERS
+    from tactiskill.evaluate import _base_only
+    from tactiskill.objectives.policy import ComposeAction, GripSynergy, ResidualPrior, residual_net
+    from tactiskill.train import build_policy, export_dict
+
+    jf = _joint_finger()
+    flex = torch.tensor([0.0 if "yaw" in j else 1.0 for j in JOINTS])
+    lo, hi = torch.full((12,), -0.5), torch.full((12,), 1.5)  # 2 rad range: 1 action unit per rad
+    grip = GripSynergy(jf, flex, lo, hi, 1, scale=0.05)
+    compose = ComposeAction(1, finger_scale=0.25, wrist_scale=1.0, wrist=False, grip=grip)
+    assert compose.dim == 13
+    f = torch.zeros(2, 5)
+    f[:, FINGERS.index("thumb")] = 8.0
+    f[:, FINGERS.index("index")] = 2.0
+    base, res = torch.zeros(2, 18), torch.zeros(2, 13)
+    res[0, 12] = 1.0  # world 0 squeezes one grip unit, world 1 none
+    out = compose(base, res, f)
+    expect = torch.tensor([0.0 if "yaw" in j else 0.05 * {"thumb": 8.0, "index": 2.0}.get(j.split("_")[0], 0.0)
+                           for j in JOINTS])
+    assert torch.allclose(out[0, :12], expect) and torch.equal(out[1], base[1])
+    assert out[0, 0] == 0.0 and (out[0, 6:12] == 0).all()  # the yaw and the unpressed fingers do not move
+    with pytest.raises(ValueError, match="tactile target"):
+        compose.unclamped(base, res)
+    with pytest.raises(ValueError, match="grip_scale"):
+        GripSynergy(jf, flex, lo, hi, 1, scale=0.0)
+    # the free-finger prior leaves the grip unit alone: it acts only where the human presses
+    td = TensorDict({K.TACTILE_TARGET: f}, [2])
+    prior = ResidualPrior(jf, 1, wrist=False, gate="free", tau=0.3, grip=True)
+    mu = torch.zeros(2, 13)
+    mu[:, 12] = 3.0
+    assert prior(td, mu).item() == 0.0
+
+    # through the config: one more actor output per hand, a zero grip unit is the base, the export rebuilds it
+    cfg = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "algo.residual.grip_scale=0.05", *CHEAP])
+    env = make_env(cfg=cfg, num_envs=4, seed=0)
+    policy, actor, compose = build_policy(cfg, env)
+    last = [m for m in residual_net(actor).modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        last.weight.zero_()
+        last.bias.zero_()
+        td = env.reset()
+        for _ in range(60):  # until some world's human presses
+            if (td[K.TACTILE_TARGET] > 1.0).any():
+                break
+            td = env.step(policy(td))["next"]
+        assert (td[K.TACTILE_TARGET] > 1.0).any()
+        zero = policy(td.clone())
+        assert zero[K.RESIDUAL].shape == (4, 13)
+        assert torch.equal(zero[K.ACTION], _base_only(policy)(td.clone())[K.ACTION])
+        last.bias[12] = 0.5
+        squeezed = policy(td.clone())[K.ACTION].reshape(4, 18)[:, :12]
+    pressing = td[K.TACTILE_TARGET].reshape(4, 5)[:, env.base_env.joint_finger] > 1.0
+    flexion = env.base_env.flex_mask.bool().expand(4, 12)
+    closed = squeezed - zero[K.ACTION].reshape(4, 18)[:, :12]
+    assert (closed[pressing & flexion] >= 0).all() and (closed[pressing & flexion] > 0).any()
+    assert (closed[~pressing] == 0).all()
+    rebuilt = actor_from_export(export_dict(cfg, env, actor))
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        assert torch.equal(rebuilt(zero.clone())[K.RESIDUAL], actor(zero.clone())[K.RESIDUAL])
+    with pytest.raises(ValueError, match="grip_scale"):
+        build_policy(compose_config([f"dataset.root={synth_root}", "algo.residual.grip_scale=-1", *CHEAP]), env)

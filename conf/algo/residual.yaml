@@ -31,6 +31,8 @@ residual:
   gate_floor: 0.0          # residual weight of the other fingers (0: they follow the base exactly)
   gate_distance: 0.01      # m, human fingertip-object distance that opens the gate
   wrist: false             # also learn a wrist residual (6 per hand)
+  grip_scale: 0.0          # rad/N per unit: > 0 adds one grip unit per hand that flexes each finger by
+                           # grip_scale * unit * F_human of that finger (a coordinated squeeze; 0: off)
   wrist_scale: 1.0
   log_std_init: -1.6       # initial residual std 0.2 (x finger_scale = 0.05 action units, ~0.04 rad)
   init_gain: 0.01          # last actor layer: the policy starts as its base

@@ -4,6 +4,7 @@
     residual     ~ N(mu(norm(observation) ++ base_action), sigma)   # state-independent sigma
     action       = [clip(base_fingers + s_f * residual_fingers, -1, 1),
                     base_wrist + s_w * residual_wrist]        # wrist part only with residual.wrist
+    (+ grip_g * s_g * F_human_i on finger i's flexion joints)  # residual.grip_scale > 0: one grip unit per hand
 
 The actor reads only ``observation`` (never a privileged key) and the base action; the critic reads
 ``critic_observation``. Both are MLPs [512, 256, 128] with ELU (paper appendix). The residual head
@@ -76,28 +77,71 @@ class ResidualNet(nn.Module):
         return self.net(torch.cat([self.norm(observation), base_action], -1))
 
 
+class GripSynergy(nn.Module):
+    """The grip synergy (``algo.residual.grip_scale``, rad per N per unit): one residual unit ``g`` per hand
+    flexes every finger's flexion joints by ``scale * g * F_human_i`` (finger i's human force now), so a
+    single unit squeezes the whole grasp in the human's force pattern. g = 0 leaves the command as is; it
+    does nothing where the human does not press."""
+
+    def __init__(self, joint_finger, flex_mask, q_lower, q_upper, num_hands: int, scale: float):
+        super().__init__()
+        if not float(scale) > 0.0:
+            raise ValueError(f"algo.residual.grip_scale must be > 0 (rad/N per unit) to add a grip synergy, got {scale}")
+        self.h, self.scale = int(num_hands), float(scale)
+        self.register_buffer("joint_finger", torch.as_tensor(joint_finger, dtype=torch.long))
+        # action units per rad on each finger joint (the command maps [-1, 1] onto [lower, upper])
+        per_rad = 2.0 / (torch.as_tensor(q_upper) - torch.as_tensor(q_lower))
+        self.register_buffer("per_newton", torch.as_tensor(flex_mask, dtype=torch.float32) * per_rad)
+
+    def forward(self, g: torch.Tensor, tactile_target: torch.Tensor) -> torch.Tensor:
+        """g [..., H], tactile_target [..., 5 H] (N) -> finger command offsets [..., H, 12]."""
+        f = tactile_target.reshape(*g.shape[:-1], self.h, 5)[..., self.joint_finger]
+        return self.scale * g[..., None] * f * self.per_newton
+
+
 class ComposeAction(nn.Module):
-    """action = base (+) scaled residual; residual dims are 12 (fingers) or 18 (+ wrist) per hand.
+    """action = base (+) scaled residual; residual dims are 12 (fingers) or 18 (+ wrist) per hand, then
+    one grip unit per hand when ``grip`` (a :class:`GripSynergy`) is given.
 
     An optional per-dim ``weight`` (``[..., residual dims]``, see :class:`ContactGate`) multiplies the
-    residual before it is added."""
+    residual before it is added. The env-facing ``forward`` takes (base_action, residual[, weight if
+    ``gated``][, tactile_target if ``grip``]); :func:`make_policy` sets ``gated``."""
 
-    def __init__(self, num_hands: int, finger_scale: float, wrist_scale: float, wrist: bool):
+    def __init__(self, num_hands: int, finger_scale: float, wrist_scale: float, wrist: bool,
+                 grip: GripSynergy | None = None):
         super().__init__()
         self.h, self.fs, self.ws, self.wrist = num_hands, float(finger_scale), float(wrist_scale), bool(wrist)
+        self.grip, self.gated = grip, False
 
-    def forward(self, base_action: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
-        return self.unclamped(base_action, residual, weight).clamp(-1.0, 1.0)
+    @property
+    def dim(self) -> int:
+        """Residual dims: 12 or 18 per hand (+ 1 per hand with the grip synergy)."""
+        return residual_dim(self.h, self.wrist, self.grip is not None)
 
-    def unclamped(self, base_action: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor | None = None
-                  ) -> torch.Tensor:
+    def forward(self, base_action: torch.Tensor, residual: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
+        """(base_action, residual[, weight][, tactile_target]): a single extra input is the tactile target
+        only for an ungated composition with the grip synergy, the gate weight otherwise."""
+        if len(extra) > 2:
+            raise TypeError(f"ComposeAction: at most weight and tactile_target, got {len(extra)} extra inputs")
+        grip_only = len(extra) == 1 and self.grip is not None and not self.gated
+        weight = None if not extra or grip_only else extra[0]
+        f = extra[-1] if extra and (grip_only or len(extra) == 2) else None
+        return self.unclamped(base_action, residual, weight, f).clamp(-1.0, 1.0)
+
+    def unclamped(self, base_action: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor | None = None,
+                  tactile_target: torch.Tensor | None = None) -> torch.Tensor:
         """base (+) scaled (and gated) residual before the clamp to the action box [-1, 1]."""
         lead = base_action.shape[:-1]
         if weight is not None:
             residual = residual * weight
+        n = self.h * (18 if self.wrist else 12)
         base = base_action.reshape(*lead, self.h, 18)
-        res = residual.reshape(*lead, self.h, 18 if self.wrist else 12)
+        res = residual[..., :n].reshape(*lead, self.h, 18 if self.wrist else 12)
         fingers = base[..., :12] + self.fs * res[..., :12]
+        if self.grip is not None:
+            if tactile_target is None:
+                raise ValueError("ComposeAction: the grip synergy needs the tactile target (F_human)")
+            fingers = fingers + self.grip(residual[..., n:], tactile_target)
         wrist = base[..., 12:] + self.ws * res[..., 12:] if self.wrist else base[..., 12:]
         return torch.cat([fingers, wrist], -1).reshape(*lead, self.h * 18)
 
@@ -105,13 +149,19 @@ class ComposeAction(nn.Module):
 GATES = ("none", "contact")  # algo.residual.gate
 
 
-def finger_weights_to_dims(w: torch.Tensor, joint_finger: torch.Tensor, wrist: bool) -> torch.Tensor:
-    """Per-finger weights ``[..., H, 5]`` as per-residual-dim weights ``[..., H * (12 | 18)]``: each joint
-    takes its finger's weight, wrist dims 1."""
+def finger_weights_to_dims(w: torch.Tensor, joint_finger: torch.Tensor, wrist: bool, grip: float | None = None
+                           ) -> torch.Tensor:
+    """Per-finger weights ``[..., H, 5]`` as per-residual-dim weights ``[..., H * (12 | 18) (+ H)]``: each
+    joint takes its finger's weight, wrist dims 1, and with ``grip`` (not None) each hand's grip unit
+    that value."""
+    h = w.shape[-2]
     w = w[..., joint_finger]  # [..., H, 12]
     if wrist:
         w = torch.cat([w, w.new_ones(*w.shape[:-1], 6)], -1)
-    return w.flatten(-2)
+    w = w.flatten(-2)
+    if grip is not None:
+        w = torch.cat([w, w.new_full((*w.shape[:-1], h), float(grip))], -1)
+    return w
 
 
 class ContactGate(nn.Module):
@@ -123,7 +173,7 @@ class ContactGate(nn.Module):
     actor observes and the human fingertip-object distance), not from simulator state."""
 
     def __init__(self, joint_finger: torch.Tensor, num_hands: int, wrist: bool, tau: float, distance: float,
-                 floor: float):
+                 floor: float, grip: bool = False):
         super().__init__()
         if not 0.0 <= float(floor) <= 1.0:
             raise ValueError(f"algo.residual.gate_floor must be in [0, 1], got {floor}")
@@ -132,13 +182,15 @@ class ContactGate(nn.Module):
         self.register_buffer("joint_finger", torch.as_tensor(joint_finger, dtype=torch.long))
         self.h, self.wrist = int(num_hands), bool(wrist)
         self.tau, self.distance, self.floor = float(tau), float(distance), float(floor)
+        self.grip = bool(grip)  # the grip units pass (they act only where the human presses)
 
     def forward(self, tactile_target: torch.Tensor, tip_distance: torch.Tensor) -> torch.Tensor:
         lead = tactile_target.shape[:-1]
         f = tactile_target.reshape(*lead, self.h, 5)
         d = tip_distance.reshape(*lead, self.h, 5)
         on = ((f > self.tau) | (d < self.distance)).to(f.dtype)
-        return finger_weights_to_dims(self.floor + (1.0 - self.floor) * on, self.joint_finger, self.wrist)
+        return finger_weights_to_dims(self.floor + (1.0 - self.floor) * on, self.joint_finger, self.wrist,
+                                      1.0 if self.grip else None)
 
 
 def _coef(name: str, value: float) -> float:
@@ -159,11 +211,12 @@ class BoundsLoss(nn.Module):
         super().__init__()
         self.compose, self.coef = compose, _coef("bounds_loss_coef", coef)
 
-    def forward(self, base_action: torch.Tensor, mu: torch.Tensor, weight: torch.Tensor | None = None
-                ) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, base_action: torch.Tensor, mu: torch.Tensor, weight: torch.Tensor | None = None,
+                tactile_target: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """(loss, fraction of mean command dims outside the box) for the mean residual ``mu`` (gated by
-        ``weight`` as the policy composed it, see :class:`ContactGate`)."""
-        excess = (self.compose.unclamped(base_action, mu, weight).abs() - 1.0).clamp(min=0.0)
+        ``weight`` as the policy composed it, see :class:`ContactGate`; ``tactile_target`` for the grip
+        synergy)."""
+        excess = (self.compose.unclamped(base_action, mu, weight, tactile_target).abs() - 1.0).clamp(min=0.0)
         return excess.pow(2).sum(-1).mean(), (excess > 0).float().mean()
 
 
@@ -171,25 +224,27 @@ class ResidualPrior(nn.Module):
     """The residual prior sum_d w_d mu_d^2 (batch mean), weighted by ``coef`` (``algo.residual_l2_coef``;
     0: off) in the update: ``gate="all"`` weighs every residual dim 1; ``gate="free"`` only the joints of
     fingers the human is not pressing with (F_human < ``tau``), so free fingers follow the base while the
-    contact fingers stay free to press (wrist dims always 1)."""
+    contact fingers stay free to press (wrist dims always 1, grip units 0: they act only on pressing fingers)."""
 
     GATES = ("all", "free")
 
     def __init__(self, joint_finger: torch.Tensor, num_hands: int, wrist: bool, gate: str = "all", tau: float = 0.3,
-                 coef: float = 0.0):
+                 coef: float = 0.0, grip: bool = False):
         super().__init__()
         if gate not in self.GATES:
             raise KeyError(f"algo.residual_l2_gate: unknown {gate!r}; choose one of {self.GATES}")
         self.register_buffer("joint_finger", torch.as_tensor(joint_finger, dtype=torch.long))
         self.h, self.wrist, self.gate, self.tau = int(num_hands), bool(wrist), gate, float(tau)
         self.coef = _coef("residual_l2_coef", coef)
+        self.grip = bool(grip)
 
     def forward(self, td, mu: torch.Tensor) -> torch.Tensor:
         sq = mu.pow(2)
         if self.gate == "all":
             return sq.sum(-1).mean()
         free = (td.get(K.TACTILE_TARGET).reshape(*mu.shape[:-1], self.h, 5) < self.tau).to(mu.dtype)
-        return (finger_weights_to_dims(free, self.joint_finger, self.wrist) * sq).sum(-1).mean()
+        w = finger_weights_to_dims(free, self.joint_finger, self.wrist, 0.0 if self.grip else None)
+        return (w * sq).sum(-1).mean()
 
 
 class ImitatorBase(nn.Module):
@@ -243,8 +298,8 @@ class CriticNet(nn.Module):
         return self.value_mean + self.value_std * self.net(self.norm(critic_observation))
 
 
-def residual_dim(num_hands: int, wrist: bool) -> int:
-    return num_hands * (18 if wrist else 12)
+def residual_dim(num_hands: int, wrist: bool, grip: bool = False) -> int:
+    return num_hands * ((18 if wrist else 12) + (1 if grip else 0))
 
 
 def make_base(kind: str, env: HandObjectTrackingEnv, grip: float = 0.0, imitator: dict | None = None
@@ -268,8 +323,9 @@ def make_base(kind: str, env: HandObjectTrackingEnv, grip: float = 0.0, imitator
 def actor_from_export(export: dict) -> ProbabilisticActor:
     """Rebuild an exported actor (network, normaliser statistics and residual std)."""
     r, h = export["residual"], int(export["num_hands"])
+    stage = str(export.get("stage", "residual"))
     actor = make_actor(int(export["obs_dim"]), h, export["cells"], r["wrist"], r["log_std_init"], r["init_gain"],
-                       gated=is_gated(r, str(export.get("stage", "residual"))))
+                       gated=is_gated(r, stage), grip=has_grip(r, stage))
     actor.load_state_dict(export["actor"])
     return actor
 
@@ -281,6 +337,8 @@ def residual_net(actor: ProbabilisticActor) -> ResidualNet:
 def exported_actor_net(export: dict) -> tuple[ResidualNet, ComposeAction]:
     """The residual network (with its normaliser) and the action composition of an export."""
     r, h = export["residual"], int(export["num_hands"])
+    if has_grip(r, str(export.get("stage", "residual"))):
+        raise ValueError("a base export cannot carry a grip synergy (algo.residual.grip_scale); use a stage-1 imitator")
     return residual_net(actor_from_export(export)), ComposeAction(h, r["finger_scale"], r["wrist_scale"], r["wrist"])
 
 
@@ -306,10 +364,11 @@ class GatedNormal(D.Independent):
 
 
 def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: float, init_gain: float,
-               gated: bool = False) -> ProbabilisticActor:
+               gated: bool = False, grip: bool = False) -> ProbabilisticActor:
     """The residual actor; ``gated``: its distribution is a :class:`GatedNormal` over the contact gate
-    (``residual_gate``, written before the actor runs, see :func:`make_policy`)."""
-    r = residual_dim(num_hands, wrist)
+    (``residual_gate``, written before the actor runs, see :func:`make_policy`); ``grip``: one more
+    output per hand, the grip synergy's unit (:class:`GripSynergy`)."""
+    r = residual_dim(num_hands, wrist, grip)
     net = ResidualNet(obs_dim, 18 * num_hands, r, cells, init_gain)
     head = TensorDictSequential(
         TensorDictModule(net, in_keys=[K.OBSERVATION, K.BASE_ACTION], out_keys=["loc_raw"]),
@@ -320,6 +379,11 @@ def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: f
                                   out_keys=[K.RESIDUAL], distribution_class=GatedNormal, return_log_prob=True)
     return ProbabilisticActor(head, in_keys=["loc", "scale"], out_keys=[K.RESIDUAL], distribution_class=IndependentNormal,
                               return_log_prob=True)
+
+
+def has_grip(residual: dict, stage: str) -> bool:
+    """Whether a run's residual has the grip synergy (``algo.residual.grip_scale`` > 0; stage 1 never)."""
+    return stage != "imitator" and float(residual.get("grip_scale", 0.0) or 0.0) > 0.0
 
 
 def is_gated(residual: dict, stage: str) -> bool:
@@ -334,12 +398,12 @@ def make_critic(critic_dim: int, cells) -> ValueOperator:
 def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction,
                 gate: ContactGate | None = None) -> TensorDictSequential:
     """The collector's policy: base -> (contact gate ->) residual actor -> composed env action."""
-    if gate is None:
-        return TensorDictSequential(base, actor, TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL],
-                                                                  out_keys=[K.ACTION]))
-    return TensorDictSequential(
-        base, TensorDictModule(gate, in_keys=[K.TACTILE_TARGET, K.TIP_DISTANCE], out_keys=[K.RESIDUAL_GATE]), actor,
-        TensorDictModule(compose, in_keys=[K.BASE_ACTION, K.RESIDUAL, K.RESIDUAL_GATE], out_keys=[K.ACTION]))
+    compose.gated = gate is not None
+    keys = [K.BASE_ACTION, K.RESIDUAL] + ([K.RESIDUAL_GATE] if gate is not None else []) + \
+        ([K.TACTILE_TARGET] if compose.grip is not None else [])
+    mods = [base] + ([TensorDictModule(gate, in_keys=[K.TACTILE_TARGET, K.TIP_DISTANCE], out_keys=[K.RESIDUAL_GATE])]
+                     if gate is not None else [])
+    return TensorDictSequential(*mods, actor, TensorDictModule(compose, in_keys=keys, out_keys=[K.ACTION]))
 
 
 def normalizers(*modules: nn.Module) -> list[RunningNorm]:

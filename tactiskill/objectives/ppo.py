@@ -122,7 +122,8 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
             total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
             mu = loss.last_dist.mean  # the policy mean of this minibatch, from the loss's forward pass
             if bounds is not None:
-                out["loss_bounds"], out["mean_out_of_box"] = bounds(td.get(K.BASE_ACTION), mu, td.get(K.RESIDUAL_GATE, None))
+                out["loss_bounds"], out["mean_out_of_box"] = bounds(td.get(K.BASE_ACTION), mu, td.get(K.RESIDUAL_GATE, None),
+                                                                    td.get(K.TACTILE_TARGET, None))
                 total = total + bounds.coef * out["loss_bounds"]
             if prior is not None:
                 out["loss_residual_l2"] = prior(td, mu)
