@@ -1,6 +1,7 @@
 # The default run: residual over PD replay on the embedded synthetic data, single right hand,
 # about 14 minutes on 2 CPU cores (fresh clone, install and data preparation included; measured
-# 13 min 59 s: install 1.4 min, data 0.8, retargeting 4.1, training 6.3, evaluation and video 1.2).
+# 14 min 20 s with retargeting in 2 processes: install 1.4 min, data 0.9, retargeting 3.3, training 8.1
+# at 1650 frames/s, evaluation and video 1.2; the same machine trained at 2160 frames/s another day).
 name: quickstart
 total_frames: 800_000
 checkpoint_every: 10       # iterations
