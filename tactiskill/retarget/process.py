@@ -269,6 +269,8 @@ def process_dataset(ds: TactiDexDataset, cfg: RetargetConfig | None = None, ids=
         # fork, as the synthetic generator: spawn would re-run a user's unguarded script in every worker;
         # each worker runs one torch thread
         ctx = multiprocessing.get_context("fork")
+        # longest first, so that no long sequence starts last while the other workers idle
+        todo = sorted(todo, key=lambda sid: -int(ds.entry(sid).get("num_frames", 0)))
         with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
             futs = {pool.submit(_process_worker, str(ds.root), sid, cfg.to_dict()): sid for sid in todo}
             for i, fut in enumerate(as_completed(futs)):
