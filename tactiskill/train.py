@@ -52,12 +52,12 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
     algo, be = cfg.algo, env.base_env
     r = algo.residual
     obs_dim = env.observation_spec[K.OBSERVATION].shape[-1]
-    gate = contact_gate(cfg, env)
     grip = grip_synergy(cfg, env)
+    gate = contact_gate(cfg, env, grip=grip is not None)
     if actor is None:
         actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain,
                            gated=gate is not None, grip=grip is not None)
-    compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, grip)
+    compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, grip, gated=gate is not None)
     base = make_base(base_kind(cfg), be, float(cfg.base.grip), imitator)
     return make_policy(base, actor, compose, gate), actor, compose
 
@@ -73,8 +73,9 @@ def grip_synergy(cfg: DictConfig, env) -> GripSynergy | None:
     return GripSynergy(be.joint_finger, be.flex_mask, be.q_lower, be.q_upper, be.num_hands, scale)
 
 
-def contact_gate(cfg: DictConfig, env) -> ContactGate | None:
-    """``algo.residual.gate``: ``none`` (the residual acts on every dim) or ``contact`` (:class:`ContactGate`)."""
+def contact_gate(cfg: DictConfig, env, grip: bool = False) -> ContactGate | None:
+    """``algo.residual.gate``: ``none`` (the residual acts on every dim) or ``contact`` (:class:`ContactGate`;
+    ``grip``: the residual ends with grip units, which it passes)."""
     r, be = cfg.algo.residual, env.base_env
     kind = str(r.get("gate", "none"))
     if kind not in GATES:
@@ -82,8 +83,7 @@ def contact_gate(cfg: DictConfig, env) -> ContactGate | None:
     if not is_gated(r, str(cfg.algo.stage)):
         return None
     return ContactGate(be.joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
-                       float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)),
-                       grip=has_grip(r, str(cfg.algo.stage)))
+                       float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)), grip=grip)
 
 
 def export_dict(cfg: DictConfig, env, actor) -> dict:

@@ -256,3 +256,14 @@ def test_parallel_processing_matches_in_process_and_fills_the_cache(synth_root, 
     monkeypatch.setenv("TACTISKILL_CACHE", str(tmp_path / "cache_bad"))
     with pytest.raises(Exception, match="no_such_sequence"):
         list(P.process_dataset(ds, cheap, [ids[0], "no_such_sequence"], progress=False, workers=2))
+    # ... also when it fails inside a worker (the forked workers inherit the patched retargeting)
+    real = P.process_sequence
+
+    def fails_on_second(ds_, sid, cfg_=None, seq=None):
+        if sid == ids[1]:
+            raise FloatingPointError("refinement diverged")
+        return real(ds_, sid, cfg_, seq)
+
+    monkeypatch.setattr(P, "process_sequence", fails_on_second)
+    with pytest.raises(RuntimeError, match=f"{ids[1]}.*refinement diverged"):
+        P.process_missing(ds, ids, cheap, workers=2, progress=False)

@@ -270,7 +270,7 @@ def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
     assert w[1].tolist() == [1.0 if j.startswith("thumb") else 0.0 for j in joints]
     floor = ContactGate(jf, 1, wrist=True, tau=0.3, distance=0.01, floor=0.25)(f, d)
     assert floor.shape == (2, 18) and floor[0, 0].item() == 0.25 and floor[0, 12:].tolist() == [1.0] * 6
-    compose = ComposeAction(1, finger_scale=0.5, wrist_scale=1.0, wrist=False)
+    compose = ComposeAction(1, finger_scale=0.5, wrist_scale=1.0, wrist=False, gated=True)
     base, res = torch.zeros(2, 18), torch.full((2, 12), 0.4)
     out = compose(base, res, w)
     assert torch.equal(out[:, :12], 0.2 * w) and torch.equal(out[:, 12:], base[:, 12:])
@@ -376,7 +376,7 @@ def test_grip_synergy_squeezes_the_pressing_fingers_in_the_human_pattern(synth_r
         assert torch.equal(zero[K.ACTION], _base_only(policy)(td.clone())[K.ACTION])
         last.bias[12] = 0.5
         squeezed = policy(td.clone())[K.ACTION].reshape(4, 18)[:, :12]
-    pressing = td[K.TACTILE_TARGET].reshape(4, 5)[:, env.base_env.joint_finger] > 1.0
+    pressing = td[K.TACTILE_TARGET].reshape(4, 5)[:, env.base_env.joint_finger] > 0.0
     flexion = env.base_env.flex_mask.bool().expand(4, 12)
     closed = squeezed - zero[K.ACTION].reshape(4, 18)[:, :12]
     assert (closed[pressing & flexion] >= 0).all() and (closed[pressing & flexion] > 0).any()

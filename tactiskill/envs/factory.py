@@ -15,7 +15,7 @@ from torchrl.envs import Compose, TransformedEnv
 
 from ..data.dataset import TactiDexDataset
 from ..data.default import ensure_default_dataset
-from ..retarget.process import default_workers, process_dataset, uncached
+from ..retarget.process import default_workers, process_dataset, process_missing
 from ..retarget.retarget import RetargetConfig
 from ..rewards.composer import RewardComposer
 from .demos import build_bank
@@ -81,19 +81,14 @@ def prepare_splits(cfg: DictConfig, splits) -> None:
     if ds is None:
         return
     rcfg, workers = _retarget(cfg)
-    everything = TactiDexDataset(ds.root)
-    todo = uncached(everything, ids, rcfg)
-    if todo:
-        for _ in process_dataset(everything, rcfg, todo, progress=True, workers=workers):
-            pass
+    process_missing(TactiDexDataset(ds.root), ids, rcfg, workers)  # the whole dataset: ids span splits
 
 
 def load_demos(cfg: DictConfig, split: str | None = None):
     """Processed demos of the split whose hands match the robot (see :func:`split_ids`)."""
     ds, ids = split_ids(cfg, split)
     rcfg, workers = _retarget(cfg)
-    demos = [demo for demo, _, _ in process_dataset(ds, rcfg, ids, progress=bool(uncached(ds, ids, rcfg)),
-                                                    workers=workers)]
+    demos = [demo for demo, _, _ in process_dataset(ds, rcfg, ids, workers=workers)]
     return ds, demos
 
 

@@ -104,28 +104,28 @@ class ComposeAction(nn.Module):
     one grip unit per hand when ``grip`` (a :class:`GripSynergy`) is given.
 
     An optional per-dim ``weight`` (``[..., residual dims]``, see :class:`ContactGate`) multiplies the
-    residual before it is added. The env-facing ``forward`` takes (base_action, residual[, weight if
-    ``gated``][, tactile_target if ``grip``]); :func:`make_policy` sets ``gated``."""
+    residual before it is added. The env-facing ``forward`` reads :attr:`in_keys`: base action, residual,
+    then the gate weight if ``gated`` and the tactile target (F_human) if ``grip``."""
 
     def __init__(self, num_hands: int, finger_scale: float, wrist_scale: float, wrist: bool,
-                 grip: GripSynergy | None = None):
+                 grip: GripSynergy | None = None, gated: bool = False):
         super().__init__()
         self.h, self.fs, self.ws, self.wrist = num_hands, float(finger_scale), float(wrist_scale), bool(wrist)
-        self.grip, self.gated = grip, False
+        self.grip, self.gated = grip, bool(gated)
 
     @property
     def dim(self) -> int:
         """Residual dims: 12 or 18 per hand (+ 1 per hand with the grip synergy)."""
         return residual_dim(self.h, self.wrist, self.grip is not None)
 
+    @property
+    def in_keys(self) -> list[str]:
+        return [K.BASE_ACTION, K.RESIDUAL] + ([K.RESIDUAL_GATE] if self.gated else []) + \
+            ([K.TACTILE_TARGET] if self.grip is not None else [])
+
     def forward(self, base_action: torch.Tensor, residual: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
-        """(base_action, residual[, weight][, tactile_target]): a single extra input is the tactile target
-        only for an ungated composition with the grip synergy, the gate weight otherwise."""
-        if len(extra) > 2:
-            raise TypeError(f"ComposeAction: at most weight and tactile_target, got {len(extra)} extra inputs")
-        grip_only = len(extra) == 1 and self.grip is not None and not self.gated
-        weight = None if not extra or grip_only else extra[0]
-        f = extra[-1] if extra and (grip_only or len(extra) == 2) else None
+        weight = extra[0] if self.gated else None
+        f = extra[-1] if self.grip is not None else None
         return self.unclamped(base_action, residual, weight, f).clamp(-1.0, 1.0)
 
     def unclamped(self, base_action: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor | None = None,
@@ -398,12 +398,11 @@ def make_critic(critic_dim: int, cells) -> ValueOperator:
 def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction,
                 gate: ContactGate | None = None) -> TensorDictSequential:
     """The collector's policy: base -> (contact gate ->) residual actor -> composed env action."""
-    compose.gated = gate is not None
-    keys = [K.BASE_ACTION, K.RESIDUAL] + ([K.RESIDUAL_GATE] if gate is not None else []) + \
-        ([K.TACTILE_TARGET] if compose.grip is not None else [])
+    if compose.gated != (gate is not None):
+        raise ValueError("make_policy: a contact gate needs a gated ComposeAction and vice versa")
     mods = [base] + ([TensorDictModule(gate, in_keys=[K.TACTILE_TARGET, K.TIP_DISTANCE], out_keys=[K.RESIDUAL_GATE])]
                      if gate is not None else [])
-    return TensorDictSequential(*mods, actor, TensorDictModule(compose, in_keys=keys, out_keys=[K.ACTION]))
+    return TensorDictSequential(*mods, actor, TensorDictModule(compose, in_keys=compose.in_keys, out_keys=[K.ACTION]))
 
 
 def normalizers(*modules: nn.Module) -> list[RunningNorm]:

@@ -253,44 +253,54 @@ def uncached(ds: TactiDexDataset, ids, cfg: RetargetConfig) -> list[str]:
     return [sid for sid in ids if not cache_path(cache_key(ds, sid, cfg)).is_file()]
 
 
+def process_missing(ds: TactiDexDataset, ids, cfg: RetargetConfig, workers: int = 1, progress: bool = True
+                    ) -> dict[str, float]:
+    """Retarget the sequences of ``ids`` not in the cache yet, each cache entry written atomically, in
+    ``workers`` processes when more than one is asked for and needed; returns {sequence: seconds}."""
+    todo = uncached(ds, ids, cfg)
+    workers = min(int(workers), len(todo))
+    # longest first (``num_frames``: written by the synthetic generator, optional in the format), so
+    # that no long sequence starts last while the other workers idle
+    todo.sort(key=lambda sid: -int(ds.entry(sid).get("num_frames", 0)))
+    done: dict[str, float] = {}
+    t0 = time.perf_counter()
+
+    def report(sid: str, sec: float) -> None:
+        done[sid] = sec
+        if progress:
+            n = len(done)
+            eta = (len(todo) - n) * (time.perf_counter() - t0) / n
+            print(f"[process] {n}/{len(todo)} {sid} {sec:.1f}s ({max(workers, 1)} worker(s))  ETA {eta:.0f}s",
+                  flush=True)
+
+    if workers <= 1:
+        for sid in todo:
+            t = time.perf_counter()
+            load_or_process(ds, sid, cfg)
+            report(sid, time.perf_counter() - t)
+        return done
+    # fork, as the synthetic generator: spawn would re-run a user's unguarded script in every worker;
+    # each worker runs one torch thread
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        futs = {pool.submit(_process_worker, str(ds.root), sid, cfg.to_dict()): sid for sid in todo}
+        for fut in as_completed(futs):
+            try:
+                report(*fut.result())
+            except Exception as exc:
+                raise RuntimeError(f"retargeting sequence {futs[fut]!r} of {ds.root} failed: {exc}") from exc
+    return done
+
+
 def process_dataset(ds: TactiDexDataset, cfg: RetargetConfig | None = None, ids=None, progress=True,
                     workers: int = 1):
     """Process (or load from cache) every sequence; yields (demo, from_cache, seconds) in ``ids`` order.
 
-    ``workers`` > 1 retargets the sequences missing from the cache in that many processes first (each
-    writes its cache entry atomically); the demos are then read back from the cache."""
+    The sequences missing from the cache are retargeted first (:func:`process_missing`, a progress line
+    each); the demos are then read back from the cache."""
     cfg = cfg or RetargetConfig()
     ids = list(ids or ds.ids)
-    todo = uncached(ds, ids, cfg)
-    workers = min(int(workers), len(todo))
-    done: dict[str, float] = {}
-    t0 = time.perf_counter()
-    if workers > 1:
-        # fork, as the synthetic generator: spawn would re-run a user's unguarded script in every worker;
-        # each worker runs one torch thread
-        ctx = multiprocessing.get_context("fork")
-        # longest first, so that no long sequence starts last while the other workers idle
-        todo = sorted(todo, key=lambda sid: -int(ds.entry(sid).get("num_frames", 0)))
-        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            futs = {pool.submit(_process_worker, str(ds.root), sid, cfg.to_dict()): sid for sid in todo}
-            for i, fut in enumerate(as_completed(futs)):
-                try:
-                    sid, sec = fut.result()
-                except Exception as exc:
-                    raise RuntimeError(f"retargeting sequence {futs[fut]!r} of {ds.root} failed: {exc}") from exc
-                done[sid] = sec
-                if progress:
-                    rate = (i + 1) / (time.perf_counter() - t0)
-                    print(f"[process] {i + 1}/{len(todo)} {sid} {sec:.1f}s ({workers} workers)  "
-                          f"ETA {(len(todo) - i - 1) / rate:.0f}s", flush=True)
-    for i, sid in enumerate(ids):
+    done = process_missing(ds, ids, cfg, workers, progress)
+    for sid in ids:
         t = time.perf_counter()
-        demo, hit = load_or_process(ds, sid, cfg)
-        if sid in done:
-            yield demo, False, done[sid]
-            continue
-        if progress and (workers <= 1 or not hit):
-            rate = (i + 1) / (time.perf_counter() - t0)
-            print(f"[process] {i + 1}/{len(ids)} {sid} {'(cache)' if hit else ''} "
-                  f"{time.perf_counter() - t:.1f}s  ETA {(len(ids) - i - 1) / rate:.0f}s", flush=True)
-        yield demo, hit, time.perf_counter() - t
+        demo, _ = load_or_process(ds, sid, cfg)
+        yield demo, sid not in done, done.get(sid, time.perf_counter() - t)
