@@ -29,8 +29,9 @@ from . import keys as K
 from .envs.factory import make_env, prepare_splits
 from .envs.tracking_env import FAILURE_CAUSES
 from .loggers import RunLogger
-from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, GripSynergy, ResidualPrior, has_grip,
-                                is_gated, make_actor, make_base, make_critic, make_policy, normalizers)
+from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, CorrelatedNoise, GripSynergy, ResidualPrior,
+                                has_grip, is_gated, make_actor, make_base, make_critic, make_policy, noise_rho,
+                                normalizers, residual_dim)
 from .objectives.ppo import LRSchedule, make_loss, make_optimizer, update
 
 log = logging.getLogger(__name__)
@@ -54,12 +55,14 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
     obs_dim = env.observation_spec[K.OBSERVATION].shape[-1]
     grip = grip_synergy(cfg, env)
     gate = contact_gate(cfg, env, grip=grip is not None)
+    rho = noise_rho(r)
+    noise = CorrelatedNoise(residual_dim(be.num_hands, bool(r.wrist), grip is not None), rho) if rho > 0.0 else None
     if actor is None:
         actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain,
-                           gated=gate is not None, grip=grip is not None)
+                           gated=gate is not None, grip=grip is not None, noise=rho > 0.0)
     compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, grip, gated=gate is not None)
     base = make_base(base_kind(cfg), be, float(cfg.base.grip), imitator)
-    return make_policy(base, actor, compose, gate), actor, compose
+    return make_policy(base, actor, compose, gate, noise), actor, compose
 
 
 def grip_synergy(cfg: DictConfig, env) -> GripSynergy | None:

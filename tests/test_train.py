@@ -305,10 +305,10 @@ def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
     assert torch.equal(fingers[free], base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[free])
     assert (fingers[~free] != base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[~free]).all()
     # the likelihood counts only the dims that reach the env: gated-off samples leave PPO's ratio alone
-    from tactiskill.objectives.policy import GatedNormal
+    from tactiskill.objectives.policy import ResidualNormal
 
     dist = actor.get_dist(td)
-    assert isinstance(dist, GatedNormal)
+    assert isinstance(dist, ResidualNormal) and dist.mask is not None
     moved = td[K.RESIDUAL].clone()
     moved[free] += 1.0
     assert torch.allclose(dist.log_prob(moved), dist.log_prob(td[K.RESIDUAL]))
@@ -386,3 +386,51 @@ def test_grip_synergy_squeezes_the_pressing_fingers_in_the_human_pattern(synth_r
         assert torch.equal(rebuilt(zero.clone())[K.RESIDUAL], actor(zero.clone())[K.RESIDUAL])
     with pytest.raises(ValueError, match="grip_scale"):
         build_policy(compose_config([f"dataset.root={synth_root}", "algo.residual.grip_scale=-1", *CHEAP]), env)
+
+
+def test_correlated_noise_keeps_the_marginal_and_correlates_consecutive_draws(synth_root):
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from tactiskill.envs.factory import make_env
+    from tactiskill.objectives.policy import CorrelatedNoise, ResidualNormal, actor_from_export
+    from tactiskill.train import build_policy, export_dict
+
+    torch.manual_seed(0)
+    noise = CorrelatedNoise(12, rho=0.9)
+    x = torch.stack([noise(torch.zeros(512, 18)) for _ in range(200)])  # [T, worlds, dims]
+    assert x.shape == (200, 512, 12)
+    assert abs(x.std().item() - 1.0) < 0.03 and abs(x.mean().item()) < 0.03  # the marginal stays N(0, 1)
+    lag1 = (x[1:] * x[:-1]).mean().item() / x.var().item()
+    lag10 = (x[10:] * x[:-10]).mean().item() / x.var().item()
+    assert abs(lag1 - 0.9) < 0.02 and abs(lag10 - 0.9 ** 10) < 0.04
+    assert noise(torch.zeros(3, 18)).shape == (3, 12)  # a new batch shape restarts the process
+    for bad in (1.0, -0.1):
+        with pytest.raises(ValueError, match="noise_rho"):
+            CorrelatedNoise(12, bad)
+    # a noise-driven sample is loc + scale * noise, scored by the plain normal's log-probability
+    loc, scale, eps = torch.randn(4, 12), torch.rand(4, 12) + 0.1, torch.randn(4, 12)
+    dist = ResidualNormal(loc, scale, noise=eps)
+    a = dist.rsample()
+    assert torch.allclose(a, loc + scale * eps)
+    assert torch.allclose(dist.log_prob(a), torch.distributions.Normal(loc, scale).log_prob(a).sum(-1))
+
+    # through the config: the collector's residual follows the AR(1) draws; the deterministic policy ignores them
+    cfg = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "algo.residual.noise_rho=0.9", *CHEAP])
+    env = make_env(cfg=cfg, num_envs=4, seed=0)
+    policy, actor, _ = build_policy(cfg, env)
+    draws = []
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        td = env.reset()
+        for _ in range(3):
+            td = policy(td)
+            assert torch.allclose(td[K.RESIDUAL], td["loc"] + td["scale"] * td[K.RESIDUAL_NOISE])
+            draws.append(td[K.RESIDUAL_NOISE].clone())
+            td = env.step(td)["next"]
+    assert not torch.equal(draws[0], draws[1])
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = policy(td.clone())
+        assert torch.equal(out[K.RESIDUAL], out["loc"])
+        rebuilt = actor_from_export(export_dict(cfg, env, actor))
+        assert torch.equal(rebuilt(out.clone())[K.RESIDUAL], out["loc"])
+    with pytest.raises(ValueError, match="noise_rho"):
+        build_policy(compose_config([f"dataset.root={synth_root}", "algo.residual.noise_rho=1.5", *CHEAP]), env)

@@ -34,6 +34,8 @@ residual:
   grip_scale: 0.0          # rad/N per unit: > 0 adds one grip unit per hand that flexes each finger by
                            # grip_scale * unit * F_human of that finger (a coordinated squeeze; 0: off)
   wrist_scale: 1.0
+  noise_rho: 0.0           # exploration noise's step-to-step correlation in [0, 1): AR(1) draws with an
+                           # N(0, 1) marginal (0.9: ~10 steps of memory; 0: independent per step)
   log_std_init: -1.6       # initial residual std 0.2 (x finger_scale = 0.05 action units, ~0.04 rad)
   init_gain: 0.01          # last actor layer: the policy starts as its base
 collector:

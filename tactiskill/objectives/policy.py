@@ -325,7 +325,7 @@ def actor_from_export(export: dict) -> ProbabilisticActor:
     r, h = export["residual"], int(export["num_hands"])
     stage = str(export.get("stage", "residual"))
     actor = make_actor(int(export["obs_dim"]), h, export["cells"], r["wrist"], r["log_std_init"], r["init_gain"],
-                       gated=is_gated(r, stage), grip=has_grip(r, stage))
+                       gated=is_gated(r, stage), grip=has_grip(r, stage), noise=noise_rho(r) > 0.0)
     actor.load_state_dict(export["actor"])
     return actor
 
@@ -342,48 +342,100 @@ def exported_actor_net(export: dict) -> tuple[ResidualNet, ComposeAction]:
     return residual_net(actor_from_export(export)), ComposeAction(h, r["finger_scale"], r["wrist_scale"], r["wrist"])
 
 
-class GatedNormal(D.Independent):
-    """A diagonal normal over the residual whose log-probability and entropy count only the dims the
-    contact gate lets through (``gate > 0``, :class:`ContactGate`). A gated-off dim's sample never
-    reaches the env, so leaving it in PPO's likelihood ratio would add noise that no return can explain
-    (and clip updates for it); sampling and the mean are the plain normal's."""
+class ResidualNormal(D.Independent):
+    """The residual's diagonal normal. ``gate`` (:class:`ContactGate`): log-probability and entropy count
+    only the dims the gate lets through (``gate > 0``); a gated-off dim's sample never reaches the env, so
+    leaving it in PPO's likelihood ratio would add noise that no return can explain (and clip updates for
+    it). ``noise`` (:class:`CorrelatedNoise`): a sample is ``loc + scale * noise`` instead of a fresh draw,
+    so the exploration is correlated in time while each step's marginal (and its log-probability, which
+    PPO's ratio uses) is this normal's, as in colored-noise PPO (Hollenstein et al., AAAI 2024). The mean
+    is the plain normal's."""
 
-    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, gate: torch.Tensor):
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, gate: torch.Tensor | None = None,
+                 noise: torch.Tensor | None = None):
         super().__init__(D.Normal(loc, scale), 1)
-        self.mask = (gate > 0).to(loc.dtype)
+        self.mask = None if gate is None else (gate > 0).to(loc.dtype)
+        self.noise = noise
+
+    def rsample(self, sample_shape=()) -> torch.Tensor:
+        if self.noise is None:
+            return super().rsample(sample_shape)
+        if tuple(sample_shape):
+            raise ValueError("ResidualNormal: a noise-driven sample has no sample_shape")
+        return self.base_dist.loc + self.base_dist.scale * self.noise
 
     def log_prob(self, value: torch.Tensor) -> torch.Tensor:
-        return (self.base_dist.log_prob(value) * self.mask).sum(-1)
+        lp = self.base_dist.log_prob(value)
+        return (lp if self.mask is None else lp * self.mask).sum(-1)
 
     def entropy(self) -> torch.Tensor:
-        return (self.base_dist.entropy() * self.mask).sum(-1)
+        e = self.base_dist.entropy()
+        return (e if self.mask is None else e * self.mask).sum(-1)
 
     @property
     def deterministic_sample(self) -> torch.Tensor:
         return self.base_dist.loc
 
 
+class CorrelatedNoise(nn.Module):
+    """Temporally correlated exploration noise (``algo.residual.noise_rho`` = rho in (0, 1)): one AR(1)
+    process per world and residual dim, eps_t = rho * eps_{t-1} + sqrt(1 - rho^2) * w_t with w_t ~ N(0, 1),
+    so every step's marginal stays N(0, 1) while consecutive draws correlate by rho (about 1 / (1 - rho)
+    steps of memory). Per-step white noise averages out within a few control steps at the PD joints; a
+    correlated draw holds a squeeze or a push long enough to change what the object does. The state
+    persists across episode resets (the marginal is the same at every step) and restarts when the batch
+    shape changes; it is collection state, not part of any checkpoint."""
+
+    def __init__(self, dim: int, rho: float):
+        super().__init__()
+        if not 0.0 < float(rho) < 1.0:
+            raise ValueError(f"algo.residual.noise_rho must be in [0, 1) (0: white noise), got {rho}")
+        self.dim, self.rho = int(dim), float(rho)
+        self.eps: torch.Tensor | None = None
+
+    def forward(self, base_action: torch.Tensor) -> torch.Tensor:
+        shape = (*base_action.shape[:-1], self.dim)
+        w = torch.randn(shape, dtype=base_action.dtype, device=base_action.device)
+        if self.eps is None or self.eps.shape != shape:
+            self.eps = w  # stationary start
+        else:
+            self.eps = self.rho * self.eps + (1.0 - self.rho ** 2) ** 0.5 * w
+        return self.eps
+
+
 def make_actor(obs_dim: int, num_hands: int, cells, wrist: bool, log_std_init: float, init_gain: float,
-               gated: bool = False, grip: bool = False) -> ProbabilisticActor:
-    """The residual actor; ``gated``: its distribution is a :class:`GatedNormal` over the contact gate
+               gated: bool = False, grip: bool = False, noise: bool = False) -> ProbabilisticActor:
+    """The residual actor; ``gated``: its distribution counts only the contact gate's dims
     (``residual_gate``, written before the actor runs, see :func:`make_policy`); ``grip``: one more
-    output per hand, the grip synergy's unit (:class:`GripSynergy`)."""
+    output per hand, the grip synergy's unit (:class:`GripSynergy`); ``noise``: its samples come from
+    ``residual_noise`` (:class:`CorrelatedNoise`). All three use :class:`ResidualNormal`."""
     r = residual_dim(num_hands, wrist, grip)
     net = ResidualNet(obs_dim, 18 * num_hands, r, cells, init_gain)
     head = TensorDictSequential(
         TensorDictModule(net, in_keys=[K.OBSERVATION, K.BASE_ACTION], out_keys=["loc_raw"]),
         TensorDictModule(AddStateIndependentNormalScale(r, init_value=log_std_init), in_keys=["loc_raw"],
                          out_keys=["loc", "scale"]))
-    if gated:
-        return ProbabilisticActor(head, in_keys={"loc": "loc", "scale": "scale", "gate": K.RESIDUAL_GATE},
-                                  out_keys=[K.RESIDUAL], distribution_class=GatedNormal, return_log_prob=True)
-    return ProbabilisticActor(head, in_keys=["loc", "scale"], out_keys=[K.RESIDUAL], distribution_class=IndependentNormal,
+    if not (gated or noise):
+        return ProbabilisticActor(head, in_keys=["loc", "scale"], out_keys=[K.RESIDUAL],
+                                  distribution_class=IndependentNormal, return_log_prob=True)
+    in_keys = {"loc": "loc", "scale": "scale"} | ({"gate": K.RESIDUAL_GATE} if gated else {}) | \
+        ({"noise": K.RESIDUAL_NOISE} if noise else {})
+    return ProbabilisticActor(head, in_keys=in_keys, out_keys=[K.RESIDUAL], distribution_class=ResidualNormal,
                               return_log_prob=True)
 
 
 def has_grip(residual: dict, stage: str) -> bool:
     """Whether a run's residual has the grip synergy (``algo.residual.grip_scale`` > 0; stage 1 never)."""
     return stage != "imitator" and float(residual.get("grip_scale", 0.0) or 0.0) > 0.0
+
+
+def noise_rho(residual: dict) -> float:
+    """``algo.residual.noise_rho`` of a run's config or export: the exploration noise's step-to-step
+    correlation (0, the default and older exports: independent draws; see :class:`CorrelatedNoise`)."""
+    rho = float(residual.get("noise_rho", 0.0) or 0.0)
+    if not 0.0 <= rho < 1.0:
+        raise ValueError(f"algo.residual.noise_rho must be in [0, 1) (0: white noise), got {rho}")
+    return rho
 
 
 def is_gated(residual: dict, stage: str) -> bool:
@@ -396,12 +448,15 @@ def make_critic(critic_dim: int, cells) -> ValueOperator:
 
 
 def make_policy(base: TensorDictModule, actor: ProbabilisticActor, compose: ComposeAction,
-                gate: ContactGate | None = None) -> TensorDictSequential:
-    """The collector's policy: base -> (contact gate ->) residual actor -> composed env action."""
+                gate: ContactGate | None = None, noise: CorrelatedNoise | None = None) -> TensorDictSequential:
+    """The collector's policy: base -> (contact gate ->) (correlated noise ->) residual actor -> composed
+    env action."""
     if compose.gated != (gate is not None):
         raise ValueError("make_policy: a contact gate needs a gated ComposeAction and vice versa")
     mods = [base] + ([TensorDictModule(gate, in_keys=[K.TACTILE_TARGET, K.TIP_DISTANCE], out_keys=[K.RESIDUAL_GATE])]
                      if gate is not None else [])
+    if noise is not None:
+        mods.append(TensorDictModule(noise, in_keys=[K.BASE_ACTION], out_keys=[K.RESIDUAL_NOISE]))
     return TensorDictSequential(*mods, actor, TensorDictModule(compose, in_keys=compose.in_keys, out_keys=[K.ACTION]))
 
 
