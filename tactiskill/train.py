@@ -32,7 +32,7 @@ from .loggers import RunLogger
 from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, CorrelatedNoise, GripSynergy, ResidualPrior,
                                 has_grip, is_gated, make_actor, make_base, make_critic, make_policy, noise_rho,
                                 normalizers, residual_dim)
-from .objectives.ppo import LRSchedule, make_loss, make_optimizer, update
+from .objectives.ppo import LRSchedule, kl_key, make_loss, make_optimizer, update
 
 log = logging.getLogger(__name__)
 STAGES = ("residual", "imitator")
@@ -182,6 +182,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     learner = make_learner(cfg, env, actor, compose)
     critic, optim = learner.critic, learner.optim
     sched = LRSchedule(optim, str(cfg.algo.lr_schedule), float(cfg.algo.lr), float(cfg.algo.kl_target))
+    kl_stat = kl_key(cfg.algo)
     actor_norm, critic_norm = normalizers(actor, critic)
 
     def update_norms(data):
@@ -247,7 +248,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         collector.update_policy_weights_()
         frames += data.numel()
         it += 1
-        lr = sched.step(train_stats["kl_approx"], frames / max(total, 1))
+        lr = sched.step(train_stats[kl_stat], frames / max(total, 1))
         dt = time.perf_counter() - t_last
         elapsed += dt
         stats = batch_stats(data, terms)
@@ -256,7 +257,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                       "train/residual_std": float(data["scale"].mean()),
                       "perf/fps": data.numel() / dt, "perf/collect_fps": data.numel() / max(t_collect, 1e-9),
                       "perf/update_s": t_update, "perf/iteration": it})
-        if not all(math.isfinite(v) for k, v in train_stats.items() if k not in ("kl_approx", "clip_fraction")):
+        if not all(math.isfinite(v) for k, v in train_stats.items() if k not in ("kl_approx", "kl", "clip_fraction")):
             raise FloatingPointError(f"training diverged at iteration {it}: {train_stats}")
         logger.log(stats, frames)
         bar.update(data.numel())

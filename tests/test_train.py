@@ -221,6 +221,26 @@ def test_kl_schedule_moves_the_actor_lr_only():
     assert [g["lr"] for g in optim.param_groups] == pytest.approx([2e-4, 2e-4])
 
 
+def test_analytic_kl_is_the_exact_gaussian_kl_and_selectable():
+    from tactiskill.objectives.policy import ResidualNormal
+    from tactiskill.objectives.ppo import gaussian_kl, kl_key
+
+    torch.manual_seed(0)
+    mu0, s0, mu1, s1 = torch.randn(64, 12), torch.rand(64, 12) + 0.1, torch.randn(64, 12), torch.rand(64, 12) + 0.1
+    new = ResidualNormal(mu1, s1)
+    by_hand = (torch.log(s0 / s1) + (s1 ** 2 + (mu1 - mu0) ** 2) / (2 * s0 ** 2) - 0.5).sum(-1).mean()
+    assert torch.allclose(gaussian_kl(new, mu0, s0), by_hand)
+    assert gaussian_kl(ResidualNormal(mu0, s0), mu0, s0).item() == 0.0
+    gate = torch.zeros(64, 12)
+    gate[:, :3] = 1.0  # a gated distribution counts only the gate's dims
+    part = (torch.log(s0 / s1) + (s1 ** 2 + (mu1 - mu0) ** 2) / (2 * s0 ** 2) - 0.5)[:, :3].sum(-1).mean()
+    assert torch.allclose(gaussian_kl(ResidualNormal(mu1, s1, gate=gate), mu0, s0), part)
+    assert kl_key(OmegaConf.create({})) == "kl_approx"
+    assert kl_key(OmegaConf.create({"kl_estimator": "analytic"})) == "kl"
+    with pytest.raises(KeyError, match="algo.kl_estimator"):
+        kl_key(OmegaConf.create({"kl_estimator": "exact"}))
+
+
 # joint -> finger layout of one hand's 12 finger joints (names only carry the finger)
 JOINTS = ["thumb_yaw", "thumb_pitch", "thumb_a", "thumb_b", "index_a", "index_b", "middle_a", "middle_b",
           "ring_a", "ring_b", "pinky_a", "pinky_b"]

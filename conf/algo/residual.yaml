@@ -8,6 +8,8 @@ epochs: 5
 lr: 3.0e-4
 lr_schedule: adaptive      # adaptive (KL target, as the kinematic baseline) | linear | constant
 kl_target: 0.01
+kl_estimator: sample       # the KL the adaptive schedule reads: sample (mean log-ratio of the batch's actions)
+                           # | analytic (exact Gaussian KL at the batch's states, as rl_games)
 critic_lr: 3.0e-4          # the critic's own constant lr (null: follows the actor's schedule)
 gamma: 0.99
 lmbda: 0.95

@@ -18,6 +18,29 @@ from torchrl.objectives.value import GAE
 from .. import keys as K
 
 SCHEDULES = ("adaptive", "linear", "constant")
+KL_ESTIMATORS = ("sample", "analytic")  # algo.kl_estimator: which KL drives the adaptive schedule
+
+
+def kl_key(algo) -> str:
+    """The update statistic the adaptive schedule reads (``algo.kl_estimator``): ``sample`` is TorchRL's
+    ``kl_approx``, mean(log pi_old(a) - log pi_new(a)) over the batch's actions; ``analytic`` is the exact
+    KL(pi_new || pi_old) of the diagonal normals at the batch's states (the kinematic baseline's rl_games
+    ``policy_kl``). The sample estimate assumes independent draws; with correlated exploration
+    (``algo.residual.noise_rho``) its noise grows with the noise's memory."""
+    kind = str(algo.get("kl_estimator", "sample"))
+    if kind not in KL_ESTIMATORS:
+        raise KeyError(f"algo.kl_estimator: unknown {kind!r}; choose one of {KL_ESTIMATORS}")
+    return "kl_approx" if kind == "sample" else "kl"
+
+
+def gaussian_kl(dist, old_loc: torch.Tensor, old_scale: torch.Tensor) -> torch.Tensor:
+    """Batch mean of KL(dist || N(old_loc, old_scale)) summed over dims; a gated
+    :class:`~tactiskill.objectives.policy.ResidualNormal` counts only its gate's dims."""
+    new = dist.base_dist
+    kl = torch.distributions.kl_divergence(torch.distributions.Normal(new.loc, new.scale),
+                                           torch.distributions.Normal(old_loc, old_scale))
+    mask = getattr(dist, "mask", None)
+    return (kl if mask is None else kl * mask).sum(-1).mean()
 
 
 class _ClipPPOLoss(ClipPPOLoss):
@@ -118,6 +141,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
         perm = torch.randperm(n, generator=generator)
         for i in range(0, n - mb + 1, mb):
             td = flat[perm[i: i + mb]]
+            old_loc, old_scale = td.get("loc"), td.get("scale")  # the collecting policy's, before the loss runs
             out = loss(td)
             total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
             mu = loss.last_dist.mean  # the policy mean of this minibatch, from the loss's forward pass
@@ -136,6 +160,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
             vals = {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
                     "kl_approx": out.get("kl_approx", torch.tensor(float("nan"))),
                     "clip_fraction": out.get("clip_fraction", torch.tensor(float("nan"))),
+                    "kl": gaussian_kl(loss.last_dist, old_loc, old_scale).detach(),
                     "grad_norm_actor": gn_a, "grad_norm_critic": gn_c}
             vals.update({k: out[k] for k in ("loss_bounds", "mean_out_of_box", "loss_residual_l2") if k in out.keys()})
             for k, v in vals.items():
