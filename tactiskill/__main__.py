@@ -68,7 +68,9 @@ def main(cfg: DictConfig) -> dict | None:
     res = evaluate_run(cfg, run_dir)
     flat = {f"{method}/{split}/{k}": v for method in ("policy", "base") for split, m in res[method].items()
             for k, v in m.items()}
-    logger.log({f"final/{k}": v for k, v in flat.items()}, out["frames"])
+    matched = {f"matched/{method}/{split}/{k}": v for split, m in res["matched"].items()
+               for method in ("policy", "base") for k, v in m[method].items()}
+    logger.log({f"final/{k}": v for k, v in (flat | matched).items()}, out["frames"])
     if res["visuals"].get("video") is not None:
         logger.video("eval/rollout", res["visuals"]["video"], out["frames"])
     logger.close()

@@ -24,7 +24,7 @@ from . import checkpoint as C
 from .data.io import atomic_path, atomic_write_text
 from .envs.factory import make_env
 from .evaluation.rollout import rollout, score
-from .metrics import aggregate
+from .metrics import aggregate, matched_metrics
 from .objectives.policy import actor_from_export
 
 log = logging.getLogger(__name__)
@@ -52,29 +52,50 @@ def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep
     """Aggregates per split for the policy (and the base alone); optionally the raw episodes."""
     from .train import build_policy, load_imitator
 
-    out = {"policy": {}, "base": {}, "rows": [], "episodes": {}, "models": {}}
+    out = {"policy": {}, "base": {}, "matched": {}, "rows": [], "episodes": {}, "models": {}}
     imitator = load_imitator(cfg)
+    tau = float(cfg.reward.tau)
     for split in splits:
         env = make_env(cfg=cfg, split=split, eval_mode=True, per_demo=True, seed=int(cfg.seed))
         policy, _, _ = build_policy(cfg, env, imitator, actor=actor)
         runs = [("policy", policy)] + ([("base", _base_only(policy))] if with_base else [])
+        split_eps = {}
         for name, pol in runs:
-            eps = rollout(env, pol)
-            rows = score(eps, float(cfg.reward.tau))
+            eps = split_eps[name] = rollout(env, pol)
+            rows = score(eps, tau)
             for r in rows:
                 r.update({"method": name, "split": split})
             out[name][split] = aggregate([{k: r[k] for k in (*COLUMNS, "max_err", "return", "steps")} for r in rows])
             out["rows"] += rows
             if keep_episodes:
                 out["episodes"][(name, split)] = eps
+        if with_base:
+            out["matched"][split] = matched(split_eps["policy"], split_eps["base"], tau)
         out["models"][split] = env.mj_model
         env.close()
     return out
 
 
+def matched(policy_eps, base_eps, tau: float) -> dict:
+    """Policy and base means of :data:`~tactiskill.metrics.MATCHED` over the frames both executed, per
+    sequence (:func:`~tactiskill.metrics.matched_metrics`), then over sequences; ``frames``: the mean
+    matched length."""
+    rows = {"policy": [], "base": []}
+    frames = []
+    for p, b in zip(policy_eps, base_eps, strict=True):
+        if p.sequence != b.sequence:
+            raise ValueError(f"matched: policy episode {p.sequence!r} vs base episode {b.sequence!r}")
+        mp, mb, t = matched_metrics(p.hands, b.hands, tau)
+        rows["policy"].append(mp)
+        rows["base"].append(mb)
+        frames.append(t)
+    return {k: aggregate(v) for k, v in rows.items()} | {"frames": float(sum(frames)) / max(len(frames), 1)}
+
+
 def write_results(res: dict, out_dir: Path, cfg: DictConfig) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
-    payload = {"policy": res["policy"], "base": res["base"], "reward": cfg.reward.name, "robot": cfg.robot.name,
+    payload = {"policy": res["policy"], "base": res["base"], "matched": res.get("matched", {}),
+               "reward": cfg.reward.name, "robot": cfg.robot.name,
                "seed": int(cfg.seed), "stage": cfg.algo.stage, "base_kind": cfg.base.kind}
     atomic_write_text(out_dir / "metrics.json", json.dumps(payload, indent=2))
     rows = res["rows"]
@@ -98,6 +119,15 @@ def summary_table(res: dict) -> str:
                     f"{m['contact_f1']:.3f}", f"{100 * m['peak_safe']:.1f}%", f"{100 * m['safe_tac']:.1f}%",
                     f"{100 * m['completed']:.1f}%"]
             lines.append("| " + " | ".join([method, split, *vals]) + " |")
+    if res.get("matched"):
+        lines += ["", "Over the frames both executed (per sequence, the shorter rollout's length):", "",
+                  "| method | split | frames | OTE-t cm | OTE-r deg | MPJPE cm | TipErr cm | MTFE N | F1 |",
+                  "|" + "---|" * 9]
+        for split, m in res["matched"].items():
+            for method in ("policy", "base"):
+                v = m[method]
+                lines.append(f"| {method} | {split} | {m['frames']:.0f} | {v['ote_t']:.2f} | {v['ote_r']:.1f} | "
+                             f"{v['mpjpe']:.2f} | {v['tip_err']:.2f} | {v['mtfe']:.2f} | {v['contact_f1']:.3f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -8,7 +8,7 @@ early failure can lower an error mean but never raises a success rate (see :func
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -122,6 +122,32 @@ def episode_metrics(traces: list[HandTrace], completed: bool, tau_c: float = 0.3
     row.update({k: float(v) for k, v in episode_criteria(per, completed).items()})
     row["completed"] = float(completed)
     return row
+
+
+MATCHED = ("ote_t", "ote_r", "mpjpe", "tip_err", "mtfe", "contact_f1")  # the per-frame means
+
+
+def truncated(tr: HandTrace, frames: int) -> HandTrace:
+    """The first ``frames`` frames of a trace."""
+    return HandTrace(*(getattr(tr, f.name)[:frames] for f in fields(HandTrace)))
+
+
+def matched_metrics(a: list[HandTrace], b: list[HandTrace], tau_c: float = 0.3) -> tuple[dict, dict, int]:
+    """The error and tactile means (:data:`MATCHED`) of two rollouts of one sequence (per hand traces,
+    averaged over hands) over the frames both executed, and that frame count. The episode means of
+    :func:`episode_metrics` cover each rollout's own frames, so a rollout that survives into the hard
+    part of a sequence is averaged over frames the one that failed early never reached; this compares
+    the two on the same frames."""
+    if len(a) != len(b):
+        raise ValueError(f"matched_metrics: {len(a)} hand traces vs {len(b)}")
+    t = min(len(tr.obj_pos) for tr in (*a, *b))
+    if t < 1:
+        raise ValueError("matched_metrics: a rollout has no frames")
+    rows = []
+    for traces in (a, b):
+        per = [hand_metrics(truncated(tr, t), tau_c) for tr in traces]
+        rows.append({k: float(np.mean([m[k] for m in per])) for k in MATCHED})
+    return rows[0], rows[1], t
 
 
 def aggregate(rows: list[dict[str, float]]) -> dict[str, float]:

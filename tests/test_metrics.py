@@ -94,3 +94,24 @@ def test_episode_metrics_and_aggregate():
     assert agg["success_kin"] == 0.5 and agg["completed"] == 0.5 and agg["ote_t"] == 0.0
     with pytest.raises(ValueError, match="no episodes"):
         M.aggregate([])
+
+
+def _trace(obj_err_cm: list[float]) -> M.HandTrace:
+    t = len(obj_err_cm)
+    pos = np.zeros((t, 3))
+    pos[:, 0] = np.asarray(obj_err_cm) / 100.0
+    q = np.tile([1.0, 0, 0, 0], (t, 1))
+    return M.HandTrace(obj_pos=pos, obj_pos_ref=np.zeros((t, 3)), obj_quat=q, obj_quat_ref=q,
+                       joint_pos=np.zeros((t, 15, 3)), joint_pos_ref=np.zeros((t, 15, 3)), tip_pos=np.zeros((t, 5, 3)),
+                       tip_pos_ref=np.zeros((t, 5, 3)), f_sim=np.ones((t, 5)), f_gt=np.ones((t, 5)))
+
+
+def test_matched_metrics_compare_two_rollouts_on_the_frames_both_executed():
+    # the long rollout tracks better on the shared frames but drifts late; its own mean hides that
+    long, short = _trace([0.1, 0.1, 0.1, 2.0, 2.0, 2.0]), _trace([0.3, 0.3, 0.3])
+    assert M.episode_metrics([long], True)["ote_t"] > M.episode_metrics([short], False)["ote_t"]
+    a, b, t = M.matched_metrics([long], [short])
+    assert t == 3 and a["ote_t"] == pytest.approx(0.1) and b["ote_t"] == pytest.approx(0.3)
+    assert set(a) == set(M.MATCHED) and M.truncated(long, 2).obj_pos.shape == (2, 3)
+    with pytest.raises(ValueError, match="hand traces"):
+        M.matched_metrics([long], [short, short])

@@ -1,6 +1,7 @@
 """Training end to end as a user runs it (tiny budgets, subprocesses): single and bimanual, every
 reward term logged, kill -9 and resume, the exported policy."""
 
+import csv
 import json
 import os
 import signal
@@ -30,6 +31,11 @@ def _run(args, timeout=600, **kw):
                           timeout=timeout, env={**os.environ, "WANDB_SILENT": "true"}, **kw)
 
 
+def metrics_rows(run: Path) -> list[dict]:
+    with (run / "eval" / "episodes.csv").open() as f:
+        return [{**r, "steps": int(r["steps"])} for r in csv.DictReader(f)]
+
+
 def _csv(run: Path, name: str) -> list[tuple[int, float]]:
     path = run / "logs" / "csv" / "scalars" / f"{name}.csv"
     return [(int(a), float(b)) for a, b in (line.split(",") for line in path.read_text().split())]
@@ -51,6 +57,12 @@ def test_main_trains_evaluates_and_logs_every_term(tmp_path, synth_root, robot):
     for method in ("policy", "base"):
         m = metrics[method]["eval"]
         assert 0.0 <= m["success_kin"] <= 1.0 and m["ote_t"] >= 0.0 and 0.0 <= m["contact_f1"] <= 1.0
+        matched = metrics["matched"]["eval"][method]  # the same metrics over the frames both executed
+        assert set(matched) == {"ote_t", "ote_r", "mpjpe", "tip_err", "mtfe", "contact_f1"} and matched["ote_t"] >= 0.0
+    rows = metrics_rows(run)
+    mean_steps = [sum(r["steps"] for r in rows if r["method"] == m) / sum(r["method"] == m for r in rows)
+                  for m in ("policy", "base")]
+    assert 1 <= metrics["matched"]["eval"]["frames"] <= min(mean_steps)  # a mean of per-sequence minima
     assert (run / "eval" / "episodes.csv").read_text().count("\n") >= 3  # header + policy + base rows
     assert list((run / "eval" / "plots").glob("forces_eval_*.png"))
     ckpt = C.load(run / C.CHECKPOINT)
