@@ -389,7 +389,8 @@ class CorrelatedNoise(nn.Module):
     def __init__(self, dim: int, rho: float):
         super().__init__()
         if not 0.0 < float(rho) < 1.0:
-            raise ValueError(f"algo.residual.noise_rho must be in [0, 1) (0: white noise), got {rho}")
+            raise ValueError(f"algo.residual.noise_rho must be in (0, 1) for correlated noise (0 turns it off), "
+                             f"got {rho}")
         self.dim, self.rho = int(dim), float(rho)
         self.eps: torch.Tensor | None = None
 
