@@ -89,7 +89,7 @@ def matched(policy_eps, base_eps, tau: float) -> dict:
         rows["policy"].append(mp)
         rows["base"].append(mb)
         frames.append(t)
-    return {k: aggregate(v) for k, v in rows.items()} | {"frames": float(sum(frames)) / max(len(frames), 1)}
+    return {k: aggregate(v) for k, v in rows.items()} | {"frames": float(sum(frames)) / len(frames)}
 
 
 def write_results(res: dict, out_dir: Path, cfg: DictConfig) -> None:

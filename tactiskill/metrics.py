@@ -114,10 +114,14 @@ def episode_criteria(per_hand: list[dict[str, float]], completed: bool) -> dict[
     return {"success_kin": kin, "success_tac": tac, "peak_safe": peak, "safe_tac": tac and peak}
 
 
+def _hand_mean(per: list[dict[str, float]], keys) -> dict[str, float]:
+    return {k: float(np.mean([m[k] for m in per])) for k in keys}
+
+
 def episode_metrics(traces: list[HandTrace], completed: bool, tau_c: float = 0.3) -> dict[str, float]:
     """Per-episode row: metrics averaged over hands (max over hands for max_err) plus success flags."""
     per = [hand_metrics(t, tau_c) for t in traces]
-    row = {k: float(np.mean([m[k] for m in per])) for k in per[0]}
+    row = _hand_mean(per, per[0])
     row["max_err"] = float(max(m["max_err"] for m in per))
     row.update({k: float(v) for k, v in episode_criteria(per, completed).items()})
     row["completed"] = float(completed)
@@ -143,11 +147,8 @@ def matched_metrics(a: list[HandTrace], b: list[HandTrace], tau_c: float = 0.3) 
     t = min(len(tr.obj_pos) for tr in (*a, *b))
     if t < 1:
         raise ValueError("matched_metrics: a rollout has no frames")
-    rows = []
-    for traces in (a, b):
-        per = [hand_metrics(truncated(tr, t), tau_c) for tr in traces]
-        rows.append({k: float(np.mean([m[k] for m in per])) for k in MATCHED})
-    return rows[0], rows[1], t
+    ma, mb = (_hand_mean([hand_metrics(truncated(tr, t), tau_c) for tr in traces], MATCHED) for traces in (a, b))
+    return ma, mb, t
 
 
 def aggregate(rows: list[dict[str, float]]) -> dict[str, float]:
