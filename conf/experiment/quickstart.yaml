@@ -1,8 +1,8 @@
 # The default run: residual over PD replay on the embedded synthetic data, single right hand,
 # about 13-14 minutes on 2 CPU cores (fresh clone, install and data preparation included; measured
-# 13 min 4 s: install 1.2 min, data 0.7, retargeting in 2 processes 2.6, training 7.9 at 1720 frames/s,
-# evaluation and video 0.7; another day 14 min 20 s, with training at 1650 frames/s; both before
-# dataset.retarget.contact_distance became 0.04, which changes what is retargeted, not its cost).
+# with the current defaults 13 min 24 s: install 1.4 min, data 0.9, retargeting in 2 processes 2.7,
+# training 7.5 at 1800 frames/s, evaluation and video 0.7; earlier defaults 13 min 4 s and 14 min 20 s,
+# with training at 1720 and 1650 frames/s).
 name: quickstart
 total_frames: 800_000
 checkpoint_every: 10       # iterations
