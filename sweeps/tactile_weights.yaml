@@ -24,5 +24,5 @@ hydra:
       reward.w_g: interval(0.0, 2.0)
       reward.w_a: interval(0.0, 3.0)
       reward.w_s: tag(log, interval(0.001, 1.0))
-      reward.sigma: interval(0.5, 4.0)
+      reward.sigma: interval(0.5, 8.0)
       reward.delta: interval(0.25, 3.0)

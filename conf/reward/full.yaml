@@ -6,7 +6,9 @@ w_a: 1.4        # human-like alignment weight
 w_s: 0.01       # contact safety weight
 tau: 0.3        # N, contact threshold
 f_max: 40.0     # N, safety force ceiling
-sigma: 2.0      # N, alignment scale: |ΔF| = 2 N gives 1 - tanh(1) = 0.24
+sigma: 5.0      # N, alignment scale (the paper gives none): |ΔF| = 2 N gives 1 - tanh(0.4) = 0.62, 8 N
+                # gives 0.08 with slope sech²(1.6)/σ = 0.03/N, so the term still pulls when the hand is far
+                # below the human's 5-10 N grip; 2.0 left 0.0007/N at 8 N (README, "Training")
 delta: 1.0      # N, safety margin above the human force
 lam: 0.5        # 1/N², safety sharpness: 3 N over the limit gives exp(-4.5) = 0.011
 terms:
