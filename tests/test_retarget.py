@@ -233,6 +233,38 @@ def test_full_collision_model_refinement_keeps_the_whole_hand_out_and_smooth(syn
         hand_kinematics("right", "dense")
 
 
+def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypatch):
+    """The refinement looks up in the SDF only the surface samples that can matter (``_NearSet``);
+    looking up every sample on every call must give the same solution to the last bit, while the
+    culled run leaves most samples out."""
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget import retarget as R
+    from tactiskill.retarget.process import process_sequence
+
+    ds = TactiDexDataset(synth_root)
+    sid = _rh_sequence(ds)
+    cfg = RetargetConfig(iters=60, refine_iters=30, penetration_iters=40)
+    looked_up, total = [], []
+    culled_call = R._NearSet.__call__
+
+    def counting(self, sdf, local):
+        out = culled_call(self, sdf, local)
+        looked_up.append(int((out != R.FAR).sum()))
+        total.append(out.numel())
+        return out
+
+    monkeypatch.setattr(R._NearSet, "__call__", counting)
+    culled = process_sequence(ds, sid, cfg)
+    monkeypatch.setattr(R._NearSet, "__call__", lambda self, sdf, local: sdf(local))
+    every = process_sequence(ds, sid, cfg)
+    share = sum(looked_up) / sum(total)
+    print(f"looked up {100 * share:.1f} % of {sum(total)} sample evaluations")
+    assert share < 0.5
+    for side, h in culled.hands.items():
+        for field in ("q", "wrist_pos", "wrist_quat", "tips"):
+            np.testing.assert_array_equal(getattr(h, field), getattr(every.hands[side], field), err_msg=field)
+
+
 def test_parallel_processing_matches_in_process_and_fills_the_cache(synth_root, tmp_path, monkeypatch):
     from tactiskill.data.dataset import TactiDexDataset
     from tactiskill.retarget import process as P

@@ -15,6 +15,4 @@ retarget:
                              # points, pad = tip site - depth (README: retargeting)
   penetration_iters: 160     # iterations of the full model's smooth penetration fix (converged; 40 is not)
   contact_distance: 0.04     # m: a pressing finger is placed on the surface if the human fingertip is this
-                             # close (the glove's finger force includes the middle and proximal phalanges,
-                             # so a pressing fingertip is often 1-4 cm off; the retargeter's own default
-                             # 0.015 left middle/ring pads 4-6 mm and slide thumbs 13 mm off the object)
+                             # close (the glove's force includes the middle and proximal phalanges)

@@ -44,7 +44,10 @@ class RetargetConfig:
     smooth_q: float = 1e-3
     smooth_p: float = 1.0
     rot_prior: float = 1e-3
-    contact_distance: float = 0.015
+    # a pressing finger is placed on the surface if the human fingertip is this close (m): the glove's finger
+    # force includes the middle and proximal phalanges, so a pressing fingertip is often 1-4 cm off (at 0.015
+    # middle/ring pads stayed 4-6 mm and slide thumbs 13 mm off the object; README: retargeting)
+    contact_distance: float = 0.04
     force_threshold: float = 0.3
     refine: bool = True
     refine_iters: int = 80
@@ -153,15 +156,56 @@ def object_frame(points: torch.Tensor, obj_pos: torch.Tensor, obj_rot: torch.Ten
     return torch.einsum("tji,tnj->tni", obj_rot, points - obj_pos[:, None])
 
 
-def surface_distances(kin: HandKinematics, sdf: ObjectSDF, tips_world, samples_world, obj_pos, obj_rot
-                      ) -> tuple[torch.Tensor, torch.Tensor]:
+def surface_distances(kin: HandKinematics, sdf: ObjectSDF, tips_world, samples_world, obj_pos, obj_rot,
+                      near: _NearSet | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Signed distances (m, < 0 inside) to the object of the hand's surface samples [T, S] and of each
     fingertip pad [T, 5]: with ``kin.collision == "full"`` the samples carry radii and a pad is its
-    distal link's collision geometry; with ``sparse`` a pad is its tip site minus :data:`PAD_DEPTH`."""
-    surface = sdf(object_frame(samples_world, obj_pos, obj_rot)) - kin.sample_radius
+    distal link's collision geometry; with ``sparse`` a pad is its tip site minus :data:`PAD_DEPTH`.
+    ``near`` (full model) evaluates the SDF only at the samples it keeps (see :class:`_NearSet`)."""
+    local = object_frame(samples_world, obj_pos, obj_rot)
+    surface = (sdf(local) if near is None else near(sdf, local)) - kin.sample_radius
     if kin.pad_index is not None:
         return surface, surface[..., kin.pad_index].amin(-1)
     return surface, sdf(object_frame(tips_world, obj_pos, obj_rot)) - PAD_DEPTH
+
+
+CULL_MARGIN = 0.005  # m: a sample is looked up if it may be this close to the object (or closer)
+CULL_EVERY = 10  # calls between full looks at every sample
+LIPSCHITZ = 3.0  # bound on |grad phi| of the interpolated grid: sqrt(3) inside it, + 1 for the fallback
+FAR = 1.0  # m: the distance given to a sample that is not looked up
+
+
+class _NearSet:
+    """The surface samples [T, S] an optimisation must look up in the SDF. Every :data:`CULL_EVERY`
+    calls all samples are looked up (without gradient); in between, each sample's surface distance
+    lies within that value ± :data:`LIPSCHITZ` times how far it has moved since. A sample is looked up
+    if its lower bound is under :data:`CULL_MARGIN`, or if it is a pad sample of a finger marked in
+    ``keep`` [T, 5] (a pad attracted to the surface wherever it is) whose lower bound is under the
+    pad's least upper bound (it may be the pad's nearest sample). A sample left out gets :data:`FAR`:
+    it is provably outside the object, where the penetration loss is zero with zero gradient as at its
+    true distance, and never the nearest sample of an attracted pad; the looked-up values are the same
+    numbers, so the optimisation is the same to the last bit while most of a sequence's ~0.5 M samples
+    per iteration are not looked up."""
+
+    def __init__(self, kin: HandKinematics, keep: torch.Tensor):
+        self.keep, self.pads = keep.bool()[..., None], kin.pad_index
+        self.radius, self.calls = kin.sample_radius, 0
+        self.at = self.surface = None
+
+    def __call__(self, sdf: ObjectSDF, local: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            if self.calls % CULL_EVERY == 0:
+                self.at, self.surface = local.detach().clone(), sdf(local) - self.radius
+                lo = hi = self.surface
+            else:
+                slack = LIPSCHITZ * torch.linalg.norm(local - self.at, dim=-1)
+                lo, hi = self.surface - slack, self.surface + slack
+            mask = lo < CULL_MARGIN
+            pad_lo = lo[:, self.pads]  # [T, 5, P]
+            nearest = (pad_lo <= hi[:, self.pads].amin(-1, keepdim=True)) & self.keep
+            mask[:, self.pads] |= nearest
+        self.calls += 1
+        return local.new_full(local.shape[:-1], FAR).index_put((mask,), sdf(local[mask]))
 
 
 def penetration(kin: HandKinematics, surface: torch.Tensor, pads: torch.Tensor, squeeze: float) -> torch.Tensor:
@@ -228,6 +272,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
         prm_i = _Params(kin, p1[seg], r1[seg], q1[seg])
         goal = o_pos[seg][:, None] + torch.einsum("tij,nj->tni", o_rot[seg], anchor)
         act_i = act.float()
+        near_i = _NearSet(kin, act) if kin.pad_index is not None else None
 
         def prop_loss():
             kp, tips, samples = prm_i.points()
@@ -235,7 +280,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             p, _ = prm_i.pose()
             fit = (((kp - target[seg]) ** 2).sum(-1) * w * cfg.propagation_fit).sum(-1).mean()
             follow = (act_i * ((tips - goal) ** 2).sum(-1)).sum(-1).mean() * cfg.anchor_weight
-            surface, phi = surface_distances(kin, sdf, tips, samples, o_pos[seg], o_rot[seg])
+            surface, phi = surface_distances(kin, sdf, tips, samples, o_pos[seg], o_rot[seg], near_i)
             stick = (act_i * (phi + cfg.pad_squeeze) ** 2).sum(-1).mean() * cfg.surface_weight * 100
             smooth = (cfg.smooth_q * 10 * ((q[1:] - q[:-1]) ** 2).sum(-1).mean()
                       + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean())
@@ -253,10 +298,11 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     prm = _Params(kin, _t(out.wrist_pos), _t(G.to_matrix(out.wrist_quat)), _t(out.q))
     q_ref = _t(out.q)
     act_all = _t(active).float()
+    near = _NearSet(kin, act_all) if kin.pad_index is not None else None
 
     def pen_loss():
         _, tips, samples = prm.points()
-        phi_s, phi_t = surface_distances(kin, sdf, tips, samples, o_pos, o_rot)
+        phi_s, phi_t = surface_distances(kin, sdf, tips, samples, o_pos, o_rot, near)
         pen = penetration(kin, phi_s, phi_t, cfg.pad_squeeze).mean()
         keep = ((prm.q() - q_ref) ** 2).sum(-1).mean() * 1e-3 + (prm.dp ** 2).sum(-1).mean() * 10.0
         stick = (act_all * (phi_t + cfg.pad_squeeze) ** 2).sum(-1).mean()
