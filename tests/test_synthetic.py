@@ -138,3 +138,29 @@ def test_a_killed_generation_resumes_without_redoing_finished_sequences(tmp_path
     for name, st in done.items():
         assert (root / "sequences" / name).stat().st_mtime_ns == st
     assert TactiDexDataset(root).validate() == 4
+
+
+def test_forked_workers_run_after_the_parent_ran_parallel_torch(tmp_path, synth_root):
+    """A process that has run a parallel torch operation, then generates with two forked workers (a
+    fresh cache, so the workers run CoACD's OpenMP decomposition): this hung forever while the
+    workers inherited the parent's OpenMP thread count; they must finish with the same bytes."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys, torch\n"
+            "torch.set_num_threads(2)\n"
+            "assert float(torch.randn(4_000_000).exp().sum()) > 0\n"
+            "from tactiskill.data.synthetic.generate import generate_synthetic\n"
+            "print(generate_synthetic(sys.argv[1], 2, seed=3, workers=2, quiet=True)['accepted'])\n")
+    root = tmp_path / "forked"
+    env = {**os.environ, "TACTISKILL_CACHE": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, "-c", code, str(root)], env=env, timeout=240, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-1] == "2"
+    ref = {e["id"]: e["file"] for e in json.loads((synth_root / "manifest.json").read_text())["sequences"]}
+    made = json.loads((root / "manifest.json").read_text())["sequences"]
+    assert any(e["id"] in ref for e in made)
+    for e in made:
+        if e["id"] in ref:
+            assert (root / e["file"]).read_bytes() == (synth_root / ref[e["id"]]).read_bytes()

@@ -12,10 +12,9 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from .. import geometry as G
 from ..data.dataset import TactiDexDataset
 from ..data.format import Sequence
 from ..data.io import atomic_path
+from ..workers import process_pool
 from ..envs.objects import cache_dir
 from .geometry import bps_code, object_sdf
 from .kinematics import TIP_KEYPOINTS, hand_kinematics
@@ -237,8 +237,7 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
 
 
 def _process_worker(root: str, seq_id: str, cfg: dict) -> tuple[str, float]:
-    """One sequence in a worker process (its own single torch thread); the result lands in the cache."""
-    torch.set_num_threads(1)
+    """One sequence in a worker process (see :mod:`tactiskill.workers`); the result lands in the cache."""
     t = time.perf_counter()
     load_or_process(TactiDexDataset(root), seq_id, RetargetConfig(**cfg))
     return seq_id, time.perf_counter() - t
@@ -279,9 +278,7 @@ def process_missing(ds: TactiDexDataset, ids, cfg: RetargetConfig, workers: int 
             load_or_process(ds, sid, cfg)
             report(sid, time.perf_counter() - t)
         return done
-    # fork, as the synthetic generator: spawn would re-run a user's unguarded script in every worker;
-    # each worker runs one torch thread
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+    with process_pool(workers) as pool:
         futs = {pool.submit(_process_worker, str(ds.root), sid, cfg.to_dict()): sid for sid in todo}
         for fut in as_completed(futs):
             try:

@@ -14,13 +14,14 @@ import json
 import logging
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ... import geometry as G
+from ...workers import process_pool
 from .. import layout as L
 from ..calibration import CalibrationRecords
 from ..format import (
@@ -215,7 +216,7 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
                                                   "outcomes": {str(k): v for k, v in outcomes.items()}}))
 
     next_index = 0
-    pool = ProcessPoolExecutor(workers) if workers > 1 else None
+    pool = process_pool(workers) if workers > 1 else None
     try:
         while len(accepted()) < num_sequences and next_index < max_attempts:
             need = num_sequences - len(accepted())

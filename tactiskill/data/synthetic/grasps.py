@@ -189,11 +189,11 @@ def _packaged_table() -> dict:
 
 def build_table(scales, workers: int = 2) -> dict:
     """Search every (object, side, scale) and return the disk-cache entries as one table."""
-    from concurrent.futures import ProcessPoolExecutor
+    from ...workers import process_pool
 
     jobs = [(n, s, float(sc)) for n, o in CATALOG.items() if o.grasp != "bimanual"
             for s in ("right", "left") for sc in scales]
-    with ProcessPoolExecutor(workers) as pool:
+    with process_pool(workers) as pool:
         list(pool.map(_search, jobs))
     table = {}
     for p in (cache_dir() / "grasps").glob(f"*_v{GRASP_CACHE_VERSION}_*.json"):
