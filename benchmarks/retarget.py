@@ -1,4 +1,6 @@
-"""Frames/s of the retargeting stages on a synthetic sequence (stage 1 alone, and with refinement).
+"""Frames/s of the retargeting stages on synthetic sequences: stage 1 alone, with the refinement, and
+with the refinement looking up every surface sample in the SDF on every iteration (no culling; the
+same solution to the last bit, see ``retarget._NearSet``), with the culling speed-up.
 
     python benchmarks/retarget.py [--root <dataset>] [--sequences N]
 """
@@ -12,8 +14,15 @@ import torch
 
 from tactiskill.data.dataset import TactiDexDataset
 from tactiskill.data.default import ensure_default_dataset
+from tactiskill.retarget import retarget as R
 from tactiskill.retarget.process import process_sequence
-from tactiskill.retarget.retarget import RetargetConfig
+
+
+def run(ds, ids, cfg) -> tuple[int, float]:
+    frames, t = 0, time.perf_counter()
+    for sid in ids:
+        frames += process_sequence(ds, sid, cfg).num_frames
+    return frames, time.perf_counter() - t
 
 
 def main() -> None:
@@ -24,14 +33,18 @@ def main() -> None:
     torch.set_num_threads(1)
     ds = TactiDexDataset(args.root or ensure_default_dataset())
     ids = [e["id"] for e in ds.entries if e["side"] in ("RH", "LH")][: args.sequences]
-    for refine in (False, True):
-        frames, t = 0, time.perf_counter()
-        for sid in ids:
-            demo = process_sequence(ds, sid, RetargetConfig(refine=refine))
-            frames += demo.num_frames
-        dt = time.perf_counter() - t
-        print(f"{'stage 1 + refinement' if refine else 'stage 1 only':<22} {frames} frames in {dt:.1f} s: "
-              f"{frames / dt:.0f} frames/s ({len(ids)} single-hand sequences)")
+    cull = R._NearSet.__call__
+    rows = {}
+    for name, cfg, call in (("stage 1 only", R.RetargetConfig(refine=False), cull),
+                            ("stage 1 + refinement", R.RetargetConfig(), cull),
+                            ("  no sample culling", R.RetargetConfig(), lambda self, sdf, local: sdf(local))):
+        R._NearSet.__call__ = call
+        frames, dt = run(ds, ids, cfg)
+        rows[name] = dt
+        print(f"{name:<22} {frames} frames in {dt:.1f} s: {frames / dt:.0f} frames/s ({len(ids)} single-hand sequences)",
+              flush=True)
+    R._NearSet.__call__ = cull
+    print(f"culling speed-up of the refined run: {rows['  no sample culling'] / rows['stage 1 + refinement']:.2f}x")
 
 
 if __name__ == "__main__":
