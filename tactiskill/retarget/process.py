@@ -27,8 +27,8 @@ from .. import geometry as G
 from ..data.dataset import TactiDexDataset
 from ..data.format import Sequence
 from ..data.io import atomic_path
-from ..workers import process_pool
 from ..envs.objects import cache_dir
+from ..workers import process_pool
 from .geometry import bps_code, object_sdf
 from .kinematics import TIP_KEYPOINTS, hand_kinematics
 from .retarget import (
