@@ -17,7 +17,8 @@ it with per-finger weights: active fingers' pads are pulled onto the surface (ph
 inactive fingers are down-weighted and pushed off it; (b) express the refined fingertips in the object
 frame, carry them along the interval with the object, and solve a warm-started temporal IK; frames
 outside intervals keep stage 1. (c) Finally every frame is nudged out of residual penetration of the
-object's signed distance field.
+object's signed distance field. Steps (b) and (c) look up only the surface samples that can matter
+(:class:`_NearSet`; the same solution as looking up all of them).
 """
 
 from __future__ import annotations
