@@ -33,17 +33,16 @@ def main() -> None:
     torch.set_num_threads(1)
     ds = TactiDexDataset(args.root or ensure_default_dataset())
     ids = [e["id"] for e in ds.entries if e["side"] in ("RH", "LH")][: args.sequences]
-    cull = R._NearSet.__call__
     rows = {}
-    for name, cfg, call in (("stage 1 only", R.RetargetConfig(refine=False), cull),
-                            ("stage 1 + refinement", R.RetargetConfig(), cull),
-                            ("  no sample culling", R.RetargetConfig(), lambda self, sdf, local: sdf(local))):
-        R._NearSet.__call__ = call
+    for name, cfg, cull in (("stage 1 only", R.RetargetConfig(refine=False), True),
+                            ("stage 1 + refinement", R.RetargetConfig(), True),
+                            ("  no sample culling", R.RetargetConfig(), False)):
+        R.CULL = cull
         frames, dt = run(ds, ids, cfg)
         rows[name] = dt
         print(f"{name:<22} {frames} frames in {dt:.1f} s: {frames / dt:.0f} frames/s ({len(ids)} single-hand sequences)",
               flush=True)
-    R._NearSet.__call__ = cull
+    R.CULL = True
     print(f"culling speed-up of the refined run: {rows['  no sample culling'] / rows['stage 1 + refinement']:.2f}x")
 
 

@@ -255,7 +255,7 @@ def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypa
 
     monkeypatch.setattr(R._NearSet, "__call__", counting)
     culled = process_sequence(ds, sid, cfg)
-    monkeypatch.setattr(R._NearSet, "__call__", lambda self, sdf, local: sdf(local))
+    monkeypatch.setattr(R, "CULL", False)
     every = process_sequence(ds, sid, cfg)
     share = sum(looked_up) / sum(total)
     print(f"looked up {100 * share:.1f} % of {sum(total)} sample evaluations")

@@ -47,7 +47,7 @@ class RetargetConfig:
     rot_prior: float = 1e-3
     # a pressing finger is placed on the surface if the human fingertip is this close (m): the glove's finger
     # force includes the middle and proximal phalanges, so a pressing fingertip is often 1-4 cm off (at 0.015
-    # middle/ring pads stayed 4-6 mm and slide thumbs 13 mm off the object; README: retargeting)
+    # middle/ring pads stayed 4-6 mm and slide thumbs 13 mm off the object; README, Training)
     contact_distance: float = 0.04
     force_threshold: float = 0.3
     refine: bool = True
@@ -174,6 +174,7 @@ CULL_MARGIN = 0.005  # m: a sample is looked up if it may be this close to the o
 CULL_EVERY = 10  # calls between full looks at every sample
 LIPSCHITZ = 3.0  # bound on |grad phi| of the interpolated grid: sqrt(3) inside it, + 1 for the fallback
 FAR = 1.0  # m: the distance given to a sample that is not looked up
+CULL = True  # False: look up every sample on every call (the reference the culling must match)
 
 
 class _NearSet:
@@ -207,6 +208,11 @@ class _NearSet:
             mask[:, self.pads] |= nearest
         self.calls += 1
         return local.new_full(local.shape[:-1], FAR).index_put((mask,), sdf(local[mask]))
+
+
+def _near_set(kin: HandKinematics, keep: torch.Tensor) -> _NearSet | None:
+    """The culling for a full-model optimisation (None: the sparse model, or :data:`CULL` off)."""
+    return _NearSet(kin, keep) if CULL and kin.pad_index is not None else None
 
 
 def penetration(kin: HandKinematics, surface: torch.Tensor, pads: torch.Tensor, squeeze: float) -> torch.Tensor:
@@ -273,7 +279,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
         prm_i = _Params(kin, p1[seg], r1[seg], q1[seg])
         goal = o_pos[seg][:, None] + torch.einsum("tij,nj->tni", o_rot[seg], anchor)
         act_i = act.float()
-        near_i = _NearSet(kin, act) if kin.pad_index is not None else None
+        near_i = _near_set(kin, act)
 
         def prop_loss():
             kp, tips, samples = prm_i.points()
@@ -299,7 +305,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     prm = _Params(kin, _t(out.wrist_pos), _t(G.to_matrix(out.wrist_quat)), _t(out.q))
     q_ref = _t(out.q)
     act_all = _t(active).float()
-    near = _NearSet(kin, act_all) if kin.pad_index is not None else None
+    near = _near_set(kin, act_all)
 
     def pen_loss():
         _, tips, samples = prm.points()
