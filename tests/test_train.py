@@ -466,3 +466,43 @@ def test_correlated_noise_keeps_the_marginal_and_correlates_consecutive_draws(sy
         assert torch.equal(rebuilt(out.clone())[K.RESIDUAL], out["loc"])
     with pytest.raises(ValueError, match="noise_rho"):
         build_policy(compose_config([f"dataset.root={synth_root}", "algo.residual.noise_rho=1.5", *CHEAP]), env)
+
+
+@pytest.mark.parametrize("extra", [[], ["algo.residual.gate=contact", "algo.residual.noise_rho=0.9",
+                                        "algo.residual.grip_scale=0.15"]])
+def test_minibatches_carry_every_key_the_loss_and_penalties_read(synth_root, extra):
+    """The update minibatches only ``minibatch_keys`` of the batch; the loss, the KL and both penalties
+    computed on that selection equal those on the full batch (a missing key would raise, a wrong one
+    change the numbers)."""
+
+    from tactiskill.envs.factory import make_env
+    from tactiskill.objectives.ppo import gaussian_kl, minibatch_keys
+    from tactiskill.train import _collector, build_policy, make_learner
+
+    torch.manual_seed(0)
+    cfg = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "env.num_envs=4",
+                          "algo.frames_per_batch=64", *extra, *CHEAP])
+    env = make_env(cfg=cfg, seed=0)
+    policy, actor, compose = build_policy(cfg, env)
+    learner = make_learner(cfg, env, actor, compose)
+    col = _collector(cfg, env, policy, 64)
+    batch = next(iter(col)).clone()
+    col.shutdown()
+    with torch.no_grad():
+        learner.gae(batch)
+    keys = minibatch_keys(learner.loss, batch)
+    assert len(keys) < len(list(batch.keys(True, True))) and ("next", K.OBSERVATION) not in keys
+    if extra:
+        assert K.RESIDUAL_GATE in keys
+    full, part = batch.reshape(-1)[:32], batch.select(*keys).reshape(-1)[:32]
+    outs = []
+    for td in (full, part):
+        out = learner.loss(td)
+        mu = learner.loss.last_dist.mean
+        outs.append([out["loss_objective"], out["loss_critic"], out["kl_approx"],
+                     gaussian_kl(learner.loss.last_dist, td["loc"], td["scale"]),
+                     learner.bounds(td[K.BASE_ACTION], mu, td.get(K.RESIDUAL_GATE, None), td.get(K.TACTILE_TARGET, None))[0],
+                     learner.prior(td, mu)])
+    for a, b in zip(*outs):
+        assert torch.equal(a, b)
+    env.close()

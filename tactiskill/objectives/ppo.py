@@ -71,9 +71,11 @@ def make_optimizer(loss: ClipPPOLoss, algo) -> torch.optim.Adam:
     actor = list(loss.actor_network_params.flatten_keys().values(True, True))
     critic = list(loss.critic_network_params.flatten_keys().values(True, True))
     critic_lr = algo.get("critic_lr")
+    # foreach: one multi-tensor kernel per Adam op instead of one per parameter (bit-identical to the
+    # per-tensor loop over the quickstart's updates on CPU; fused=True is not)
     return torch.optim.Adam([{"params": actor, "lr": float(algo.lr), "scheduled": True},
                              {"params": critic, "lr": float(algo.lr if critic_lr is None else critic_lr),
-                              "scheduled": critic_lr is None}])
+                              "scheduled": critic_lr is None}], foreach=True)
 
 
 class LRSchedule:
@@ -110,6 +112,20 @@ class LRSchedule:
             g["lr"] = self.lr
 
 
+def minibatch_keys(loss: ClipPPOLoss, batch: TensorDictBase) -> list:
+    """The batch entries one minibatch step reads: the loss's inputs at time t (the advantage is
+    precomputed, so none of ``next``), the actor's (gate, noise), the advantage, value target and old
+    value, the collecting policy's ``loc``/``scale`` (for the KL) and the penalties' ``base_action`` and
+    ``tactile_target``. Indexing only these makes each minibatch gather ~8 tensors instead of ~90."""
+    tk = loss.tensor_keys
+    want = [k for k in loss.in_keys if not (isinstance(k, tuple) and k[0] == "next")]
+    want += list(loss.actor_network.in_keys) + [tk.advantage, tk.value_target, tk.value, tk.action,
+                                                tk.sample_log_prob, "loc", "scale", K.BASE_ACTION,
+                                                K.TACTILE_TARGET, K.RESIDUAL_GATE]
+    present = set(batch.keys(True, True))
+    return list(dict.fromkeys(k for k in want if k in present))
+
+
 def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
            generator: torch.Generator, critic=None, bounds=None, prior=None) -> dict[str, float]:
     """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches.
@@ -128,7 +144,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
         critic.update_value_stats(batch.get("value_target"))
         if algo.clip_value:
             loss.clip_value.fill_(float(algo.clip_epsilon) * float(critic.value_std))
-    flat = batch.reshape(-1)
+    flat = batch.select(*minibatch_keys(loss, batch)).reshape(-1)
     n, mb = flat.shape[0], int(algo.minibatch)
     if mb > n:
         raise ValueError(f"algo.minibatch={mb} is larger than the batch of {n} frames (algo.frames_per_batch)")
@@ -154,8 +170,8 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
                 total = total + prior.coef * out["loss_residual_l2"]
             optim.zero_grad(set_to_none=True)
             total.backward()
-            gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm))
-            gn_c = torch.nn.utils.clip_grad_norm_(critic_params, float(algo.max_grad_norm))
+            gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm), foreach=True)
+            gn_c = torch.nn.utils.clip_grad_norm_(critic_params, float(algo.max_grad_norm), foreach=True)
             optim.step()
             vals = {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
                     "kl_approx": out.get("kl_approx", torch.tensor(float("nan"))),
