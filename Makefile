@@ -8,6 +8,10 @@ TORCH_INDEX ?=
 ARGS ?=
 PYTEST_ARGS ?=
 export MUJOCO_GL ?= egl
+# pip installs without compiling bytecode (it would compile all ~15k files of the dependencies, about a
+# minute on one core) and Python writes it on first import instead, for the ~3.6k modules the project
+# loads (about 20 s once); so the make targets let Python write bytecode even where the shell says not to
+unexport PYTHONDONTWRITEBYTECODE
 
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.tactiskill-installed
@@ -19,9 +23,9 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found (set PYTHON=...)"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q "$(TORCH_SPEC)" $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX),)
-	$(BIN)/python -m pip install -q -e ".[dev]"
+	$(BIN)/python -m pip install -q --no-compile --upgrade pip
+	$(BIN)/python -m pip install -q --no-compile "$(TORCH_SPEC)" $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX),)
+	$(BIN)/python -m pip install -q --no-compile -e ".[dev]"
 	@touch $@
 
 run: install
