@@ -474,7 +474,6 @@ def test_minibatches_carry_every_key_the_loss_and_penalties_read(synth_root, ext
     """The update minibatches only ``minibatch_keys`` of the batch; the loss, the KL and both penalties
     computed on that selection equal those on the full batch (a missing key would raise, a wrong one
     change the numbers)."""
-
     from tactiskill.envs.factory import make_env
     from tactiskill.objectives.ppo import gaussian_kl, minibatch_keys
     from tactiskill.train import _collector, build_policy, make_learner
