@@ -475,7 +475,7 @@ def test_minibatches_carry_every_key_the_loss_and_penalties_read(synth_root, ext
     computed on that selection equal those on the full batch (a missing key would raise, a wrong one
     change the numbers)."""
     from tactiskill.envs.factory import make_env
-    from tactiskill.objectives.ppo import gaussian_kl, minibatch_keys
+    from tactiskill.objectives.ppo import minibatch_keys, minibatch_loss
     from tactiskill.train import _collector, build_policy, make_learner
 
     torch.manual_seed(0)
@@ -493,15 +493,8 @@ def test_minibatches_carry_every_key_the_loss_and_penalties_read(synth_root, ext
     assert len(keys) < len(list(batch.keys(True, True))) and ("next", K.OBSERVATION) not in keys
     if extra:
         assert K.RESIDUAL_GATE in keys
-    full, part = batch.reshape(-1)[:32], batch.select(*keys).reshape(-1)[:32]
-    outs = []
-    for td in (full, part):
-        out = learner.loss(td)
-        mu = learner.loss.last_dist.mean
-        outs.append([out["loss_objective"], out["loss_critic"], out["kl_approx"],
-                     gaussian_kl(learner.loss.last_dist, td["loc"], td["scale"]),
-                     learner.bounds(td[K.BASE_ACTION], mu, td.get(K.RESIDUAL_GATE, None), td.get(K.TACTILE_TARGET, None))[0],
-                     learner.prior(td, mu)])
-    for a, b in zip(*outs):
-        assert torch.equal(a, b)
+    outs = [minibatch_loss(td.reshape(-1)[:32], learner.loss, learner.bounds, learner.prior)[1]
+            for td in (batch, batch.select(*keys))]
+    for k in ("loss_objective", "loss_critic", "kl_approx", "kl", "loss_bounds", "loss_residual_l2"):
+        assert torch.equal(outs[0][k], outs[1][k]), k
     env.close()

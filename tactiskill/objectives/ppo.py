@@ -113,17 +113,34 @@ class LRSchedule:
 
 
 def minibatch_keys(loss: ClipPPOLoss, batch: TensorDictBase) -> list:
-    """The batch entries one minibatch step reads: the loss's inputs at time t (the advantage is
-    precomputed, so none of ``next``), the actor's (gate, noise), the advantage, value target and old
-    value, the collecting policy's ``loc``/``scale`` (for the KL) and the penalties' ``base_action`` and
+    """The batch entries one :func:`minibatch_loss` reads: the loss's inputs at time t (the actor's,
+    gate and noise included; with the advantage precomputed none of ``next``), the advantage, value
+    target and old value, the collecting policy's ``loc``/``scale`` (for the KL) and the prior's
     ``tactile_target``. Indexing only these makes each minibatch gather ~8 tensors instead of ~90."""
     tk = loss.tensor_keys
     want = [k for k in loss.in_keys if not (isinstance(k, tuple) and k[0] == "next")]
-    want += list(loss.actor_network.in_keys) + [tk.advantage, tk.value_target, tk.value, tk.action,
-                                                tk.sample_log_prob, "loc", "scale", K.BASE_ACTION,
-                                                K.TACTILE_TARGET, K.RESIDUAL_GATE]
+    want += [tk.advantage, tk.value_target, tk.value, "loc", "scale", K.TACTILE_TARGET]
     present = set(batch.keys(True, True))
     return list(dict.fromkeys(k for k in want if k in present))
+
+
+def minibatch_loss(td: TensorDictBase, loss: ClipPPOLoss, bounds=None, prior=None) -> tuple[torch.Tensor, dict]:
+    """The total loss of one minibatch and its parts: the clipped objective, the critic's loss, coef x
+    each penalty on the policy mean (taken from the loss's own forward pass), and the exact KL to the
+    collecting policy (``kl``, detached)."""
+    old_loc, old_scale = td.get("loc"), td.get("scale")  # the collecting policy's, read before the loss runs
+    out = loss(td)
+    total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
+    mu = loss.last_dist.mean
+    if bounds is not None:
+        out["loss_bounds"], out["mean_out_of_box"] = bounds(td.get(K.BASE_ACTION), mu, td.get(K.RESIDUAL_GATE, None),
+                                                            td.get(K.TACTILE_TARGET, None))
+        total = total + bounds.coef * out["loss_bounds"]
+    if prior is not None:
+        out["loss_residual_l2"] = prior(td, mu)
+        total = total + prior.coef * out["loss_residual_l2"]
+    out["kl"] = gaussian_kl(loss.last_dist, old_loc, old_scale).detach()
+    return total, out
 
 
 def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.optim.Optimizer, algo,
@@ -156,18 +173,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
     for _ in range(int(algo.epochs)):
         perm = torch.randperm(n, generator=generator)
         for i in range(0, n - mb + 1, mb):
-            td = flat[perm[i: i + mb]]
-            old_loc, old_scale = td.get("loc"), td.get("scale")  # the collecting policy's, before the loss runs
-            out = loss(td)
-            total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
-            mu = loss.last_dist.mean  # the policy mean of this minibatch, from the loss's forward pass
-            if bounds is not None:
-                out["loss_bounds"], out["mean_out_of_box"] = bounds(td.get(K.BASE_ACTION), mu, td.get(K.RESIDUAL_GATE, None),
-                                                                    td.get(K.TACTILE_TARGET, None))
-                total = total + bounds.coef * out["loss_bounds"]
-            if prior is not None:
-                out["loss_residual_l2"] = prior(td, mu)
-                total = total + prior.coef * out["loss_residual_l2"]
+            total, out = minibatch_loss(flat[perm[i: i + mb]], loss, bounds, prior)
             optim.zero_grad(set_to_none=True)
             total.backward()
             gn_a = torch.nn.utils.clip_grad_norm_(actor_params, float(algo.max_grad_norm), foreach=True)
@@ -176,8 +182,7 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
             vals = {"loss_objective": out["loss_objective"], "loss_critic": out["loss_critic"],
                     "kl_approx": out.get("kl_approx", torch.tensor(float("nan"))),
                     "clip_fraction": out.get("clip_fraction", torch.tensor(float("nan"))),
-                    "kl": gaussian_kl(loss.last_dist, old_loc, old_scale).detach(),
-                    "grad_norm_actor": gn_a, "grad_norm_critic": gn_c}
+                    "kl": out["kl"], "grad_norm_actor": gn_a, "grad_norm_critic": gn_c}
             vals.update({k: out[k] for k in ("loss_bounds", "mean_out_of_box", "loss_residual_l2") if k in out.keys()})
             for k, v in vals.items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
