@@ -28,8 +28,10 @@ residual:
   finger_scale: 0.25       # action units (joint range / 2) per residual unit (the baseline uses 2 over a
                            # learned imitator; over PD replay the useful corrections are ~0.05 units:
                            # pressing 2 N needs ~0.01 rad at kp 10, a 1.5 mm pad gap ~0.03 rad)
-  gate: none               # none | contact: a finger's residual acts only while the human presses with it
-                           # (F_human > reward.tau) or its fingertip is within gate_distance of the object
+  gate: contact            # contact: a finger's residual acts only while the human presses with it
+                           # (F_human > reward.tau) or its fingertip is within gate_distance of the object,
+                           # the other fingers follow the base exactly | none: every finger, always
+                           # (README, "Training": contact beats the base on more metrics over 5 seeds)
   gate_floor: 0.0          # residual weight of the other fingers (0: they follow the base exactly)
   gate_distance: 0.01      # m, human fingertip-object distance that opens the gate
   wrist: false             # also learn a wrist residual (6 per hand)
