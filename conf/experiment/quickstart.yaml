@@ -5,9 +5,8 @@
 # 1.1, 4.0, 9.2 at 1450 frames/s, 0.8) before the retargeting's sample culling; with it, on a slow hour
 # of the host, 17 min 44 s (1.9, 1.4, 2.7, 10.8 at 1260 frames/s, 0.8), the same closing metrics. With
 # the leaner PPO update and the uncompiled install: 13 min 45 s (0.7, 1.3 with the first imports, 2.3,
-# 8.5 at 1570 frames/s, 0.6), the same closing metrics again. On an AMD EPYC host (2026-12-16), from an
-# empty data cache (venv installed, no video): 5.6 min (data 0.4, retargeting 0.9, training 3.8 at 3520
-# frames/s, evaluation 0.1).
+# 8.5 at 1570 frames/s, 0.6), the same closing metrics again. On an AMD EPYC host (2026-12-16), fresh
+# clone with the contact-gated residual: 5 min 56 s (0.5, 0.5, 0.9, 3.8 at 3490 frames/s, 0.3).
 name: quickstart
 total_frames: 800_000
 checkpoint_every: 10       # iterations
