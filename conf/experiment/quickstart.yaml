@@ -1,5 +1,5 @@
 # The default run: residual over PD replay on the embedded synthetic data, single right hand, about
-# 14 minutes on 2 CPU cores (13-18 measured, depending on the host's speed at the time; fresh clone,
+# 6-18 minutes on 2 CPU cores (depending on the host and its speed at the time; fresh clone,
 # install and data preparation included). Measured: 13 min 24 s (install 1.4 min, data 0.9, retargeting
 # in 2 processes 2.7, training 7.5 at 1800 frames/s, evaluation and video 0.7) and 16 min 57 s (1.6,
 # 1.1, 4.0, 9.2 at 1450 frames/s, 0.8) before the retargeting's sample culling; with it, on a slow hour
