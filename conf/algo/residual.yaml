@@ -33,7 +33,7 @@ residual:
                            # the other fingers follow the base exactly | none: every finger, always
                            # (README, "Training": contact beats the base on more metrics over 5 seeds)
   gate_floor: 0.0          # residual weight of the other fingers (0: they follow the base exactly)
-  gate_distance: 0.01      # m, human fingertip-object distance that opens the gate
+  gate_distance: 0.005     # m, human fingertip-object distance that opens the gate (0.01 and 0: README)
   wrist: false             # also learn a wrist residual (6 per hand)
   grip_scale: 0.0          # rad/N per unit: > 0 adds one grip unit per hand that flexes each finger by
                            # grip_scale * unit * F_human of that finger (a coordinated squeeze; 0: off)
