@@ -84,9 +84,10 @@ def contact_gate(cfg: DictConfig, env, grip: bool = False) -> ContactGate | None
     if kind not in GATES:
         raise KeyError(f"algo.residual.gate: unknown {kind!r}; choose one of {GATES}")
     if not is_gated(r, str(cfg.algo.stage)):
-        return None
+        return None  # configs from before the gate existed have no gate key and end here
+    # every config with gate=contact has gate_distance and gate_floor (conf/algo/residual.yaml): no second default
     return ContactGate(be.joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
-                       float(r.get("gate_distance", 0.01)), float(r.get("gate_floor", 0.0)), grip=grip)
+                       float(r.gate_distance), float(r.gate_floor), grip=grip)
 
 
 def export_dict(cfg: DictConfig, env, actor) -> dict:
