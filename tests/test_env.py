@@ -168,3 +168,38 @@ def test_evaluation_rollout_records_each_reward_term(synth_root):
         # the weighted terms are the env reward: their per-step means times the steps give the summed return
         assert sum(ep.terms.values()) * ep.steps == pytest.approx(ep.reward, rel=1e-4, abs=1e-4)
         assert ep.terms["object_pos"] > 0.0
+
+
+def test_residual_smoothing_low_passes_only_the_residual(synth_root):
+    """env.residual_smoothing = a: the command is base + r_t with r_t = a r_{t-1} + (1 - a)(action - base),
+    restarting at reset; a step without the policy's base_action is applied as given."""
+    e = make_env(cfg=_cfg(synth_root, "inspire", "env.residual_smoothing=0.5", "env.terminate_on_object=false",
+                          "env.missed_contact=false"), num_envs=2, eval_mode=True)
+    be = e.base_env
+    lo, hi = be.q_lower.numpy(), be.q_upper.numpy()
+
+    def applied(td, residual):
+        base = be.base_action()
+        td[K.BASE_ACTION] = base
+        td[K.ACTION] = base + residual
+        td = e.step_mdp(e.step(td))
+        cmd = (be.backend.ctrl[:, be._finger_act[0]] - lo) / (0.5 * (hi - lo)) - 1.0  # back to action units
+        return td, cmd - base[:, :12].numpy()
+
+    r = torch.zeros(2, 18)
+    r[:, :12] = 0.2
+    td = e.reset()
+    for want in (0.1, 0.15, 0.175):  # the step response of the filter
+        td, got = applied(td, r)
+        np.testing.assert_allclose(got, want, atol=1e-5)
+    td = e.reset()
+    td, got = applied(td, r)
+    np.testing.assert_allclose(got, 0.1, atol=1e-5)  # restarted
+    del td[K.BASE_ACTION]
+    base = be.base_action()
+    td[K.ACTION] = base + r
+    e.step(td)
+    cmd = (be.backend.ctrl[:, be._finger_act[0]] - lo) / (0.5 * (hi - lo)) - 1.0
+    np.testing.assert_allclose(cmd - base[:, :12].numpy(), 0.2, atol=1e-5)
+    with pytest.raises(ValueError, match="env.residual_smoothing"):
+        make_env(cfg=_cfg(synth_root, "inspire", "env.residual_smoothing=1.0"), num_envs=2)

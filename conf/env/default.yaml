@@ -20,6 +20,8 @@ curriculum_steps: 3200.0
 wrist_pos_range: 0.04
 wrist_rot_range: 0.3
 wrist_lead: true
+residual_smoothing: 0.3     # a: r_t = a r_{t-1} + (1 - a)(action - base_action), the residual low-passed
+                            # (0: off, as configs from before it; README, "Training")
 replay_grip: 0.0            # rad/N extra flexion of the PD-replay base command (0: pure kinematic replay)
 contact_threshold: 0.3
 finger_segments: [tip, middle, proximal]

@@ -61,6 +61,11 @@ class EnvConfig:
     wrist_pos_range: float = 0.04
     wrist_rot_range: float = 0.3
     wrist_lead: bool = True  # feed the reference velocity forward through the servo lag
+    # low-pass on the residual part of the command, r_t = a * r_{t-1} + (1 - a) * (action - base_action)
+    # (a in [0, 1); 0: off). Needs the policy's ``base_action`` in the step's input (a step without it
+    # is not smoothed); the filter restarts at each world's reset. 0 here is what configs from before the
+    # option get; conf/env/default.yaml sets 0.3
+    residual_smoothing: float = 0.0
     replay_grip: float = 0.0  # rad/N of extra flexion in the replay base command (see base_action)
     contact_threshold: float = 0.3
     finger_segments: tuple = ("tip", "middle", "proximal")
@@ -125,6 +130,9 @@ class HandObjectTrackingEnv(EnvBase):
         self._ref_rows = {}  # offset -> packed reference rows of every world (cleared when frames change)
         self.steps = torch.zeros(num_envs, dtype=torch.long)
         self.missed = torch.zeros(num_envs, h, 5, dtype=torch.long)
+        if not 0.0 <= self.cfg.residual_smoothing < 1.0:
+            raise ValueError(f"env.residual_smoothing must be in [0, 1) (0: off), got {self.cfg.residual_smoothing}")
+        self._residual = torch.zeros(num_envs, 18 * h)  # the smoothed residual last applied
         self._prev_body = None
         self.env_steps = 0
         self.eval_mode = not self.cfg.rsi
@@ -291,6 +299,7 @@ class HandObjectTrackingEnv(EnvBase):
         self._ref_rows.clear()
         self.steps[idx] = 0
         self.missed[idx] = 0
+        self._residual[idx] = 0.0
         qpos = self.reference_qpos(idx)
         qvel = np.zeros((len(idx), m.nv))
         ctrl = np.zeros((len(idx), m.nu))
@@ -326,7 +335,13 @@ class HandObjectTrackingEnv(EnvBase):
 
     def _step(self, tensordict):
         cfg, n, h = self.cfg, self.num_worlds, self.num_hands
-        a = tensordict.get(K.ACTION).reshape(n, h, 18).clamp(-1.0, 1.0)
+        a = tensordict.get(K.ACTION).clamp(-1.0, 1.0)
+        alpha = cfg.residual_smoothing
+        if alpha > 0 and K.BASE_ACTION in tensordict.keys():
+            base = tensordict.get(K.BASE_ACTION)
+            self._residual = alpha * self._residual + (1.0 - alpha) * (a - base)
+            a = (base + self._residual).clamp(-1.0, 1.0)
+        a = a.reshape(n, h, 18)
         q_target = self.q_lower + 0.5 * (a[..., :12] + 1.0) * (self.q_upper - self.q_lower)
         ref_p, ref_q = self.ref("wrist_pos", 1), self.ref("wrist_quat", 1)
         tgt_p = ref_p + cfg.wrist_pos_range * a[..., 12:15]
