@@ -109,13 +109,15 @@ def write_results(res: dict, out_dir: Path, cfg: DictConfig) -> None:
 
 
 def summary_table(res: dict) -> str:
+    """The closing tables (markdown). MPJPE and TipErr get three decimals: they are ~0.3 cm here, and
+    policy and base can differ by a tenth of a millimetre."""
     head = ["method", "split", "SR_kin", "SR_tac", "OTE-t cm", "OTE-r deg", "MPJPE cm", "TipErr cm", "MTFE N",
             "F1", "PeakSafe", "SafeTac", "completed"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for method in ("policy", "base"):
         for split, m in res[method].items():
             vals = [f"{100 * m['success_kin']:.1f}%", f"{100 * m['success_tac']:.1f}%", f"{m['ote_t']:.2f}",
-                    f"{m['ote_r']:.1f}", f"{m['mpjpe']:.2f}", f"{m['tip_err']:.2f}", f"{m['mtfe']:.2f}",
+                    f"{m['ote_r']:.1f}", f"{m['mpjpe']:.3f}", f"{m['tip_err']:.3f}", f"{m['mtfe']:.2f}",
                     f"{m['contact_f1']:.3f}", f"{100 * m['peak_safe']:.1f}%", f"{100 * m['safe_tac']:.1f}%",
                     f"{100 * m['completed']:.1f}%"]
             lines.append("| " + " | ".join([method, split, *vals]) + " |")
@@ -127,7 +129,7 @@ def summary_table(res: dict) -> str:
             for method in ("policy", "base"):
                 v = m[method]
                 lines.append(f"| {method} | {split} | {m['frames']:.0f} | {v['ote_t']:.2f} | {v['ote_r']:.1f} | "
-                             f"{v['mpjpe']:.2f} | {v['tip_err']:.2f} | {v['mtfe']:.2f} | {v['contact_f1']:.3f} |")
+                             f"{v['mpjpe']:.3f} | {v['tip_err']:.3f} | {v['mtfe']:.2f} | {v['contact_f1']:.3f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -7,7 +7,8 @@
 # closing metrics. With the leaner PPO update and the uncompiled install: 13 min 45 s (0.7, 1.3 with
 # the first imports, 2.3, 8.5 at 1570 frames/s, 0.6), the same closing metrics again. On an AMD EPYC
 # host (2026-12-16), fresh clone with the contact-gated residual: 5 min 45 s (0.3, 0.5, 0.9, 3.7 at
-# 3570 frames/s, 0.3).
+# 3570 frames/s, 0.3); with the residual low-passed (env.residual_smoothing 0.3): 5 min 54 s (0.3,
+# 0.5, 0.9, 3.8 at 3482 frames/s, 0.3).
 name: quickstart
 total_frames: 800_000
 checkpoint_every: 10       # iterations
