@@ -11,7 +11,8 @@ Action per hand: 12 finger joint targets in [-1, 1] (mapped linearly onto the jo
 (``wrist_rot_range`` rad) applied to the reference wrist pose of the next frame, so that a base policy
 (e.g. PD replay: fingers = reference, wrist = 0) and a residual add up at the policy level. When the
 step's input also carries the policy's ``base_action``, the residual (action - base_action) is low-passed
-first (``residual_smoothing``). The env emits raw leaves (see :mod:`tactiskill.keys`); observation features are built by transforms.
+first (``residual_smoothing``). The env emits raw leaves (see :mod:`tactiskill.keys`); observation
+features are built by transforms.
 """
 
 from __future__ import annotations
