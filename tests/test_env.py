@@ -178,13 +178,15 @@ def test_residual_smoothing_low_passes_only_the_residual(synth_root):
     be = e.base_env
     lo, hi = be.q_lower.numpy(), be.q_upper.numpy()
 
+    def finger_residual(base):  # the finger command the env sent, back in action units, minus the base
+        return (be.backend.ctrl[:, be._finger_act[0]] - lo) / (0.5 * (hi - lo)) - 1.0 - base[:, :12].numpy()
+
     def applied(td, residual):
         base = be.base_action()
         td[K.BASE_ACTION] = base
         td[K.ACTION] = base + residual
         td = e.step_mdp(e.step(td))
-        cmd = (be.backend.ctrl[:, be._finger_act[0]] - lo) / (0.5 * (hi - lo)) - 1.0  # back to action units
-        return td, cmd - base[:, :12].numpy()
+        return td, finger_residual(base)
 
     r = torch.zeros(2, 18)
     r[:, :12] = 0.2
@@ -199,7 +201,6 @@ def test_residual_smoothing_low_passes_only_the_residual(synth_root):
     base = be.base_action()
     td[K.ACTION] = base + r
     e.step(td)
-    cmd = (be.backend.ctrl[:, be._finger_act[0]] - lo) / (0.5 * (hi - lo)) - 1.0
-    np.testing.assert_allclose(cmd - base[:, :12].numpy(), 0.2, atol=1e-5)
+    np.testing.assert_allclose(finger_residual(base), 0.2, atol=1e-5)
     with pytest.raises(ValueError, match="env.residual_smoothing"):
         make_env(cfg=_cfg(synth_root, "inspire", "env.residual_smoothing=1.0"), num_envs=2)

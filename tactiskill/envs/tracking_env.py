@@ -121,6 +121,8 @@ class HandObjectTrackingEnv(EnvBase):
                  seed: int = 0, num_threads: int | None = None):
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         self.bank, self.cfg, self.reward = bank, cfg or EnvConfig(), reward
+        if not 0.0 <= self.cfg.residual_smoothing < 1.0:
+            raise ValueError(f"env.residual_smoothing must be in [0, 1) (0: off), got {self.cfg.residual_smoothing}")
         self._reward_keys = {t: K.reward_key(t) for t in reward.active_terms}
         self.sides = bank.sides
         self.num_hands = h = len(self.sides)
@@ -132,8 +134,6 @@ class HandObjectTrackingEnv(EnvBase):
         self._ref_rows = {}  # offset -> packed reference rows of every world (cleared when frames change)
         self.steps = torch.zeros(num_envs, dtype=torch.long)
         self.missed = torch.zeros(num_envs, h, 5, dtype=torch.long)
-        if not 0.0 <= self.cfg.residual_smoothing < 1.0:
-            raise ValueError(f"env.residual_smoothing must be in [0, 1) (0: off), got {self.cfg.residual_smoothing}")
         self._residual = torch.zeros(num_envs, 18 * h)  # the smoothed residual last applied
         self._prev_body = None
         self.env_steps = 0
