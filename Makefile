@@ -16,7 +16,7 @@ unexport PYTHONDONTWRITEBYTECODE
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.tactiskill-installed
 
-.PHONY: install run test bench clean-venv
+.PHONY: install run test test-fast bench clean-venv
 
 install: $(STAMP)
 
@@ -34,6 +34,10 @@ run: install
 # pytest exits 5 when it collects no test; that is not a failure of the suite's code.
 test: install
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+
+# the fast lane: everything but the subprocess trainings and sweeps (marked slow)
+test-fast: install
+	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 bench: install
 	$(BIN)/python benchmarks/physics.py

@@ -19,7 +19,8 @@ import time
 import mujoco
 import torch
 
-from tactiskill.envs.factory import compose_config, make_env
+from tactiskill.config import compose_config
+from tactiskill.envs.factory import make_env
 
 
 def raw_physics(model, states, controls, substeps: int) -> float:
@@ -49,7 +50,7 @@ def pipeline(env, steps: int):
         td["action"] = base.base_action()
         td = env.step_mdp(env.step(td))
     be = base.backend
-    states = [(be.state[i].copy(), be.xfrc[i].copy()) for i in range(base.num_worlds)]
+    states = [(be.state[i].copy(), be.xfrc[i].copy()) for i in range(base.num_envs)]
     controls = []
     t = time.perf_counter()
     for _ in range(steps):
@@ -57,7 +58,7 @@ def pipeline(env, steps: int):
         td = env.step(td)
         controls.append((be.ctrl.copy(), be.mocap_pos.copy(), be.mocap_quat.copy()))
         td = env.step_mdp(td)
-    rate = base.num_worlds * steps / (time.perf_counter() - t)
+    rate = base.num_envs * steps / (time.perf_counter() - t)
     return rate, states, controls
 
 

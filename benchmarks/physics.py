@@ -18,10 +18,10 @@ import mujoco
 import numpy as np
 import trimesh
 
-from tactiskill.envs.inspire import rpy_to_quat
-from tactiskill.envs.objects import ObjectSpec
-from tactiskill.envs.physics import MujocoBackend
-from tactiskill.envs.scene import SceneConfig, build_scene
+from tactiskill.sim.inspire import rpy_to_quat
+from tactiskill.sim.objects import ObjectSpec
+from tactiskill.sim.physics import MujocoBackend
+from tactiskill.sim.scene import SceneConfig, build_scene
 
 
 def make_model(bimanual: bool) -> mujoco.MjModel:
@@ -55,7 +55,7 @@ def time_batched(backend: MujocoBackend, ctrl: np.ndarray, steps: int) -> float:
     t = time.perf_counter()
     for _ in range(steps):
         backend.step(ctrl)
-    return backend.num_worlds * steps / (time.perf_counter() - t)
+    return backend.num_envs * steps / (time.perf_counter() - t)
 
 
 def time_loop(model: mujoco.MjModel, datas, ctrl: np.ndarray, steps: int, substeps: int) -> float:

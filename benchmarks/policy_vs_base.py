@@ -24,11 +24,11 @@ from omegaconf import OmegaConf
 
 from tactiskill import checkpoint as C
 from tactiskill.envs.factory import make_env
-from tactiskill.evaluate import _base_only
+from tactiskill.policies.factory import base_only
 from tactiskill.evaluation.rollout import rollout
-from tactiskill.metrics import mpjpe, tip_err
-from tactiskill.objectives.policy import actor_from_export
-from tactiskill.train import build_policy, load_imitator
+from tactiskill.evaluation.metrics import mpjpe, tip_err
+from tactiskill.policies.actor import actor_from_export
+from tactiskill.policies.factory import build_policy, load_imitator
 
 
 def main() -> None:
@@ -43,7 +43,7 @@ def main() -> None:
     env = make_env(cfg=cfg, split=args.split, eval_mode=True, per_demo=True, seed=int(cfg.seed))
     policy, _, _ = build_policy(cfg, env, load_imitator(cfg), actor=actor_from_export(export))
     terms = env.base_env.reward.active_terms
-    eps = {"policy": rollout(env, policy), "base": rollout(env, _base_only(policy))}
+    eps = {"policy": rollout(env, policy), "base": rollout(env, base_only(policy))}
     steps = {name: np.array([e.steps for e in ep], dtype=float) for name, ep in eps.items()}
     term_means = {name: {t: float(np.average([e.terms[t] for e in ep], weights=steps[name])) for t in terms}
                   for name, ep in eps.items()}

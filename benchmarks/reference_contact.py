@@ -19,9 +19,10 @@ import mujoco
 import numpy as np
 import torch
 
-from tactiskill.envs.factory import compose_config, make_env
-from tactiskill.envs.inspire import FINGERS
-from tactiskill.envs.scene import HAND_PREFIX
+from tactiskill.config import compose_config
+from tactiskill.envs.factory import make_env
+from tactiskill.sim.inspire import FINGERS
+from tactiskill.sim.scene import HAND_PREFIX
 from tactiskill.retarget.kinematics import DISTAL_LINKS, collision_geoms
 
 
@@ -31,7 +32,7 @@ def main() -> None:
     ap.add_argument("--split", default="train")
     ap.add_argument("--stride", type=int, default=3)
     ap.add_argument("--root", default=None)
-    ap.add_argument("--override", nargs="*", default=[], help="extra Hydra overrides, e.g. +dataset.retarget.x=y")
+    ap.add_argument("--override", nargs="*", default=[], help="extra Hydra overrides, e.g. dataset.retarget.pad_squeeze=0.001")
     args = ap.parse_args()
     ov = [f"robot={args.robot}", f"dataset.split={args.split}"] + ([f"dataset.root={args.root}"] if args.root else [])
     env = make_env(cfg=compose_config(ov + args.override), eval_mode=True, per_demo=True)

@@ -1,11 +1,11 @@
 """How well PD replay of the retargeted reference (zero residual) tracks each demonstration.
 
-    python benchmarks/replay_tracking.py [--robot inspire] [--grip 0.0 0.01] [--squeeze 0.0 0.02] [--root <dataset>]
-                                         [--override +dataset.retarget.pad_squeeze=0.003 ...]
+    python benchmarks/replay_tracking.py [--robot inspire] [--squeeze 0.0 0.02] [--root <dataset>]
+                                         [--override dataset.retarget.pad_squeeze=0.003 ...]
 
 Rolls every demo of the robot's kind from frame 0 with the base command only (no terminations) and
 prints the object position error (mean / max, mm), the fingertip error to the reference (mm) and the
-mean simulated vs human finger forces (N). ``--grip`` adds the replay's force-proportional closure.
+mean simulated vs human finger forces (N).
 ``--squeeze r`` adds a hand-written closed-loop closure on top (a probe of what a residual could do,
 not a policy): each finger's flexion offset grows by r (action units) per step while its human force
 exceeds 0.3 N and its simulated force is below 0.5 N, and shrinks by r when the human finger is free.
@@ -18,22 +18,22 @@ import argparse
 import torch
 
 from tactiskill import keys as K
-from tactiskill.envs.factory import compose_config, make_env
+from tactiskill.config import compose_config
+from tactiskill.envs.factory import make_env
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--robot", default="inspire")
-    ap.add_argument("--grip", type=float, nargs="+", default=[0.0, 0.01])
     ap.add_argument("--root", default=None)
     ap.add_argument("--split", default="null")
     ap.add_argument("--squeeze", type=float, nargs="+", default=[0.0])
-    ap.add_argument("--override", nargs="*", default=[], help="extra Hydra overrides, e.g. +dataset.retarget.x=y")
+    ap.add_argument("--override", nargs="*", default=[], help="extra Hydra overrides, e.g. dataset.retarget.pad_squeeze=0.001")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    for grip, squeeze in ((g, q) for g in args.grip for q in args.squeeze):
+    for squeeze in args.squeeze:
         ov = [f"robot={args.robot}", f"dataset.split={args.split}", "env.terminate_on_hand=false",
-              "env.terminate_on_object=false", "env.missed_contact=false", f"env.replay_grip={grip}"]
+              "env.terminate_on_object=false", "env.missed_contact=false"]
         if args.root:
             ov.append(f"dataset.root={args.root}")
         ov += args.override
@@ -68,7 +68,7 @@ def main() -> None:
         m = torch.stack(alive).float()
         ob, tp, s, h = (torch.stack(x) for x in (obj, tip, fs, fh))
         mean = lambda x: (x * m).sum(0) / m.sum(0)
-        print(f"replay grip={grip} squeeze={squeeze} ({args.robot}, {n} demos): "
+        print(f"replay squeeze={squeeze} ({args.robot}, {n} demos): "
               f"object error mean {1e3 * mean(ob).mean():.1f} mm, max {1e3 * (ob * m).max():.1f} mm; "
               f"fingertip error {1e3 * mean(tp).mean():.1f} mm; "
               f"mean finger force sim {mean(s).mean():.2f} N vs human {mean(h).mean():.2f} N")

@@ -17,8 +17,11 @@ import time
 import torch
 
 from tactiskill import keys as K
-from tactiskill.envs.factory import compose_config, make_env
-from tactiskill.train import _collector, build_policy, make_learner
+from tactiskill.config import compose_config
+from tactiskill.envs.factory import make_env
+from tactiskill.objectives.learner import make_learner
+from tactiskill.policies.factory import build_policy
+from tactiskill.train import _collector
 
 
 def env_only(env, steps: int) -> float:
@@ -28,7 +31,7 @@ def env_only(env, steps: int) -> float:
     for _ in range(steps):
         td[K.ACTION] = be.base_action()
         _, td = env.step_and_maybe_reset(td)
-    return be.num_worlds * steps / (time.perf_counter() - t)
+    return be.num_envs * steps / (time.perf_counter() - t)
 
 
 def training(cfg, env, iterations: int) -> tuple[float, float]:
@@ -36,7 +39,7 @@ def training(cfg, env, iterations: int) -> tuple[float, float]:
     learner = make_learner(cfg, env, actor, compose)
     gen = torch.Generator().manual_seed(0)
     threads = torch.get_num_threads()
-    col = _collector(cfg, env, policy, int(cfg.algo.frames_per_batch))
+    col = _collector(cfg, env, policy, env.base_env.num_envs * int(cfg.algo.horizon))
     frames, t_update, t0 = 0, 0.0, None
     for i, data in enumerate(col):
         if i == 1:
@@ -64,8 +67,7 @@ def main() -> None:
     print(f"{'robot':<18}{'N':>6}{'env-only steps/s':>18}{'training frames/s':>19}{'ratio':>7}{'update share':>14}")
     for robot in args.robot:
         for n in args.worlds:
-            cfg = compose_config([f"robot={robot}", f"env.num_envs={n}", f"algo.frames_per_batch={32 * n}",
-                                  f"algo.minibatch={8 * n}"])
+            cfg = compose_config([f"robot={robot}", f"env.num_envs={n}"])
             env = make_env(cfg=cfg)
             raw = env_only(env, 32 * args.iterations // 2)
             fps, share = training(cfg, env, args.iterations)

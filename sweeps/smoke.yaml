@@ -9,8 +9,8 @@ defaults:
 env:
   num_envs: 8
 algo:
-  frames_per_batch: 128
-  minibatch: 64
+  horizon: 16
+  minibatches: 2
   epochs: 2
 experiment:
   total_frames: 256

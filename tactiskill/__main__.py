@@ -14,9 +14,10 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from .data.io import atomic_write_text
+from .config import CONF_DIR
+from .io import atomic_write_text
+from .migrate import migrate_config
 
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
 
@@ -37,16 +38,16 @@ def _resume_config(run_dir: Path) -> DictConfig:
     saved = run_dir / "config.yaml"
     if not saved.is_file():
         raise FileNotFoundError(f"resume: {saved} does not exist (is {run_dir} a tactiskill run directory?)")
-    cfg = OmegaConf.load(saved)
+    cfg = OmegaConf.create(migrate_config(OmegaConf.to_container(OmegaConf.load(saved))))
     cfg.resume = str(run_dir)
     return cfg
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> dict | None:
     if cfg.task not in TASKS:
         raise ValueError(f"unknown task={cfg.task!r}; choose one of {TASKS}")
-    if cfg.get("resume"):
+    if cfg.resume:
         run_dir = Path(cfg.resume)
         cfg = _resume_config(run_dir)
     else:
@@ -57,7 +58,7 @@ def main(cfg: DictConfig) -> dict | None:
 
         run_demo(cfg, run_dir)
         return
-    from .evaluate import evaluate_run
+    from .evaluation.evaluate import evaluate_run
     from .train import train
 
     out = train(cfg, run_dir)

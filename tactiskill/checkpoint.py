@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .data.io import atomic_path
+from .io import atomic_path
+from .migrate import migrate_config
 
 CHECKPOINT = Path("checkpoints") / "latest.pt"
 EXPORT = Path("policy.pt")
@@ -57,4 +58,7 @@ def load_export(path) -> dict:
     fmt = obj.get("format") if isinstance(obj, dict) else None
     if fmt != EXPORT_FORMAT:
         raise ValueError(f"policy: {path} is not a {EXPORT_FORMAT} export (format={fmt!r})")
+    obj["config"] = migrate_config(obj["config"])
+    obj["residual"] = obj["config"]["algo"]["residual"]
+    obj.setdefault("stage", obj["config"]["algo"]["stage"])  # exports from before the stage key
     return obj

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .envs.inspire import FINGERS, rpy_to_quat
-from .envs.objects import ObjectSpec
-from .envs.physics import MujocoBackend
-from .envs.scene import HAND_PREFIX, SceneConfig, build_scene
+from .sim.inspire import FINGERS, rpy_to_quat
+from .sim.objects import ObjectSpec
+from .sim.physics import MujocoBackend
+from .sim.scene import HAND_PREFIX, SceneConfig, build_scene
 
 log = logging.getLogger(__name__)
 DOWN = tuple(rpy_to_quat((0.0, np.pi / 2, 0.0)))  # palm normal to world -z, fingers to +x
@@ -34,7 +34,7 @@ def _scene(hands, actuation, mass):
 
 
 def run_demo(cfg, run_dir: Path) -> dict:
-    hands, n = tuple(cfg.robot.hands), int(cfg.demo.num_worlds)
+    hands, n = tuple(cfg.robot.hands), int(cfg.demo.num_envs)
     model = _scene(hands, cfg.robot.actuation, float(cfg.demo.object_mass))
     backend = MujocoBackend(model, n, substeps=2)
     rng = np.random.default_rng(int(cfg.seed))

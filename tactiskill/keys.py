@@ -14,6 +14,7 @@ FAILURE_CAUSE = "failure_cause"
 # bookkeeping
 DEMO_INDEX = "demo_index"
 FRAME = "frame"
+IS_INIT = "is_init"  # [1] True on a world's first step after a reset (TorchRL InitTracker)
 
 # proprioception (raw leaves)
 JOINT_POS = "joint_pos"  # [12 H] rad
@@ -48,9 +49,8 @@ CRITIC_OBSERVATION = "critic_observation"
 
 # policy outputs
 BASE_ACTION = "base_action"  # [18 H] the frozen base's env command
-RESIDUAL = "residual"  # [12 H or 18 H, + H grip units with algo.residual.grip_scale] the learned residual
+RESIDUAL = "residual"  # [12 H or 18 H] the learned residual
 RESIDUAL_GATE = "residual_gate"  # [as residual] per-dim residual weight (algo.residual.gate=contact)
-RESIDUAL_NOISE = "residual_noise"  # [as residual] the exploration draw, N(0, 1) per step, AR(1) in time (noise_rho)
 STATE_VALUE = "state_value"
 
 PRIVILEGED_KEYS = (WRIST_POS, OBJ_POS, OBJ_QUAT, OBJ_LINVEL, OBJ_ANGVEL, OBJ_COM, OBJ_WEIGHT, F_SIM, TIP_FORCE,

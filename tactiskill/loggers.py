@@ -45,7 +45,7 @@ class RunLogger:
 
             logs.mkdir(parents=True, exist_ok=True)
             name = f"{cfg.experiment.name}-{cfg.reward.name}-{cfg.robot.name}-s{cfg.seed}"
-            group = lc.get("group") or _sweep_group()
+            group = lc.group or _sweep_group()
             wb = WandbLogger(exp_name=name, offline=bool(lc.offline), save_dir=str(logs), project=lc.project,
                              id=run_id, log_env_packages=False, group=group)
             self.run_id = wb.experiment.id

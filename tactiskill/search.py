@@ -17,11 +17,15 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import optuna
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import ChoiceSweep, IntervalSweep, RangeSweep
+
+from .cli import arg, run
 
 log = logging.getLogger(__name__)
 SAMPLERS = ("tpe", "cmaes", "random", "grid")
@@ -221,22 +225,26 @@ def summary(study: optuna.Study) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> None:
-    """``python -m tactiskill.search <storage> <study> [--out DIR]``: summary and plots of a stored study."""
-    import argparse
+@dataclass
+class SearchArgs:
+    storage: str = arg("journal file or RDB URL of the study")
+    study: str = arg("the study name")
+    out: Path | None = arg("plot folder (null: <storage dir>/<study>_plots)", None)
 
-    ap = argparse.ArgumentParser(description=main.__doc__)
-    ap.add_argument("storage", help="journal file or RDB URL")
-    ap.add_argument("study")
-    ap.add_argument("--out", default=None)
-    a = ap.parse_args(argv)
+
+def _search(a: SearchArgs) -> int:
     st, _ = storage(a.storage, a.study)
     study = optuna.load_study(study_name=a.study, storage=st)
     print(summary(study))
-    out = Path(a.out) if a.out else Path(a.storage).parent / f"{a.study}_plots"
-    for p in write_plots(study, out):
+    for p in write_plots(study, a.out or Path(a.storage).parent / f"{a.study}_plots"):
         print("wrote", p)
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m tactiskill.search storage=<journal or URL> study=<name> [out=DIR]``: summary and plots."""
+    return run("python -m tactiskill.search", main.__doc__, {None: (SearchArgs, _search, "a stored study")}, argv)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -11,7 +11,6 @@ import math
 import random
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,115 +18,20 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import EnvCreator, ExplorationType
-from torchrl.modules import ValueOperator
-from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
 from . import checkpoint as C
 from . import keys as K
 from .envs.factory import make_env, prepare_splits
-from .envs.tracking_env import FAILURE_CAUSES
+from .envs.config import FAILURE_CAUSES
 from .loggers import RunLogger
-from .objectives.policy import (GATES, BoundsLoss, ComposeAction, ContactGate, CorrelatedNoise, GripSynergy, ResidualPrior,
-                                has_grip, is_gated, make_actor, make_base, make_critic, make_policy, noise_rho,
-                                normalizers, residual_dim)
-from .objectives.ppo import LRSchedule, kl_key, make_loss, make_optimizer, update
+from .objectives.learner import make_learner
+from .objectives.ppo import LRSchedule, kl_key
+from .policies.factory import build_policy, export_dict, load_imitator
+from .policies.networks import normalizers
 
 log = logging.getLogger(__name__)
 STAGES = ("residual", "imitator")
-
-
-def base_kind(cfg: DictConfig) -> str:
-    return "zero" if cfg.algo.stage == "imitator" else str(cfg.base.kind)
-
-
-def load_imitator(cfg: DictConfig) -> dict | None:
-    if base_kind(cfg) != "imitator":
-        return None
-    return C.load_export(cfg.base.checkpoint)
-
-
-def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None):
-    """(policy, actor, compose) for ``env``'s base env; ``actor`` reuses trained weights."""
-    algo, be = cfg.algo, env.base_env
-    r = algo.residual
-    obs_dim = env.observation_spec[K.OBSERVATION].shape[-1]
-    grip = grip_synergy(cfg, env)
-    gate = contact_gate(cfg, env, grip=grip is not None)
-    rho = noise_rho(r)
-    noise = CorrelatedNoise(residual_dim(be.num_hands, bool(r.wrist), grip is not None), rho) if rho > 0.0 else None
-    if actor is None:
-        actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain,
-                           gated=gate is not None, grip=grip is not None, noise=rho > 0.0)
-    compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, grip, gated=gate is not None)
-    base = make_base(base_kind(cfg), be, float(cfg.base.grip), imitator)
-    return make_policy(base, actor, compose, gate, noise), actor, compose
-
-
-def grip_synergy(cfg: DictConfig, env) -> GripSynergy | None:
-    """``algo.residual.grip_scale`` (rad/N per unit; 0: off): the residual's grip unit per hand."""
-    r, be = cfg.algo.residual, env.base_env
-    scale = float(r.get("grip_scale", 0.0) or 0.0)
-    if scale < 0.0:
-        raise ValueError(f"algo.residual.grip_scale must be >= 0 (rad/N per unit; 0: off), got {scale}")
-    if not has_grip(r, str(cfg.algo.stage)):
-        return None
-    return GripSynergy(be.joint_finger, be.flex_mask, be.q_lower, be.q_upper, be.num_hands, scale)
-
-
-def contact_gate(cfg: DictConfig, env, grip: bool = False) -> ContactGate | None:
-    """``algo.residual.gate``: ``none`` (the residual acts on every dim) or ``contact`` (:class:`ContactGate`;
-    ``grip``: the residual ends with grip units, which it passes)."""
-    r, be = cfg.algo.residual, env.base_env
-    kind = str(r.get("gate", "none"))
-    if kind not in GATES:
-        raise KeyError(f"algo.residual.gate: unknown {kind!r}; choose one of {GATES}")
-    if not is_gated(r, str(cfg.algo.stage)):
-        return None  # configs from before the gate existed have no gate key and end here
-    # every config with gate=contact has gate_distance and gate_floor (conf/algo/residual.yaml): no second default
-    return ContactGate(be.joint_finger, be.num_hands, bool(r.wrist), float(cfg.reward.tau),
-                       float(r.gate_distance), float(r.gate_floor), grip=grip)
-
-
-def export_dict(cfg: DictConfig, env, actor) -> dict:
-    be = env.base_env
-    return {"format": C.EXPORT_FORMAT, "stage": str(cfg.algo.stage), "base": base_kind(cfg),
-            "base_grip": float(cfg.base.grip), "base_checkpoint": cfg.base.get("checkpoint"),
-            "num_hands": be.num_hands, "sides": list(be.sides), "obs_dim": env.observation_spec[K.OBSERVATION].shape[-1],
-            "obs": OmegaConf.to_container(cfg.obs, resolve=True), "cells": list(cfg.algo.actor_cells),
-            "residual": OmegaConf.to_container(cfg.algo.residual, resolve=True),
-            "actor": actor.state_dict(),
-            "config": OmegaConf.to_container(cfg, resolve=True)}
-
-
-@dataclass
-class Learner:
-    """What one PPO update needs, built once from the config (:func:`make_learner`): the critic, loss,
-    GAE, optimiser and the penalties on the policy mean. The train loop and the throughput benchmark
-    share it."""
-
-    critic: ValueOperator
-    loss: ClipPPOLoss
-    gae: GAE
-    optim: torch.optim.Optimizer
-    bounds: BoundsLoss
-    prior: ResidualPrior
-    algo: DictConfig
-
-    def update(self, batch, generator: torch.Generator) -> dict[str, float]:
-        return update(batch, self.loss, self.gae, self.optim, self.algo, generator, self.critic.module, self.bounds,
-                      self.prior)
-
-
-def make_learner(cfg: DictConfig, env, actor, compose: ComposeAction) -> Learner:
-    algo, be = cfg.algo, env.base_env
-    critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], algo.critic_cells)
-    loss, gae = make_loss(actor, critic, algo)
-    bounds = BoundsLoss(compose, float(algo.get("bounds_loss_coef", 1.0)))
-    prior = ResidualPrior(be.joint_finger, be.num_hands, bool(algo.residual.wrist), str(algo.get("residual_l2_gate", "all")),
-                          float(cfg.reward.tau), float(algo.get("residual_l2_coef", 0.0)), grip=compose.grip is not None)
-    return Learner(critic, loss, gae, make_optimizer(loss, algo), bounds, prior, algo)
 
 
 def _collector(cfg: DictConfig, env, policy, frames_per_batch: int):
@@ -166,7 +70,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         raise KeyError(f"algo.stage: unknown {cfg.algo.stage!r}; choose one of {STAGES}")
     run_dir = Path(run_dir)
     ckpt_path = run_dir / C.CHECKPOINT
-    state = C.load(ckpt_path) if (cfg.get("resume") and ckpt_path.is_file()) else None
+    state = C.load(ckpt_path) if (cfg.resume and ckpt_path.is_file()) else None
     seed = int(cfg.seed)
     # one torch thread while collecting (the physics thread pool owns the cores; small tensor ops with
     # several OpenMP threads spin against it and run ~4x slower), all of them for the update
@@ -207,10 +111,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     if state is None:
         logger.hparams(cfg)
 
-    n = int(env.batch_size[0])
-    fpb = int(cfg.algo.frames_per_batch)
-    if fpb % n:
-        raise ValueError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
+    fpb = int(env.batch_size[0]) * int(cfg.algo.horizon)  # frames per iteration
     total = int(cfg.experiment.total_frames)
     terms = env.base_env.reward.active_terms
     log.info("reward terms:\n%s", env.base_env.reward.table())
@@ -266,7 +167,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                         succ=f"{stats.get('episode/success_rate', float('nan')):.2f}", refresh=False)
         every = int(cfg.experiment.eval_every)
         if every and it % every == 0:
-            from .evaluate import evaluate_policy
+            from .evaluation.evaluate import evaluate_policy
 
             split = cfg.experiment.eval_splits[0] if reporter is None else reporter.split
             res = evaluate_policy(cfg, actor, splits=[split], with_base=False)

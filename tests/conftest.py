@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from tactiskill import geometry as G
+from tactiskill.sim import geometry as G
 from tactiskill.data import layout as L
 from tactiskill.data.calibration import CalibrationRecords
 from tactiskill.data.format import (
@@ -25,7 +25,27 @@ from tactiskill.data.format import (
 from tactiskill.data.glove import GloveModel, press_protocol
 
 # Hydra overrides for a cheap retargeting (few optimiser iterations) on the small test datasets
-CHEAP = ["+dataset.retarget.iters=40", "+dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
+# joint -> finger layout of one hand's 12 finger joints (names only carry the finger)
+JOINTS = ["thumb_yaw", "thumb_pitch", "thumb_a", "thumb_b", "index_a", "index_b", "middle_a", "middle_b",
+          "ring_a", "ring_b", "pinky_a", "pinky_b"]
+CHEAP = ["dataset.retarget.iters=40", "dataset.retarget.refine_iters=15", "dataset.retarget.penetration_iters=10"]
+
+
+
+def joint_finger():
+    import torch
+
+    from tactiskill.sim.inspire import FINGERS
+
+    return torch.tensor([FINGERS.index(n.split("_")[0]) for n in JOINTS])
+
+
+def env_cfg(synth_root, robot, *extra):
+    """A composed config over the test dataset: two sequences of both splits, cheap retargeting."""
+    from tactiskill.config import compose_config
+
+    return compose_config([f"dataset.root={synth_root}", "dataset.split=null", "dataset.max_sequences=2",
+                           f"robot={robot}", *CHEAP, *extra])
 
 
 def finger_forces_to_taxels(f: np.ndarray, rng: np.random.Generator) -> np.ndarray:

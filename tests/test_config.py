@@ -1,12 +1,17 @@
 """Every option of every config group composes, and reward ablations inherit from `full`."""
 
+import dataclasses
 from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
 
-from tactiskill.envs.factory import CONF_DIR, compose_config, env_config
+from tactiskill.config import CONF_DIR, compose_config
+from tactiskill.envs.config import EnvConfig
+from tactiskill.envs.factory import env_config
+from tactiskill.retarget.retarget import RetargetConfig
 from tactiskill.rewards.composer import RewardComposer
+from tactiskill.sim.scene import WristServo
 
 GROUPS = {p.name: sorted(q.stem for q in p.glob("*.yaml")) for p in Path(CONF_DIR).iterdir() if p.is_dir()}
 
@@ -32,3 +37,41 @@ def test_tactile_weights_are_top_level_overrides():
     cfg = compose_config(["reward.w_g=1.2", "reward.w_s=0.0"])
     terms = RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True)).terms
     assert terms["guidance"][1] == 1.2 and "safety" not in terms
+
+
+def _defaults(cls) -> dict:
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            v = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            v = f.default_factory()
+        else:
+            raise AssertionError(f"{cls.__name__}.{f.name} has no default")
+        out[f.name] = _defaults(type(v)) if dataclasses.is_dataclass(v) else list(v) if isinstance(v, tuple) else v
+    return out
+
+
+# every dataclass that mirrors a config node: (dataclass, node path, YAML keys that are not fields)
+MIRRORS = [(EnvConfig, "env", {"num_envs", "num_threads"}), (RetargetConfig, "dataset.retarget", set()),
+           (WristServo, "env.wrist", set())]
+
+
+@pytest.mark.parametrize("cls,node,extra", MIRRORS, ids=lambda x: getattr(x, "__name__", None))
+def test_dataclass_defaults_equal_the_yaml(cls, node, extra):
+    """The YAML is the one source of defaults: a dataclass mirroring a config node has the same fields and
+    the same defaults (TorchRL's config-store parity test is the model)."""
+    yaml = OmegaConf.to_container(OmegaConf.select(compose_config(), node), resolve=True)
+    want = _defaults(cls)
+    assert set(yaml) - extra == set(want), f"{node}: YAML-only {set(yaml) - extra - set(want)}, " \
+                                           f"dataclass-only {set(want) - set(yaml)}"
+    for k, v in want.items():
+        same = yaml[k] == pytest.approx(v) if isinstance(v, float) else yaml[k] == v
+        assert same, f"{node}.{k}: YAML {yaml[k]!r}, {cls.__name__} {v!r}"
+
+
+def test_the_parity_check_fails_on_a_drifted_default():
+    @dataclasses.dataclass
+    class Drifted:
+        kp_pos: float = 1.0
+    assert _defaults(Drifted) != OmegaConf.to_container(compose_config().env.wrist)

@@ -148,11 +148,12 @@ def test_pty_hand_protocol_and_corrupt_response():
         sim.close()
 
 
+@pytest.mark.slow
 def test_export_then_play_whole_trajectory_on_pty(tmp_path, synth_root):
     run = tmp_path / "run"
     env = {**os.environ, "WANDB_SILENT": "true"}
     proc = subprocess.run([sys.executable, "-m", "tactiskill", f"dataset.root={synth_root}", "logger=csv", "experiment=smoke",
-                           "experiment.total_frames=128", "env.num_envs=8", "algo.frames_per_batch=128", "algo.minibatch=64",
+                           "experiment.total_frames=128", "env.num_envs=8", "algo.horizon=16", "algo.minibatches=2",
                            "dataset.split=train", "dataset.max_sequences=1", "experiment.eval_splits=[eval]", *CHEAP,
                            f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]

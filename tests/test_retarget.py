@@ -6,8 +6,8 @@ import pytest
 import torch
 import trimesh
 
-from tactiskill import geometry as G
-from tactiskill.envs.inspire import hand_spec
+from tactiskill.sim import geometry as G
+from tactiskill.sim.inspire import hand_spec
 from tactiskill.retarget.geometry import ObjectSDF, bps_code
 from tactiskill.retarget.kinematics import hand_kinematics
 from tactiskill.retarget.retarget import RetargetConfig, contact_intervals, kinematic_retarget
@@ -149,7 +149,7 @@ def test_show_overlays_human_keypoints_on_the_retargeted_robot(synth_root, tmp_p
 
     sid = _rh_sequence(TactiDexDataset(synth_root))
     out = tmp_path / "s.png"
-    assert main(["show", str(synth_root), sid, "--out", str(out), "--retarget"]) == 0
+    assert main(["show", f"root={synth_root}", f"sequence={sid}", f"out={out}", "retarget=true"]) == 0
     import imageio.v2 as imageio
 
     img = imageio.imread(tmp_path / "s_retarget.png")
@@ -163,7 +163,7 @@ def test_show_overlays_human_keypoints_on_the_retargeted_robot(synth_root, tmp_p
 def test_full_collision_model_matches_mujoco_geom_distances(side):
     """The full model's pad distances are MuJoCo's own distances between each distal link's collision
     geometry and the object (the sparse tip-site estimate can be off by a centimetre)."""
-    from tactiskill.envs.inspire import FINGERS
+    from tactiskill.sim.inspire import FINGERS
     from tactiskill.retarget.kinematics import DISTAL_LINKS
     from tactiskill.retarget.retarget import surface_distances
 

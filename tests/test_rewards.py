@@ -118,7 +118,7 @@ def test_reward_context_memoises_shared_errors_and_plain_mappings_do_not():
 def test_batched_exponential_terms_equal_the_kernels_called_one_by_one():
     from omegaconf import OmegaConf
 
-    from tactiskill.envs.factory import compose_config
+    from tactiskill.config import compose_config
 
     terms = OmegaConf.to_container(compose_config(["reward=full"]).reward.terms, resolve=True)
     comp = RewardComposer(terms)

@@ -1,11 +1,13 @@
-"""``python -m tactiskill.data <command>``: validate, show, layout (and generate/process as they land)."""
+"""``python -m tactiskill.data <command> key=value ...``: generate, validate, show, process, layout."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+
+from ..cli import arg, run
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # `show --retarget` renders offscreen
 
@@ -57,7 +59,7 @@ def _cmd_process(args) -> int:
     from .dataset import TactiDexDataset
 
     ds = TactiDexDataset(args.root)
-    cfg = RetargetConfig(refine=not args.no_refine, keypoint_scale=args.keypoint_scale)
+    cfg = RetargetConfig(refine=args.refine, keypoint_scale=args.keypoint_scale)
     rows = []
     for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences, workers=args.workers or default_workers()):
         for side, q in demo.quality.items():
@@ -87,42 +89,63 @@ def _cmd_layout(args) -> int:
     return 0
 
 
+@dataclass
+class ValidateArgs:
+    root: Path = arg("dataset root")
+
+
+@dataclass
+class ShowArgs:
+    root: Path = arg("dataset root")
+    sequence: str = arg("sequence id")
+    out: Path | None = arg("PNG path (default outputs/show/<sequence>.png)", None)
+    at: list[float] | None = arg("heat-map instants in s, e.g. at=[1.0,2.5]", None)
+    method: str = arg("calibration: piezo | linear", "piezo")
+    retarget: bool = arg("also render the retargeted robot over the human", False)
+
+
+@dataclass
+class GenerateArgs:
+    root: Path = arg("output dataset root (resumable)")
+    num_sequences: int = arg("accepted sequences to generate", 36)
+    seed: int = arg("generator seed", 0)
+    workers: int | None = arg("processes (null: min(cores, 4))", None)
+
+
+@dataclass
+class ProcessArgs:
+    root: Path = arg("dataset root")
+    sequences: list[str] | None = arg("sequence ids (null: all)", None)
+    refine: bool = arg("the tactile-constrained refinement", True)
+    keypoint_scale: float = arg("human keypoint scale about the wrist", 1.0)
+    workers: int | None = arg("processes for uncached sequences (null: min(cores, 4))", None)
+
+
+@dataclass
+class LayoutArgs:
+    out: Path = arg("PNG path", Path("docs/taxel_layout.png"))
+
+
+COMMANDS = {
+    "validate": (ValidateArgs, _cmd_validate, "check a dataset root, naming every bad file and field"),
+    "show": (ShowArgs, _cmd_show, "render a sequence (heat maps, forces, trajectories) to PNG"),
+    "generate": (GenerateArgs, _cmd_generate, "generate a synthetic TactiDex dataset (resumable)"),
+    "process": (ProcessArgs, _cmd_process, "retarget to the Inspire hand with tactile refinement (cached)"),
+    "layout": (LayoutArgs, _cmd_layout, "draw the taxel -> region figure"),
+}
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tactiskill.data", description=__doc__)
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    p = sub.add_parser("validate", help="check a dataset root, naming every bad file and field")
-    p.add_argument("root")
-    p.set_defaults(fn=_cmd_validate)
-    p = sub.add_parser("show", help="render a sequence to PNG")
-    p.add_argument("root")
-    p.add_argument("sequence")
-    p.add_argument("--out", default=None)
-    p.add_argument("--at", type=float, nargs="*", default=None, help="heat-map instants (s)")
-    p.add_argument("--method", default="piezo", choices=("piezo", "linear"))
-    p.add_argument("--retarget", action="store_true", help="also render the retargeted robot over the human")
-    p.set_defaults(fn=_cmd_show)
-    p = sub.add_parser("generate", help="generate a synthetic TactiDex dataset (resumable)")
-    p.add_argument("root")
-    p.add_argument("--num-sequences", "-n", type=int, default=36)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None)
-    p.set_defaults(fn=_cmd_generate)
-    p = sub.add_parser("process", help="retarget to the Inspire hand with tactile refinement (cached)")
-    p.add_argument("root")
-    p.add_argument("--sequences", nargs="*", default=None)
-    p.add_argument("--no-refine", action="store_true")
-    p.add_argument("--keypoint-scale", type=float, default=1.0)
-    p.add_argument("--workers", type=int, default=None, help="processes for uncached sequences (default: min(cores, 4))")
-    p.set_defaults(fn=_cmd_process)
-    p = sub.add_parser("layout", help="draw the taxel -> region figure")
-    p.add_argument("--out", default="docs/taxel_layout.png")
-    p.set_defaults(fn=_cmd_layout)
-    args = ap.parse_args(argv)
-    try:
-        return args.fn(args)
-    except (ValueError, KeyError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    def guarded(fn):
+        def call(args):
+            try:
+                return fn(args)
+            except (ValueError, KeyError, FileNotFoundError) as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return 2
+        return call
+
+    return run("python -m tactiskill.data", __doc__, {k: (c, guarded(f), h) for k, (c, f, h) in COMMANDS.items()}, argv)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry as G
+from ..sim import geometry as G
 from .calibration import Calibration
 from .format import Annotations, ObjectTrack, Sequence
 

@@ -93,7 +93,7 @@ class Calibration:
         return cls(d["method"], d["glove_id"], arr("p0"), arr("p1"), arr("a_on"), d["quality"], tuple(d["segments"]))
 
     def save(self, path: Path) -> None:
-        from .io import atomic_write_text
+        from ..io import atomic_write_text
 
         atomic_write_text(Path(path), self.to_json())
 

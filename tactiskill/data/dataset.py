@@ -97,7 +97,7 @@ class TactiDexDataset:
 
     def validate(self) -> int:
         """Check every sequence, mesh and calibration; raise one DataError listing all problems."""
-        from ..envs.objects import MeshError, load_mesh
+        from ..sim.objects import MeshError, load_mesh
 
         problems = []
         for name, obj in self.objects.items():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from ..envs.objects import cache_dir
+from ..sim.objects import cache_dir
 
 log = logging.getLogger(__name__)
 DEFAULT_SEED = 0

@@ -17,7 +17,7 @@ import numpy as np
 from . import layout as L
 from .calibration import CalibrationRecords
 from .glove import ADC_MAX
-from .io import atomic_path, atomic_write_text
+from ..io import atomic_path, atomic_write_text
 
 FORMAT_VERSION = "1.0"
 SUPPORTED_VERSIONS = ("1.0",)

@@ -15,7 +15,7 @@ indices    count       cells
 
 Only the 132 pressure taxels measure force. Each pressure taxel belongs to one hand region
 (``<finger>_tip``, ``<finger>_middle``, ``<finger>_proximal`` or ``palm``), the same names as the
-robot's touch pads (:data:`tactiskill.envs.inspire.PADS`).
+robot's touch pads (:data:`tactiskill.sim.inspire.PADS`).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..envs.inspire.tables import actuated_limits
+from ..sim.inspire.tables import actuated_limits
 
 CMD_MIN, CMD_MAX = 0, 1000
 

@@ -29,8 +29,8 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from .. import checkpoint as C
-from .. import geometry as G
-from ..data.io import atomic_path, atomic_write_text
+from ..sim import geometry as G
+from ..io import atomic_path, atomic_write_text
 from .commands import CommandMap
 from .retarget import Retarget6Config, retarget_12_to_6
 
@@ -59,8 +59,8 @@ def export(run_dir: Path, sequence: str, out: Path | None = None, cmd_map: Comma
            rcfg: Retarget6Config | None = None) -> Path:
     from ..envs.factory import make_env
     from ..evaluation.rollout import rollout
-    from ..objectives.policy import actor_from_export
-    from ..train import build_policy, load_imitator
+    from ..policies.actor import actor_from_export
+    from ..policies.factory import build_policy, load_imitator
 
     exp = C.load_export(run_dir)
     cfg = OmegaConf.create(exp["config"])
@@ -108,7 +108,7 @@ def plot_export(path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..envs.inspire import ACTUATOR_ORDER
+    from ..sim.inspire import ACTUATOR_ORDER
 
     with np.load(path) as z:
         cmd, rate, dp, wr = z["commands"][0], float(z["command_rate_hz"]), z["wrist_delta_pos"][0], float(z["wrist_rate_hz"])

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..envs.inspire.tables import ACTUATED_JOINTS, actuated_limits, joint_rows
+from ..sim.inspire.tables import ACTUATED_JOINTS, actuated_limits, joint_rows
 from ..retarget.kinematics import hand_kinematics
 
 

@@ -17,15 +17,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..retarget.kinematics import KEYPOINT_FRAMES
+from ..retarget.kinematics import KEYPOINT_FRAMES, TRACKED_KEYPOINTS
 from ..retarget.process import ProcessedDemo
 
-# the 15 tracked bodies (keypoint-mapped frames without thumb_proximal_base), in KEYPOINT_FRAMES order
-TRACKED_KEYPOINTS = tuple(k for k in sorted(KEYPOINT_FRAMES) if KEYPOINT_FRAMES[k] != "thumb_proximal_base")
-TRACKED_FRAMES = tuple(KEYPOINT_FRAMES[k] for k in TRACKED_KEYPOINTS)
-LEVEL1 = ("index_proximal", "middle_proximal", "thumb_intermediate")
-TIPS = tuple(f for f in TRACKED_FRAMES if f.endswith("_tip"))
-LEVEL2 = tuple(f for f in TRACKED_FRAMES if f not in LEVEL1 and f not in TIPS)
 # the packed float fields, in table order
 PACKED_FIELDS = ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel", "q", "dq", "tips", "bodies", "body_vel",
                  "tip_distance", "f_human", "obj_pos", "obj_quat", "obj_linvel", "obj_angvel")

@@ -9,28 +9,25 @@ import logging
 from dataclasses import fields
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
-from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs import Compose, InitTracker, TransformedEnv
 
+from .. import keys as K
+from ..config import compose_config
 from ..data.dataset import TactiDexDataset
 from ..data.default import ensure_default_dataset
 from ..retarget.process import default_workers, process_dataset, process_missing
 from ..retarget.retarget import RetargetConfig
 from ..rewards.composer import RewardComposer
 from .demos import build_bank
-from .inspire import joint_names
-from .tracking_env import EnvConfig, HandObjectTrackingEnv
+from ..sim.inspire import joint_names
+from ..sim.scene import WristServo
+from .config import EnvConfig
+from .tracking_env import HandObjectTrackingEnv
 from .transforms import observation_transforms
 
 log = logging.getLogger(__name__)
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 SIDE_CODE = {("right",): "RH", ("left",): "LH", ("right", "left"): "BiH"}
-
-
-def compose_config(overrides=None) -> DictConfig:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name="config", overrides=list(overrides or []))
 
 
 def env_config(cfg: DictConfig) -> EnvConfig:
@@ -40,6 +37,8 @@ def env_config(cfg: DictConfig) -> EnvConfig:
     if unknown:
         raise KeyError(f"env: unknown option(s) {sorted(unknown)}; known: {sorted(allowed)}")
     kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in raw.items() if k in allowed}
+    if "wrist" in kw:
+        kw["wrist"] = WristServo(**kw["wrist"])
     return EnvConfig(**kw)
 
 
@@ -65,7 +64,7 @@ def split_ids(cfg: DictConfig, split: str | None = None) -> tuple[TactiDexDatase
 
 def _retarget(cfg: DictConfig) -> tuple[RetargetConfig, int]:
     d = cfg.dataset
-    return RetargetConfig(**OmegaConf.to_container(d.retarget, resolve=True)), int(d.get("workers") or default_workers())
+    return RetargetConfig(**OmegaConf.to_container(d.retarget, resolve=True)), int(d.workers or default_workers())
 
 
 def prepare_splits(cfg: DictConfig, splits) -> None:
@@ -108,8 +107,9 @@ def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None
         ecfg.missed_contact = False
     n = bank.num_demos if per_demo else int(num_envs or cfg.env.num_envs)
     base = HandObjectTrackingEnv(bank, n, reward, ecfg, seed=int(cfg.seed if seed is None else seed),
-                                 num_threads=cfg.env.get("num_threads"))
+                                 num_threads=cfg.env.num_threads)
     obs = cfg.obs
-    env = TransformedEnv(base, Compose(*observation_transforms(bank, obs.actor, obs.critic, int(obs.future_horizon))))
+    env = TransformedEnv(base, Compose(*observation_transforms(bank, obs.actor, obs.critic, int(obs.future_horizon)),
+                                               InitTracker(init_key=K.IS_INIT)))
     env.mj_model = base.mj_model
     return env

@@ -9,15 +9,12 @@ its missed-contact rule, or a physics blow-up.
 Action per hand: 12 finger joint targets in [-1, 1] (mapped linearly onto the joint limits) and a
 6-D wrist command in [-1, 1]: a position offset (``wrist_pos_range`` m) and a rotation vector
 (``wrist_rot_range`` rad) applied to the reference wrist pose of the next frame, so that a base policy
-(e.g. PD replay: fingers = reference, wrist = 0) and a residual add up at the policy level. When the
-step's input also carries the policy's ``base_action``, the residual (action - base_action) is low-passed
-first (``residual_smoothing``). The env emits raw leaves (see :mod:`tactiskill.keys`); observation
-features are built by transforms.
+(e.g. PD replay: fingers = reference, wrist = 0) and a residual add up at the policy level (which also
+low-passes the residual, :class:`tactiskill.policies.compose.ResidualLowPass`). The env emits raw leaves
+(see :mod:`tactiskill.keys`); observation features are built by transforms.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -26,94 +23,16 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from .. import keys as K
+from ..retarget.kinematics import TRACKED_FRAMES
 from ..rewards.composer import RewardComposer
-from ..rewards.kernels import RewardContext, error, level_error
-from .demos import TRACKED_FRAMES, DemoBank
-from .inspire import FINGERS
-from .objects import ObjectSpec
-from .physics import (MujocoBackend, add_actuator_force_sensor, add_frame_pos_sensor, add_net_contact_sensor,
-                      net_contact_force, sensor_adr)
-from .scene import HAND_PREFIX, SceneConfig, WristServo, build_scene
-
-FINGER_PADS = {f: (f"{f}_tip", f"{f}_middle", f"{f}_proximal") for f in FINGERS}
-DISTAL = {"thumb": "thumb_distal", **{f: f"{f}_intermediate" for f in FINGERS[1:]}}
-TIP_THRESH = (0.04, 0.045, 0.05, 0.06, 0.06)  # thumb, index, middle, ring, pinky (m, at s = 0.7)
-FAILURE_CAUSES = ("none", "tip", "joints", "object_pos", "object_rot", "missed_contact", "physics")
-
-
-@dataclass
-class EnvConfig:
-    substeps: int = 2
-    rsi: bool = True  # random start frame (training); False: frame 0 (evaluation)
-    rsi_max_fraction: float = 0.98
-    grace_steps: int = 8
-    tip_threshold: tuple = TIP_THRESH
-    level1_threshold: float = 0.07
-    level2_threshold: float = 0.08
-    obj_pos_threshold: float = 0.02
-    obj_rot_threshold_deg: float = 30.0
-    terminate_on_hand: bool = True
-    terminate_on_object: bool = True
-    missed_contact: bool = True
-    missed_contact_distance: float = 0.005
-    missed_contact_steps: int = 3
-    curriculum_start: float = 1.0
-    curriculum_end: float = 0.7
-    curriculum_steps: float = 3200.0  # env steps (per world) of exponential tightening
-    wrist_pos_range: float = 0.04
-    wrist_rot_range: float = 0.3
-    wrist_lead: bool = True  # feed the reference velocity forward through the servo lag
-    # low-pass on the residual part of the command, r_t = a * r_{t-1} + (1 - a) * (action - base_action)
-    # (a in [0, 1); 0: off). Needs the policy's ``base_action`` in the step's input (a step without it
-    # is not smoothed); the filter restarts at each world's reset. 0 here is what configs from before the
-    # option get; conf/env/default.yaml sets 0.3
-    residual_smoothing: float = 0.0
-    replay_grip: float = 0.0  # rad/N of extra flexion in the replay base command (see base_action)
-    contact_threshold: float = 0.3
-    finger_segments: tuple = ("tip", "middle", "proximal")
-    garage: tuple = (3.0, 0.0, 0.0)
-    max_linvel: float = 20.0  # m/s; faster wrists or objects end the episode as a physics failure
-    max_angvel: float = 200.0  # rad/s
-    hand_only: bool = False  # stage 1: every object stays parked; hand tracking only
-    gravity_curriculum_steps: float = 1920.0  # env steps of gravity 0 -> 1 in training (0: full gravity)
-    friction_scale_start: float = 3.0  # object friction x this at the start of training, -> 1 ...
-    friction_curriculum_steps: float = 1920.0  # ... linearly over these env steps (0: no relaxation)
-    object_friction: float = 1.0  # sliding friction of the objects (MuJoCo takes the max of the pair)
-    wrist: WristServo = field(default_factory=WristServo)
-
-
-_CONJ = torch.tensor([1.0, -1.0, -1.0, -1.0])
-
-
-def _hamilton_table() -> torch.Tensor:
-    """[4, 16] table T with (a ⊗ b)_i = Σ_k (a @ T)[4 i + k] b_k (the Hamilton product, w first)."""
-    t = torch.zeros(4, 4, 4)  # [j (a), i (out), k (b)]
-    for i, terms in enumerate((((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, -1)),
-                               ((0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, -1)),
-                               ((0, 2, 1), (1, 3, -1), (2, 0, 1), (3, 1, 1)),
-                               ((0, 3, 1), (1, 2, 1), (2, 1, -1), (3, 0, 1)))):
-        for j, k, sign in terms:
-            t[j, i, k] = sign
-    return t.reshape(4, 16)
-
-
-_HAMILTON = _hamilton_table()
-
-
-def _quat_conj(q):
-    return q * _CONJ.to(q.dtype)
-
-
-def _quat_mul(a, b):
-    """Hamilton product a ⊗ b (w, x, y, z), as two small matmuls (a few ops instead of ~25)."""
-    left = (a @ _HAMILTON.to(a.dtype)).unflatten(-1, (4, 4))  # the left-multiplication matrix of a
-    return (left @ b.unsqueeze(-1)).squeeze(-1)
-
-
-def quat_from_rotvec(v):
-    """Unit quaternion of rotation vector v: (cos θ/2, v sin(θ/2)/θ), with sin(θ/2)/θ = sinc(θ/2π)/2."""
-    theta = torch.linalg.norm(v, dim=-1, keepdim=True)
-    return torch.cat([torch.cos(0.5 * theta), v * (0.5 * torch.sinc(theta * (0.5 / np.pi)))], -1)
+from ..rewards.kernels import RewardContext
+from ..sim.geometry import quat_from_rotvec, quat_mul, quat_rotate, world_to_body
+from ..sim.physics import MujocoBackend, net_contact_force
+from .config import EnvConfig
+from .curricula import apply_curricula, curriculum_scale, physics_scales
+from .demos import DemoBank
+from .model import assign_objects, build_model, object_table
+from .terminations import failures
 
 
 class HandObjectTrackingEnv(EnvBase):
@@ -121,25 +40,22 @@ class HandObjectTrackingEnv(EnvBase):
                  seed: int = 0, num_threads: int | None = None):
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         self.bank, self.cfg, self.reward = bank, cfg or EnvConfig(), reward
-        if not 0.0 <= self.cfg.residual_smoothing < 1.0:
-            raise ValueError(f"env.residual_smoothing must be in [0, 1) (0: off), got {self.cfg.residual_smoothing}")
         self._reward_keys = {t: K.reward_key(t) for t in reward.active_terms}
         self.sides = bank.sides
         self.num_hands = h = len(self.sides)
-        self.num_worlds = num_envs
-        self._build_model()
+        self.num_envs = num_envs
+        build_model(self)
         self.backend = MujocoBackend(self.mj_model, num_envs, self.cfg.substeps, num_threads)
         self.demo_idx = torch.arange(num_envs) % bank.num_demos
         self.frame = torch.zeros(num_envs, dtype=torch.long)
         self._ref_rows = {}  # offset -> packed reference rows of every world (cleared when frames change)
         self.steps = torch.zeros(num_envs, dtype=torch.long)
         self.missed = torch.zeros(num_envs, h, 5, dtype=torch.long)
-        self._residual = torch.zeros(num_envs, 18 * h)  # the smoothed residual last applied
         self._prev_body = None
         self.env_steps = 0
         self.eval_mode = not self.cfg.rsi
-        self._assign_objects()
-        self._object_table()
+        assign_objects(self)
+        object_table(self)
         self._rng = torch.Generator().manual_seed(seed)
         self._g0 = self.mj_model.opt.gravity.copy()
         m, obj_bodies = self.mj_model, set(self._obj_body.values())  # the objects' collision geoms
@@ -150,89 +66,9 @@ class HandObjectTrackingEnv(EnvBase):
         self._apply_curricula()
         self._make_specs()
 
-    # -- model -------------------------------------------------------------------------------
-    def _build_model(self):
-        cfg, bank = self.cfg, self.bank
-        objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=self._garage(k), friction=cfg.object_friction)
-                for k, n in enumerate(bank.all_objects)]
-        spec = build_scene(SceneConfig(hands=self.sides, actuation="independent", objects=objs, wrist=cfg.wrist))
-        # what the env reads each step besides qpos/qvel comes from sensors (see physics.py): tracked
-        # frame and fingertip positions, finger and wrist actuator forces, net contact force per distal link
-        for s in self.sides:
-            p = HAND_PREFIX[s]
-            for name in dict.fromkeys([*TRACKED_FRAMES, *(f"{f}_tip" for f in FINGERS)]):
-                add_frame_pos_sensor(spec, p + name)
-            for a in spec.actuators:
-                if a.name.startswith(p):
-                    add_actuator_force_sensor(spec, a.name)
-            for finger in FINGERS:
-                add_net_contact_sensor(spec, p + DISTAL[finger])
-        m = self.mj_model = spec.compile()
-        self.joint_names = [m.joint(i).name for i in range(m.njnt)]
-        jn = [n for n in self.joint_names if n.startswith(HAND_PREFIX[self.sides[0]]) and "wrist" not in n]
-        self.finger_joints = [n[len(HAND_PREFIX[self.sides[0]]):] for n in jn]
-        H = self.num_hands
-        self._free_q = np.zeros((H, 7), int)
-        self._free_v = np.zeros((H, 6), int)
-        self._finger_q = np.zeros((H, 12), int)
-        self._finger_v = np.zeros((H, 12), int)
-        self._finger_act = np.zeros((H, 12), int)
-        self._wrist_act = np.zeros((H, 6), int)
-        self._mocap = np.zeros(H, int)
-        self._base = np.zeros(H, int)
-        self._distal_force_adr = np.zeros((H, 5), int)
-        self._pad_adr = np.zeros((H, 5, len(cfg.finger_segments)), int)
-        for hi, s in enumerate(self.sides):
-            p = HAND_PREFIX[s]
-            fj = m.joint(f"{p}wrist_free")
-            self._free_q[hi] = fj.qposadr[0] + np.arange(7)
-            self._free_v[hi] = fj.dofadr[0] + np.arange(6)
-            for j, name in enumerate(self.finger_joints):
-                jj = m.joint(p + name)
-                self._finger_q[hi, j], self._finger_v[hi, j] = jj.qposadr[0], jj.dofadr[0]
-                self._finger_act[hi, j] = m.actuator(f"{p}act_{name}").id
-            for k, ax in enumerate(("x", "y", "z", "rx", "ry", "rz")):
-                self._wrist_act[hi, k] = m.actuator(f"{p}wrist_{ax}").id
-            self._mocap[hi] = m.body(f"{p}wrist_target").mocapid[0]
-            self._base[hi] = m.body(f"{p}base").id
-            for f, finger in enumerate(FINGERS):
-                self._distal_force_adr[hi, f] = m.sensor(f"netforce_{p}{DISTAL[finger]}").adr[0]
-                for g, seg in enumerate(cfg.finger_segments):
-                    self._pad_adr[hi, f, g] = m.sensor(f"{p}touch_{finger}_{seg}").adr[0]
-        # index tensors into the per-step arrays (hands along dim 0)
-        t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long)
-        pre = [HAND_PREFIX[s] for s in self.sides]
-        xyz = np.arange(3)
-        self._i_points = t(sensor_adr(m, [[f"pos_{p}{f}" for f in TRACKED_FRAMES] for p in pre])[..., None] + xyz)
-        self._i_tips = t(sensor_adr(m, [[f"pos_{p}{f}_tip" for f in FINGERS] for p in pre])[..., None] + xyz)
-        self._i_tau = t(sensor_adr(m, [[f"frc_{m.actuator(a).name}" for a in row] for row in self._finger_act]))
-        self._i_wrench = t(sensor_adr(m, [[f"frc_{m.actuator(a).name}" for a in row] for row in self._wrist_act]))
-        self._i_wp, self._i_wq = t(self._free_q[:, :3]), t(self._free_q[:, 3:])  # [H, 3], [H, 4]
-        self._i_wv, self._i_ww = t(self._free_v[:, :3]), t(self._free_v[:, 3:])
-        self._i_fq, self._i_fv = t(self._finger_q.reshape(-1)), t(self._finger_v.reshape(-1))  # [12 H]
-        self._i_pads = t(self._pad_adr)  # [H, 5, segments] touch-sensor addresses
-        self._obj_q = {n: m.joint(f"{n}_free").qposadr[0] + np.arange(7) for n in self.bank.all_objects}
-        self._obj_v = {n: m.joint(f"{n}_free").dofadr[0] + np.arange(6) for n in self.bank.all_objects}
-        self._obj_body = {n: m.body(n).id for n in self.bank.all_objects}
-        lo = np.array([m.joint(f"{HAND_PREFIX[self.sides[0]]}{n}").range[0] for n in self.finger_joints])
-        hi_ = np.array([m.joint(f"{HAND_PREFIX[self.sides[0]]}{n}").range[1] for n in self.finger_joints])
-        self.q_lower, self.q_upper = torch.tensor(lo, dtype=torch.float32), torch.tensor(hi_, dtype=torch.float32)
-        self._tip_threshold = torch.tensor(cfg.tip_threshold, dtype=torch.float32)
-        self._lead = (cfg.wrist.kv_pos / cfg.wrist.kp_pos, cfg.wrist.kv_rot / cfg.wrist.kp_rot)
-        # which finger each of the 12 joints belongs to, and which joints flex (all but the thumb yaw)
-        self.joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in self.finger_joints])
-        self.flex_mask = torch.tensor([0.0 if "yaw" in n else 1.0 for n in self.finger_joints])
-
-    def _garage(self, k):
-        """Parking spot of object k: far from the hands and from each other, in the air. A parked object
-        floats (an external force cancels its weight, see ``_assign_objects``), so it makes no contacts
-        and costs the solver nothing."""
-        g = self.cfg.garage
-        return (g[0] + 0.6 * k, g[1], g[2] + 1.0)
-
     # -- specs -------------------------------------------------------------------------------
     def _make_specs(self):
-        n, h = self.num_worlds, self.num_hands
+        n, h = self.num_envs, self.num_hands
         u = lambda *shape: Unbounded(shape=(n, *shape), dtype=torch.float32)
         self.observation_spec = Composite(
             {K.JOINT_POS: u(12 * h), K.JOINT_VEL: u(12 * h), K.WRIST_QUAT: u(4 * h), K.WRIST_LINVEL: u(3 * h),
@@ -261,11 +97,9 @@ class HandObjectTrackingEnv(EnvBase):
             rows = self._ref_rows[offset] = self.bank.rows(self.demo_idx, self.frame, offset)
         return self.bank.field(rows, name)
 
-    def base_action(self, grip: float | None = None) -> torch.Tensor:
+    def base_action(self) -> torch.Tensor:
         """The PD-replay base command of every world (see :func:`replay_command`)."""
-        grip = self.cfg.replay_grip if grip is None else grip
-        return replay_command(self.ref("q", 1), self.ref("f_human", 1), self.q_lower, self.q_upper, grip,
-                              self.joint_finger, self.flex_mask)
+        return replay_command(self.ref("q", 1), self.q_lower, self.q_upper)
 
     # -- TorchRL API -------------------------------------------------------------------------
     def close(self, *, raise_if_closed: bool = True):
@@ -276,7 +110,7 @@ class HandObjectTrackingEnv(EnvBase):
         self._rng.manual_seed(int(seed) if seed is not None else 0)
 
     def _reset(self, tensordict=None, **kwargs):
-        n = self.num_worlds
+        n = self.num_envs
         mask = torch.ones(n, dtype=torch.bool)
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(n)
@@ -301,7 +135,6 @@ class HandObjectTrackingEnv(EnvBase):
         self._ref_rows.clear()
         self.steps[idx] = 0
         self.missed[idx] = 0
-        self._residual[idx] = 0.0
         qpos = self.reference_qpos(idx)
         qvel = np.zeros((len(idx), m.nv))
         ctrl = np.zeros((len(idx), m.nu))
@@ -311,7 +144,7 @@ class HandObjectTrackingEnv(EnvBase):
         wv, ww = self.ref("wrist_linvel", 0, idx).numpy(), self.ref("wrist_angvel", 0, idx).numpy()
         q, dq = self.ref("q", 0, idx).numpy(), self.ref("dq", 0, idx).numpy()
         for hi in range(self.num_hands):
-            qvel[:, self._free_v[hi]] = np.concatenate([wv[:, hi], _world_to_body(wq[:, hi], ww[:, hi])], 1)
+            qvel[:, self._free_v[hi]] = np.concatenate([wv[:, hi], world_to_body(wq[:, hi], ww[:, hi])], 1)
             qvel[:, self._finger_v[hi]] = dq[:, hi]
             ctrl[:, self._finger_act[hi]] = q[:, hi]
             mpos[:, self._mocap[hi]] = wp[:, hi]
@@ -324,7 +157,7 @@ class HandObjectTrackingEnv(EnvBase):
     def reference_qpos(self, idx: torch.Tensor | None = None) -> np.ndarray:
         """qpos of the reference at each world's current frame: hands on the retargeted wrist pose and
         joints, objects on their demo trajectories (or parked). Used for resets and reference renders."""
-        idx = torch.arange(self.num_worlds) if idx is None else idx
+        idx = torch.arange(self.num_envs) if idx is None else idx
         qpos = np.tile(self.mj_model.qpos0, (len(idx), 1))
         wp, wq = self.ref("wrist_pos", 0, idx).numpy(), self.ref("wrist_quat", 0, idx).numpy()
         q = self.ref("q", 0, idx).numpy()
@@ -336,14 +169,8 @@ class HandObjectTrackingEnv(EnvBase):
         return qpos
 
     def _step(self, tensordict):
-        cfg, n, h = self.cfg, self.num_worlds, self.num_hands
-        a = tensordict.get(K.ACTION).clamp(-1.0, 1.0)
-        alpha = cfg.residual_smoothing
-        if alpha > 0 and K.BASE_ACTION in tensordict.keys():
-            base = tensordict.get(K.BASE_ACTION)
-            self._residual = alpha * self._residual + (1.0 - alpha) * (a - base)
-            a = (base + self._residual).clamp(-1.0, 1.0)
-        a = a.reshape(n, h, 18)
+        cfg, n, h = self.cfg, self.num_envs, self.num_hands
+        a = tensordict.get(K.ACTION).clamp(-1.0, 1.0).reshape(n, h, 18)
         q_target = self.q_lower + 0.5 * (a[..., :12] + 1.0) * (self.q_upper - self.q_lower)
         ref_p, ref_q = self.ref("wrist_pos", 1), self.ref("wrist_quat", 1)
         tgt_p = ref_p + cfg.wrist_pos_range * a[..., 12:15]
@@ -351,9 +178,9 @@ class HandObjectTrackingEnv(EnvBase):
             tgt_p = tgt_p + self._lead[0] * self.ref("wrist_linvel", 1)
             rv = torch.stack([cfg.wrist_rot_range * a[..., 15:18], self._lead[1] * self.ref("wrist_angvel", 1)])
             dq = quat_from_rotvec(rv)
-            tgt_q = _quat_mul(_quat_mul(dq[1], dq[0]), ref_q)
+            tgt_q = quat_mul(quat_mul(dq[1], dq[0]), ref_q)
         else:
-            tgt_q = _quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
+            tgt_q = quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
         be = self.backend  # the inputs are written in place; the wrist servos' ctrl stays 0 (they track mocap)
         be.ctrl[:, self._finger_act] = q_target.numpy()
         be.mocap_pos[:, self._mocap] = tgt_p.numpy()
@@ -367,7 +194,7 @@ class HandObjectTrackingEnv(EnvBase):
         obs = self._observe()
         ctx = self._reward_context(obs)
         reward, terms = self.reward(ctx)
-        cause = self._failures(obs, ctx, bad)
+        cause = failures(self, obs, ctx, bad)
         terminated = (cause > 0).unsqueeze(-1)
         truncated = (self.frame >= self._last_frame).unsqueeze(-1) & ~terminated
         obs[K.REWARD] = reward.unsqueeze(-1)
@@ -380,12 +207,12 @@ class HandObjectTrackingEnv(EnvBase):
     # -- observation and reward context -----------------------------------------------------
     def _observe(self, reset: torch.Tensor | None = None) -> dict:
         """The raw observation leaves of every world (a dict; the step adds reward and done keys)."""
-        be, n = self.backend, self.num_worlds
+        be, n = self.backend, self.num_envs
         f32 = lambda a: torch.from_numpy(a).float()
         qpos, qvel, sens = f32(be.qpos), f32(be.qvel), f32(be.sensordata)
         self._sens = sens  # float32 sensordata of this step, also read by _reward_context
         wq, wv = qpos[:, self._i_wq], qvel[:, self._i_wv]  # [n, h, 4], [n, h, 3]
-        ww = _rotate(wq, qvel[:, self._i_ww])  # the free joint's angular velocity is in the body frame
+        ww = quat_rotate(wq, qvel[:, self._i_ww])  # the free joint's angular velocity is in the body frame
         body = sens[:, self._i_points]  # [n, h, 15, 3]
         if self._prev_body is None or reset is not None:
             prev = body.clone() if self._prev_body is None else self._prev_body.clone()
@@ -397,8 +224,8 @@ class HandObjectTrackingEnv(EnvBase):
         obj_qpos = qpos[self._rows[..., None], self._i_obj_q]  # [n, h, 7]: a free body's frame is its qpos
         obj_pos, obj_quat = obj_qpos[..., :3], obj_qpos[..., 3:]
         vq = qvel[self._rows[..., None], self._i_obj_v]  # [n, h, 6]
-        obj_w = _rotate(obj_quat, vq[..., 3:])
-        obj_com = obj_pos + _rotate(obj_quat, self._w_obj_ipos)
+        obj_w = quat_rotate(obj_quat, vq[..., 3:])
+        obj_com = obj_pos + quat_rotate(obj_quat, self._w_obj_ipos)
         f_sim = sens[:, self._i_pads].sum(-1)  # [n, h, 5]
         tip_force = net_contact_force(sens, self._distal_force_adr)  # [n, h, 5, 3]
         return {
@@ -413,43 +240,18 @@ class HandObjectTrackingEnv(EnvBase):
             K.DEMO_INDEX: self.demo_idx.clone(), K.FRAME: self.frame.clone(),
         }
 
-    def _object_table(self) -> None:
-        """Free-joint qpos of every scene object for every (demo, frame): the demo's own objects follow
-        their trajectories, the others rest in the garage. Makes partial resets one gather."""
-        b = self.bank
-        self._obj_cols = np.concatenate([self._obj_q[n] for n in b.all_objects])
-        table = np.zeros((b.num_demos, b.max_len, len(self._obj_cols)))
-        for d in range(b.num_demos):
-            for k, name in enumerate(b.all_objects):
-                cols = slice(7 * k, 7 * k + 7)
-                if name in b.demo_objects[d] and not self.cfg.hand_only:
-                    pos, quat = b.demo_objects[d][name]
-                    table[d, :, cols] = np.concatenate([pos, quat], 1)[: b.max_len]
-                else:
-                    table[d, :, cols] = np.r_[self._garage(k), 1.0, 0.0, 0.0, 0.0]
-        self._obj_qpos_table = table
+    # -- curricula (see curricula.py) -------------------------------------------------------
+    def physics_scales(self) -> tuple[float, float]:
+        return physics_scales(self)
 
-    def _assign_objects(self) -> None:
-        """Per world and hand: the body id and free-joint dof indices of the object it tracks."""
-        names = [[self.bank.obj_names[d][hi] for hi in range(self.num_hands)] for d in self.demo_idx.tolist()]
-        self._w_obj_body = np.array([[self._obj_body[n] for n in row] for row in names])  # [N, H]
-        self._w_obj_v = np.array([[self._obj_v[n] for n in row] for row in names])  # [N, H, 6]
-        self._w_obj_mass = torch.tensor(self.mj_model.body_mass[self._w_obj_body] * 9.81, dtype=torch.float32)
-        self._w_obj_ipos = torch.tensor(self.mj_model.body_ipos[self._w_obj_body], dtype=torch.float32)
-        self._last_frame = self.bank.length[self.demo_idx] - 1  # [N]: a world's episode ends there
-        self._rows = torch.arange(self.num_worlds)[:, None]
-        self._i_obj_q = torch.as_tensor(np.array([[self._obj_q[n] for n in row] for row in names]))  # [N, H, 7]
-        self._i_obj_v = torch.as_tensor(self._w_obj_v)
-        # objects outside a world's demo are parked; _apply_curricula floats them against gravity
-        parked = np.zeros((self.num_worlds, self.mj_model.nbody), dtype=bool)
-        for w, d in enumerate(self.demo_idx.tolist()):
-            for name in self.bank.all_objects:
-                if self.cfg.hand_only or name not in self.bank.demo_objects[d]:
-                    parked[w, self._obj_body[name]] = True
-        self._parked = parked  # [N, nbody]
+    def _apply_curricula(self) -> None:
+        apply_curricula(self)
+
+    def curriculum_scale(self) -> float:
+        return curriculum_scale(self)
 
     def _reward_context(self, td) -> RewardContext:
-        n, h = self.num_worlds, self.num_hands
+        n, h = self.num_envs, self.num_hands
         tau, wrench = self._sens[:, self._i_tau], self._sens[:, self._i_wrench]  # [n, h, 12], [n, h, 6]
         return RewardContext({
             "tip_pos": td[K.TIP_POS], "ref_tip_pos": self.ref("tips"),
@@ -467,84 +269,10 @@ class HandObjectTrackingEnv(EnvBase):
             "tip_force": td[K.TIP_FORCE], "ref_tip_distance": self.ref("tip_distance"),
         })
 
-    def physics_scales(self) -> tuple[float, float]:
-        """(gravity scale, object friction scale) of the kinematic baseline's curricula: gravity 0 -> 1
-        and friction x``friction_scale_start`` -> x1, linearly in env steps; (1, 1) in evaluation."""
-        c = self.cfg
-        if self.eval_mode:
-            return 1.0, 1.0
-        g = min(1.0, self.env_steps / c.gravity_curriculum_steps) if c.gravity_curriculum_steps > 0 else 1.0
-        f = 1.0
-        if c.friction_curriculum_steps > 0:
-            f = 1.0 + (c.friction_scale_start - 1.0) * max(0.0, 1.0 - self.env_steps / c.friction_curriculum_steps)
-        return g, f
 
-    def _apply_curricula(self) -> None:
-        scales = self.physics_scales()
-        if scales == self._physics_scales:
-            return
-        m, (g, f) = self.mj_model, scales
-        m.opt.gravity[:] = self._g0 * g
-        m.geom_friction[self._obj_geoms, 0] = self._friction0 * f
-        xfrc = np.zeros_like(self.backend.xfrc)  # parked objects keep floating: compensation follows gravity
-        xfrc[..., 2] = np.where(self._parked, m.body_mass[None, :] * -m.opt.gravity[2], 0.0)
-        self.backend.set_xfrc(xfrc)
-        self._physics_scales = scales
-
-    def curriculum_scale(self) -> float:
-        c = self.cfg
-        if self.eval_mode:
-            return c.curriculum_start
-        return float((2 * np.e) ** (-self.env_steps / c.curriculum_steps) * (c.curriculum_start - c.curriculum_end)
-                     + c.curriculum_end)
-
-    def _failures(self, td, ctx, bad) -> torch.Tensor:
-        c, n = self.cfg, self.num_worlds
-        s = self.curriculum_scale() / 0.7
-        tip_err = error(ctx, "tip_pos")  # [n, h, 5], shared with the reward kernels
-        hand_fail = (tip_err > self._tip_threshold * s).flatten(1).any(-1)
-        joint_fail = ((level_error(ctx, "level1") > c.level1_threshold * s) |
-                      (level_error(ctx, "level2") > c.level2_threshold * s)).any(-1)
-        s3 = (self.curriculum_scale() ** 3) / 0.343
-        obj_err = error(ctx, "obj_pos").amax(-1)
-        rot_err = error(ctx, "obj_quat", "angle").amax(-1) * (180.0 / np.pi)
-        # missed contact: the human finger touches (< 5 mm) but the robot finger felt nothing for k steps
-        want = ctx["ref_tip_distance"] < c.missed_contact_distance
-        felt = ctx["f_sim"] > 1e-3
-        self.missed = torch.where(want & ~felt, self.missed + 1, torch.zeros_like(self.missed))
-        missed = (self.missed >= c.missed_contact_steps).any(-1).any(-1)
-        armed = self.steps >= c.grace_steps
-        rules = [(hand_fail, c.terminate_on_hand), (joint_fail, c.terminate_on_hand),
-                 (obj_err > c.obj_pos_threshold * s3, c.terminate_on_object),
-                 (rot_err > c.obj_rot_threshold_deg * s3, c.terminate_on_object), (missed, c.missed_contact)]
-        # the first failing rule (codes 1..5 in FAILURE_CAUSES order) names the cause
-        fired = torch.stack([cond if on else torch.zeros_like(cond) for cond, on in rules], -1) & armed[:, None]
-        cause = torch.where(fired.any(-1), fired.to(torch.uint8).argmax(-1) + 1, 0)
-        # the kinematic baseline's sanity check: implausible speeds mean the physics blew up
-        lin = torch.stack([td[K.WRIST_LINVEL], td[K.OBJ_LINVEL]], 1).reshape(n, -1, 3)
-        ang = torch.stack([td[K.WRIST_ANGVEL], td[K.OBJ_ANGVEL]], 1).reshape(n, -1, 3)
-        wild = (torch.linalg.norm(lin, dim=-1).amax(-1) > c.max_linvel) | \
-               (torch.linalg.norm(ang, dim=-1).amax(-1) > c.max_angvel)
-        return torch.where(bad | wild, 6, cause)
-
-
-def replay_command(q_next, f_next, q_lower, q_upper, grip, joint_finger, flex_mask) -> torch.Tensor:
+def replay_command(q_next, q_lower, q_upper) -> torch.Tensor:
     """PD replay: finger targets = the reference joints of the next frame (normalised to [-1, 1] over
-    the joint limits), wrist offset 0. ``grip`` (rad per N) closes each finger's flexion joints in
-    proportion to the human force of the next frame, so that a replayed grasp squeezes instead of only
-    touching (0 gives the pure kinematic replay). q_next [..., H, 12], f_next [..., H, 5] -> [..., 18 H]."""
-    q = q_next + grip * f_next[..., joint_finger] * flex_mask if grip else q_next
-    a = (2.0 * (q - q_lower) / (q_upper - q_lower) - 1.0).clamp(-1, 1)
+    the joint limits), wrist offset 0. q_next [..., H, 12] -> [..., 18 H]."""
+    a = (2.0 * (q_next - q_lower) / (q_upper - q_lower) - 1.0).clamp(-1, 1)
     out = torch.cat([a, a.new_zeros(*a.shape[:-1], 6)], -1)
     return out.flatten(-2)
-
-
-def _rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    w, xyz = q[..., :1], q[..., 1:]
-    t = 2.0 * torch.cross(xyz, v, dim=-1)
-    return v + w * t + torch.cross(xyz, t, dim=-1)
-
-
-def _world_to_body(q: np.ndarray, w: np.ndarray) -> np.ndarray:
-    qc = q * np.array([1.0, -1.0, -1.0, -1.0])
-    return _rotate(torch.as_tensor(qc, dtype=torch.float64), torch.as_tensor(w, dtype=torch.float64)).numpy()

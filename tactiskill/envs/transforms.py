@@ -12,8 +12,9 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
 from .. import keys as K
-from .demos import TRACKED_FRAMES, DemoBank
-from .tracking_env import _quat_conj, _quat_mul
+from ..retarget.kinematics import TRACKED_FRAMES
+from .demos import DemoBank
+from ..sim.geometry import quat_conj, quat_mul
 
 NB = len(TRACKED_FRAMES)
 FUTURE_DIM = 23 + 9 * NB + 23 + (NB + 1)  # 197 per future frame and hand
@@ -104,7 +105,7 @@ class ShapeCode(_BankFeature):
 
 def _pose_block(p, q, v, w, rp, rq, rv, rw):
     """23 = [ref-p delta 3, ref vel 3, vel delta 3, ref quat 4, quat delta 4, ref angvel 3, angvel delta 3]."""
-    return torch.cat([rp - p, rv, rv - v, rq, _quat_mul(q, _quat_conj(rq)), rw, rw - w], -1)
+    return torch.cat([rp - p, rv, rv - v, rq, quat_mul(q, quat_conj(rq)), rw, rw - w], -1)
 
 
 class FutureReference(_BankFeature):

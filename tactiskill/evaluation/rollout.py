@@ -1,7 +1,7 @@
 """Batched evaluation rollouts: every sequence of a split from frame 0, deterministic policy.
 
 One world per sequence; each world is recorded until its first ``done`` (success at the sequence's
-end, or a termination). The recorded traces feed :mod:`tactiskill.metrics`, the force plots and the
+end, or a termination). The recorded traces feed :mod:`tactiskill.evaluation.metrics`, the force plots and the
 videos (``qpos`` replays the simulated state).
 """
 
@@ -16,8 +16,8 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from torchrl.envs.utils import step_mdp
 
 from .. import keys as K
-from ..envs.tracking_env import FAILURE_CAUSES
-from ..metrics import HandTrace, episode_metrics
+from ..envs.config import FAILURE_CAUSES
+from .metrics import HandTrace, episode_metrics
 
 
 @dataclass
@@ -39,7 +39,7 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
     """Roll ``policy`` (a TensorDict module writing ``action``) on ``env`` (eval mode, one world per
     demo) and return one :class:`Episode` per world."""
     be = env.base_env
-    bank, n, h = be.bank, be.num_worlds, be.num_hands
+    bank, n, h = be.bank, be.num_envs, be.num_hands
     if n != bank.num_demos:
         raise ValueError(f"rollout: the eval env needs one world per sequence ({bank.num_demos}), has {n}")
     horizon = int(bank.length.max()) - 1 if max_steps is None else int(max_steps)
@@ -91,7 +91,7 @@ def _step_mdp(td: TensorDictBase) -> TensorDictBase:
 
 
 def _record(rec: dict, nxt: TensorDictBase, be, h: int) -> None:
-    n = be.num_worlds
+    n = be.num_envs
     hand = lambda key, d: nxt[key].reshape(n, h, d).numpy().copy()
     rec["obj_pos"].append(hand(K.OBJ_POS, 3))
     rec["obj_quat"].append(hand(K.OBJ_QUAT, 4))
@@ -108,7 +108,7 @@ def _record(rec: dict, nxt: TensorDictBase, be, h: int) -> None:
 
 
 def score(episodes: list[Episode], tau_c: float = 0.3) -> list[dict]:
-    """Per-episode metric rows (see :mod:`tactiskill.metrics`), with sequence id, steps and cause."""
+    """Per-episode metric rows (see :mod:`tactiskill.evaluation.metrics`), with sequence id, steps and cause."""
     rows = []
     for ep in episodes:
         row = {"sequence": ep.sequence, "steps": ep.steps, "cause": ep.cause, "return": ep.reward}

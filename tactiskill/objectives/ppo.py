@@ -25,9 +25,8 @@ def kl_key(algo) -> str:
     """The update statistic the adaptive schedule reads (``algo.kl_estimator``): ``sample`` is TorchRL's
     ``kl_approx``, mean(log pi_old(a) - log pi_new(a)) over the batch's actions; ``analytic`` is the exact
     KL(pi_new || pi_old) of the diagonal normals at the batch's states (the kinematic baseline's rl_games
-    ``policy_kl``). The sample estimate assumes independent draws; with correlated exploration
-    (``algo.residual.noise_rho``) its noise grows with the noise's memory."""
-    kind = str(algo.get("kl_estimator", "sample"))
+    ``policy_kl``)."""
+    kind = str(algo.kl_estimator)
     if kind not in KL_ESTIMATORS:
         raise KeyError(f"algo.kl_estimator: unknown {kind!r}; choose one of {KL_ESTIMATORS}")
     return "kl_approx" if kind == "sample" else "kl"
@@ -35,7 +34,7 @@ def kl_key(algo) -> str:
 
 def gaussian_kl(dist, old_loc: torch.Tensor, old_scale: torch.Tensor) -> torch.Tensor:
     """Batch mean of KL(dist || N(old_loc, old_scale)) summed over dims; a gated
-    :class:`~tactiskill.objectives.policy.ResidualNormal` counts only its gate's dims."""
+    :class:`~tactiskill.policies.actor.ResidualNormal` counts only its gate's dims."""
     new = dist.base_dist
     kl = torch.distributions.kl_divergence(torch.distributions.Normal(new.loc, new.scale),
                                            torch.distributions.Normal(old_loc, old_scale))
@@ -70,7 +69,7 @@ def make_optimizer(loss: ClipPPOLoss, algo) -> torch.optim.Adam:
     held constant, so the KL-adaptive actor schedule cannot starve the value fit; null: the actor's)."""
     actor = list(loss.actor_network_params.flatten_keys().values(True, True))
     critic = list(loss.critic_network_params.flatten_keys().values(True, True))
-    critic_lr = algo.get("critic_lr")
+    critic_lr = algo.critic_lr
     # foreach: one multi-tensor kernel per Adam op instead of one per parameter (bit-identical to the
     # per-tensor loop over the quickstart's updates on CPU; fused=True is not)
     return torch.optim.Adam([{"params": actor, "lr": float(algo.lr), "scheduled": True},
@@ -114,7 +113,7 @@ class LRSchedule:
 
 def minibatch_keys(loss: ClipPPOLoss, batch: TensorDictBase) -> list:
     """The batch entries one :func:`minibatch_loss` reads: the loss's inputs at time t (the actor's,
-    gate and noise included; with the advantage precomputed none of ``next``), the advantage, value
+    gate included; with the advantage precomputed none of ``next``), the advantage, value
     target and old value, the collecting policy's ``loc``/``scale`` (for the KL) and the prior's
     ``tactile_target``. Indexing only these makes each minibatch gather ~8 tensors instead of ~90."""
     tk = loss.tensor_keys
@@ -133,8 +132,7 @@ def minibatch_loss(td: TensorDictBase, loss: ClipPPOLoss, bounds=None, prior=Non
     total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", 0.0)
     mu = loss.last_dist.mean
     if bounds is not None:
-        out["loss_bounds"], out["mean_out_of_box"] = bounds(td.get(K.BASE_ACTION), mu, td.get(K.RESIDUAL_GATE, None),
-                                                            td.get(K.TACTILE_TARGET, None))
+        out["loss_bounds"], out["mean_out_of_box"] = bounds(td.get(K.BASE_ACTION), mu, td.get(K.RESIDUAL_GATE, None))
         total = total + bounds.coef * out["loss_bounds"]
     if prior is not None:
         out["loss_residual_l2"] = prior(td, mu)
@@ -147,11 +145,11 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
            generator: torch.Generator, critic=None, bounds=None, prior=None) -> dict[str, float]:
     """GAE on the [N, T] batch, then ``algo.epochs`` passes of shuffled minibatches.
 
-    ``critic`` (a :class:`~tactiskill.objectives.policy.CriticNet`) has its value statistics moved to
+    ``critic`` (a :class:`~tactiskill.policies.networks.CriticNet`) has its value statistics moved to
     this batch's targets, and the value clip becomes ``clip_epsilon`` x the value std (the clip acts on
     the normalised value, as in the kinematic baseline, not on raw returns of O(10-100)). ``bounds`` (a
-    :class:`~tactiskill.objectives.policy.BoundsLoss`) and ``prior`` (a
-    :class:`~tactiskill.objectives.policy.ResidualPrior`, used when its coef > 0) add their coef x their
+    :class:`~tactiskill.objectives.penalties.BoundsLoss`) and ``prior`` (a
+    :class:`~tactiskill.objectives.penalties.ResidualPrior`, used when its coef > 0) add their coef x their
     penalty on the policy mean, taken from the loss's own forward pass."""
     batch = batch.clone(False)
     batch.set(("next", K.REWARD), batch.get(("next", K.REWARD)) * float(algo.reward_scale))
@@ -162,9 +160,10 @@ def update(batch: TensorDictBase, loss: ClipPPOLoss, gae: GAE, optim: torch.opti
         if algo.clip_value:
             loss.clip_value.fill_(float(algo.clip_epsilon) * float(critic.value_std))
     flat = batch.select(*minibatch_keys(loss, batch)).reshape(-1)
-    n, mb = flat.shape[0], int(algo.minibatch)
-    if mb > n:
-        raise ValueError(f"algo.minibatch={mb} is larger than the batch of {n} frames (algo.frames_per_batch)")
+    n, k = flat.shape[0], int(algo.minibatches)
+    if not 1 <= k <= n:
+        raise ValueError(f"algo.minibatches={k} must be in [1, {n}] (the batch's frames, env.num_envs x algo.horizon)")
+    mb = n // k
     actor_params = list(loss.actor_network_params.flatten_keys().values(True, True))
     critic_params = list(loss.critic_network_params.flatten_keys().values(True, True))
     sums: dict[str, float] = {}

@@ -19,8 +19,8 @@ import numpy as np
 import torch
 import trimesh
 
-from ..data.io import atomic_path
-from ..envs.objects import cache_dir
+from ..io import atomic_path
+from ..sim.objects import cache_dir
 
 BPS_POINTS = 128
 BPS_RADIUS = 0.2

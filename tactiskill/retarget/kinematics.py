@@ -14,7 +14,7 @@ import pytorch_kinematics as pk
 import pytorch_kinematics.mjcf as pk_mjcf
 import torch
 
-from ..envs.inspire import FINGERS, hand_spec
+from ..sim.inspire import FINGERS, hand_spec
 
 # pytorch-kinematics 0.10 keys its joint-type map by mjtJoint enum members, which MuJoCo 4 no longer
 # hashes like the numpy ints its model views return: give it plain-int keys.
@@ -32,6 +32,12 @@ TIP_WEIGHTS = {"thumb": 25.0, "index": 20.0, "middle": 10.0, "ring": 7.0, "pinky
 TIP_KEYPOINTS = (4, 8, 12, 16, 20)
 PAD_DEPTH = 0.005  # m from a tip site to the pad surface (fingers 5.1 mm, thumb ~5 mm)
 DISTAL_LINKS = {f: "thumb_distal" if f == "thumb" else f"{f}_intermediate" for f in FINGERS}  # carry the tip pads
+# the 15 tracked bodies (keypoint-mapped frames without thumb_proximal_base), in KEYPOINT_FRAMES order
+TRACKED_KEYPOINTS = tuple(k for k in sorted(KEYPOINT_FRAMES) if KEYPOINT_FRAMES[k] != "thumb_proximal_base")
+TRACKED_FRAMES = tuple(KEYPOINT_FRAMES[k] for k in TRACKED_KEYPOINTS)
+LEVEL1 = ("index_proximal", "middle_proximal", "thumb_intermediate")
+TIPS = tuple(f for f in TRACKED_FRAMES if f.endswith("_tip"))
+LEVEL2 = tuple(f for f in TRACKED_FRAMES if f not in LEVEL1 and f not in TIPS)
 
 # Sample points on the palm-facing surfaces of the distal links, for penetration checks (link frame, m)
 _FINGER_PAD_SAMPLES = [(-0.0059, y, -0.005) for y in (0.005, 0.015, 0.025, 0.035)]

@@ -23,11 +23,11 @@ import torch
 import trimesh
 from scipy.ndimage import gaussian_filter1d
 
-from .. import geometry as G
+from ..sim import geometry as G
 from ..data.dataset import TactiDexDataset
 from ..data.format import Sequence
-from ..data.io import atomic_path
-from ..envs.objects import cache_dir
+from ..io import atomic_path
+from ..sim.objects import cache_dir
 from ..workers import process_pool
 from .geometry import bps_code, object_sdf
 from .kinematics import TIP_KEYPOINTS, hand_kinematics

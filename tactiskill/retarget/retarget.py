@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
-from .. import geometry as G
+from ..sim import geometry as G
 from .geometry import ObjectSDF
 from .kinematics import PAD_DEPTH, HandKinematics, keypoint_targets, matrix_to_rot6d, rot6d_to_matrix
 
@@ -46,8 +46,7 @@ class RetargetConfig:
     smooth_p: float = 1.0
     rot_prior: float = 1e-3
     # a pressing finger is placed on the surface if the human fingertip is this close (m): the glove's finger
-    # force includes the middle and proximal phalanges, so a pressing fingertip is often 1-4 cm off (at 0.015
-    # middle/ring pads stayed 4-6 mm and slide thumbs 13 mm off the object; README, Training)
+    # force includes the middle and proximal phalanges, so a pressing fingertip is often 1-4 cm off
     contact_distance: float = 0.04
     force_threshold: float = 0.3
     refine: bool = True
@@ -64,6 +63,7 @@ class RetargetConfig:
     smooth_fix: float = 1.0  # full model: temporal smoothness of the penetration fix (joints, wrist x100, rotation)
     collision_model: str = "full"  # full (every collision geom of the hand from the MuJoCo model; pad = distal
     #                                 link) | sparse (hand-placed finger points, pad = tip site - depth)
+    # (the defaults here are conf/dataset/synthetic.yaml's ``retarget`` node; tests/test_config.py checks both)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -9,8 +9,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ..envs.objects import ObjectSpec
-from ..envs.scene import HAND_PREFIX, SceneConfig, build_scene
+from ..sim.objects import ObjectSpec
+from ..sim.scene import HAND_PREFIX, SceneConfig, build_scene
 from .process import ProcessedDemo
 
 

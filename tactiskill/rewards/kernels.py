@@ -16,8 +16,8 @@ from collections.abc import Callable
 
 import torch
 
-from ..envs.demos import LEVEL1, LEVEL2, TRACKED_FRAMES
-from ..envs.inspire import FINGERS
+from ..retarget.kinematics import LEVEL1, LEVEL2, TRACKED_FRAMES
+from ..sim.inspire import FINGERS
 from . import tactile
 
 KERNELS: dict[str, Callable] = {}

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import geometry as G
+from ...sim import geometry as G
 from ...workers import process_pool
 from .. import layout as L
 from ..calibration import CalibrationRecords
@@ -35,13 +35,13 @@ from ..format import (
 )
 from ..glove import GloveModel, press_protocol
 from . import tasks as T
+from .checks import make_checker
+from .grasps import NUM_SUBJECTS, SUBJECT_SCALES
 from .objects import CATALOG
 from .script import run
 from .sim import DemoSim
 
 log = logging.getLogger(__name__)
-NUM_SUBJECTS = 10
-SUBJECT_SCALES = np.round(np.linspace(0.92, 1.08, NUM_SUBJECTS), 3)
 GLOVES = {"right": "glove_R01", "left": "glove_L01"}
 MOCAP_NOISE_M = 0.0003
 TACTILE_JITTER_S = 0.004
@@ -80,7 +80,7 @@ def generate_one(root: Path, index: int, seed: int) -> Outcome:
     try:
         plan = T.plan(task, rng, scale, "right" if side == "both" else side, variant=index // 9 + seed)
         sim = DemoSim(plan.sides, plan.objects, scale, plan.hand_init)
-        phases, reason = run(sim, plan.program, T.make_checker(sim, plan))
+        phases, reason = run(sim, plan.program, make_checker(sim, plan))
     except LookupError:
         return Outcome(index, None, None, "no_grasp", time.perf_counter() - t0)
     except FloatingPointError:
@@ -210,7 +210,7 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
                       and (root / o["entry"]["file"]).exists())
 
     def save():
-        from ..io import atomic_write_text
+        from ...io import atomic_write_text
 
         atomic_write_text(state_path, json.dumps({"seed": seed, "version": GENERATOR_VERSION,
                                                   "outcomes": {str(k): v for k, v in outcomes.items()}}))

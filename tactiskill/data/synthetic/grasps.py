@@ -13,6 +13,7 @@ object without slip is kept, so every scripted grasp in the dataset is one physi
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 from dataclasses import dataclass
@@ -21,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import geometry as G
-from ...envs.objects import cache_dir
-from ..io import atomic_write_text
+from ...sim import geometry as G
+from ...sim.objects import cache_dir
+from ...io import atomic_write_text
 from .objects import CATALOG, CatalogObject
 
 
@@ -67,6 +68,8 @@ def grasp_center(obj: CatalogObject) -> np.ndarray:
 
 
 GRASP_CACHE_VERSION = 5
+NUM_SUBJECTS = 10  # synthetic subjects, each with its own hand scale
+SUBJECT_SCALES = np.round(np.linspace(0.92, 1.08, NUM_SUBJECTS), 3)
 GRASP_S = 1.1  # closing time before the lift
 
 
@@ -150,6 +153,18 @@ def _relative_motion(rec, side, name, start):
     return float(np.max(np.linalg.norm(local[start:] - local[start], axis=1)))
 
 
+def _source_bytes(name: str) -> bytes:
+    """A module of this package as hashed into the grasp keys: its syntax tree without imports and
+    docstrings, so that moving a dependency or editing a comment changes no grasp."""
+    tree = ast.parse(Path(__file__).with_name(name).read_text())
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list):
+            body[:] = [b for b in body if not isinstance(b, (ast.Import, ast.ImportFrom))
+                       and not (isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str))]
+    return ast.dump(tree).encode()
+
+
 @lru_cache(maxsize=256)
 def find_grasp(name: str, side: str, scale: float = 1.0) -> Grasp | None:
     scale = round(float(scale), 3)
@@ -159,7 +174,7 @@ def find_grasp(name: str, side: str, scale: float = 1.0) -> Grasp | None:
     obj = CATALOG[name]
     mesh = obj.mesh()
     h = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes() + repr((obj.mass, obj.friction)).encode())
-    h.update(Path(__file__).with_name("hand.py").read_bytes() + Path(__file__).with_name("sim.py").read_bytes())
+    h.update(_source_bytes("hand.py") + _source_bytes("sim.py"))
     key = f"{name}_{side}_{scale:.3f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
     table = _packaged_table()
     path = cache_dir() / "grasps" / f"{key}.json"
@@ -206,8 +221,6 @@ def _search(job):
 
 
 if __name__ == "__main__":
-    from .generate import SUBJECT_SCALES
-
     t = build_table(SUBJECT_SCALES)
     atomic_write_text(TABLE_PATH, json.dumps(t, indent=0, sort_keys=True))
     print(f"wrote {len(t)} grasps ({sum(v is None for v in t.values())} objects without a grasp) to {TABLE_PATH}")

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ... import geometry as G
+from ...sim import geometry as G
 from .sim import DemoSim
 
 CLOSE_RATE = 1.4  # closure per second before contact

@@ -1,7 +1,7 @@
 """Physics for the synthetic demonstrations: human hand(s) + glove + objects on a table.
 
 The hands are floating, gravity-compensated, and driven by the same bounded wrist servo as the robot
-(:func:`tactiskill.envs.scene.attach_floating_hand`); fingers are position servos. Objects move only
+(:func:`tactiskill.sim.scene.attach_floating_hand`); fingers are position servos. Objects move only
 through contact. Physics runs at 480 Hz; one recorded mocap frame every 4 steps (120 Hz).
 """
 
@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ...envs.objects import ObjectSpec
-from ...envs.scene import WristServo, add_object, attach_floating_hand, make_world
+from ...sim.objects import ObjectSpec
+from ...sim.scene import WristServo, add_object, attach_floating_hand, make_world
 from .. import layout as L
 from .hand import human_hand_spec
 from .objects import CatalogObject

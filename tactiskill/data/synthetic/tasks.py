@@ -1,8 +1,8 @@
 """Task scripts: which objects, where they start, and the wrist/finger program of each task.
 
 Single hand: pick_place, lift_inspect, shake, press, tilt_pour, slide. Bimanual: carry, handover,
-lid_on_pot. Every program is approach -> grasp -> manipulate -> release (phase annotations), and a
-checker rejects a demonstration whose object is never grasped, dropped or slips in the hand.
+lid_on_pot. Every program is approach -> grasp -> manipulate -> release (phase annotations); the
+checker of :mod:`.checks` rejects a demonstration whose object is never grasped, dropped or slips.
 """
 
 from __future__ import annotations
@@ -11,13 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ... import geometry as G
+from ...sim import geometry as G
 from .grasps import GRASP_S, Grasp, find_grasp, grasp_center, grasp_rotation, grip_force
 from .objects import CATALOG
 from .script import Program, Segment
-from .sim import DemoSim
 
-MAX_SLIP = 0.04  # m of object motion in the holding hand's frame before a demo counts as slipped
 SINGLE_TASKS = ("pick_place", "lift_inspect", "shake", "press", "tilt_pour", "slide")
 BIMANUAL_TASKS = ("carry", "handover", "lid_on_pot")
 TASK_OBJECTS = {
@@ -316,41 +314,3 @@ def _plan_lid(rng, scale):
     return TaskPlan("lid_on_pot", ("right", "left"), [(lid, tuple(lpos), q0), (pot, tuple(ppos), q0)], init,
                     Program(segs, fd, {"right": gr.digits, "left": gl.digits}), {"right": "lid", "left": "pot"},
                     0.1, DESCRIPTIONS["lid_on_pot"], lifted=("lid",))
-
-
-def make_checker(sim: DemoSim, plan_: TaskPlan):
-    """A per-frame checker that rejects drops and slips during the manipulate phase.
-
-    A hand is checked while it holds (finger mode ``hold``) the object it grasps; its reference is
-    the object's pose in the hand frame when it started holding, so a handover is judged per hand.
-    """
-    ref = {}
-    state = {"grasp_checked": False}
-
-    def check(t: float, seg):
-        phase = seg.phase
-        if phase == "manipulate" and not state["grasp_checked"]:
-            state["grasp_checked"] = True
-            for side in plan_.grasping:
-                if seg.fingers.get(side, "hold") != "hold":
-                    continue
-                touching = int(np.sum(sim.finger_force(side) > 0.2))
-                palm = float(sim.taxel_force(side)[60:132].sum())
-                if touching < 2 and palm < 0.5:
-                    return "never_grasped"
-        if phase != "manipulate":
-            return None
-        for side, name in plan_.grasping.items():
-            if seg.fingers.get(side, "hold") != "hold":
-                ref.pop(side, None)
-                continue
-            wp, wq = sim.wrist_pose(side)
-            op, _ = sim.obj_pose(name)
-            local = G.rotate(G.conj(wq), op - wp)
-            if side not in ref:
-                ref[side] = local
-            elif np.linalg.norm(local - ref[side]) > MAX_SLIP:
-                return "slipped" if op[2] > 0.01 else "dropped"
-        return None
-
-    return check

@@ -1,6 +1,0 @@
-# Stage-1 env: objects parked away from the hands, only the hand thresholds end an episode.
-defaults: [default]
-hand_only: true
-terminate_on_object: false
-missed_contact: false
-residual_smoothing: 0.0    # stage 1's action is all residual (a zero base): no low-pass on the whole command

@@ -1,0 +1,33 @@
+# TactiSkill root config. `python -m tactiskill` composes this; every ablation is an override.
+defaults:
+  - robot: inspire
+  - dataset: synthetic
+  - env: default
+  - obs: default
+  - reward: full
+  - algo: residual
+  - base: replay
+  - logger: wandb
+  - experiment: quickstart
+  - _self_
+
+config_version: 2   # the config schema (tactiskill/migrate.py upgrades saved configs of older runs)
+seed: 0
+task: train           # train: PPO + final evaluation (the quickstart) | demo: a short batched-physics demo
+resume: null          # a run directory to continue from its last checkpoint (its saved config is used)
+
+demo:
+  num_envs: 16
+  seconds: 3.0
+  object_mass: 0.1      # kg
+
+hydra:
+  run:
+    dir: ${tactiskill.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task}}  # resume=<dir>: that dir
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  output_subdir: ${tactiskill.run_dir:${resume},.hydra,.hydra_resume}  # a resume keeps the run's own .hydra/
+  job:
+    name: tactiskill       # the help header and <run>/tactiskill.log
+    chdir: false

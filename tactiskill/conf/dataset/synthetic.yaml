@@ -1,0 +1,34 @@
+# The embedded default: synthetic TactiDex generated on first use into the cache.
+name: synthetic
+root: null                   # null: the cached default dataset; or a TactiDex-format root
+num_sequences: 36
+seed: 0
+split: train
+sequences: null              # null: every sequence of the split that has the robot's hands
+max_sequences: null
+workers: null                # processes that retarget uncached sequences (null: min(CPU cores, 4); 1: in-process)
+retarget:                    # human hand -> Inspire (tactiskill.retarget.retarget.RetargetConfig)
+  keypoint_scale: 1.0        # scale of the human keypoints about the wrist before fitting
+  wrist_offset: [0.0, 0.0, -0.045]  # m, the robot base relative to the human wrist (wrist frame)
+  iters: 150                 # Adam iterations of the kinematic fit
+  lr: 0.02                   # its learning rate
+  smooth_q: 1.0e-3           # temporal smoothness weight of the joints
+  smooth_p: 1.0              # temporal smoothness weight of the wrist position
+  rot_prior: 1.0e-3          # pull of the wrist rotation toward the human's
+  contact_distance: 0.04     # m: a pressing finger is placed on the surface if the human fingertip is this
+                             # close (the glove's force includes the middle and proximal phalanges)
+  force_threshold: 0.3       # N: a finger presses above this human force
+  refine: true               # the tactile-constrained refinement (false: the kinematic fit alone)
+  refine_iters: 80           # iterations of the reference-grasp optimisation
+  anchor_weight: 25.0        # pull of the reference grasp's fingertips (object frame) during propagation
+  propagation_fit: 0.5       # weight of the human keypoints during propagation (relative to the fit)
+  surface_weight: 30.0       # attraction of pressing pads to the surface
+  pad_squeeze: 0.0005        # m: how far an attracted pad is placed inside the surface
+  inactive_weight: 0.3       # attraction weight of fingers the human does not press with
+  clearance: 0.004           # m: the distance non-contact hand samples keep from the object
+  penetration_weight: 300.0  # weight of the penetration fix
+  penetration_iters: 160     # iterations of the smooth penetration fix (converged; 40 is not)
+  consistency_distance: 0.005  # m: a finger counts as touching in the contact-consistency report
+  smooth_fix: 1.0            # temporal smoothness of the penetration fix (joints; wrist x100, rotation)
+  collision_model: full      # full: every collision geom of the MuJoCo hand (pads = the distal links);
+                             # dataset=synthetic_sparse: hand-placed finger points

@@ -1,0 +1,40 @@
+# HandObjectTrackingEnv settings (the fields of tactiskill.envs.config.EnvConfig, plus num_envs and num_threads).
+num_envs: 64
+substeps: 2
+rsi: true
+rsi_max_fraction: 0.98
+grace_steps: 8
+tip_threshold: [0.04, 0.045, 0.05, 0.06, 0.06]
+level1_threshold: 0.07
+level2_threshold: 0.08
+obj_pos_threshold: 0.02
+obj_rot_threshold_deg: 30.0
+terminate_on_hand: true
+terminate_on_object: true
+missed_contact: true
+missed_contact_distance: 0.005
+missed_contact_steps: 3
+curriculum_start: 1.0
+curriculum_end: 0.7
+curriculum_steps: 3200.0
+wrist_pos_range: 0.04
+wrist_rot_range: 0.3
+wrist_lead: true
+contact_threshold: 0.3
+finger_segments: [tip, middle, proximal]
+garage: [3.0, 0.0, 0.0]      # m, where objects outside a world's demo are parked (0.6 m apart, 1 m up)
+num_threads: null
+max_linvel: 20.0             # m/s, faster wrists/objects end the episode as a physics failure
+max_angvel: 200.0            # rad/s
+hand_only: false             # stage 1 (algo=imitator): objects parked, hand tracking only
+gravity_curriculum_steps: 1920.0   # env steps of gravity 0 -> 1 in training (baseline; 0: always full)
+friction_scale_start: 3.0          # object friction x3 at the start of training ...
+friction_curriculum_steps: 1920.0  # ... -> x1 linearly over these env steps (0: no relaxation)
+object_friction: 1.0               # objects' sliding friction (the hand's is 1.0; MuJoCo uses the max)
+wrist:                       # bounded Cartesian PD of the floating wrist toward its mocap target
+  kp_pos: 2000.0             # N/m
+  kv_pos: 40.0               # N·s/m
+  force_limit: 40.0          # N
+  kp_rot: 10.0               # N·m/rad
+  kv_rot: 0.3                # N·m·s/rad
+  torque_limit: 3.0          # N·m

@@ -1,0 +1,20 @@
+"""The package's layers, bottom to top: a module may import from its own layer and the ones below, never
+from a layer above (``tests/test_layers.py`` checks every import, and that no import cycle exists).
+Each entry names a top-level module or subpackage of :mod:`tactiskill`; a subpackage's ``__main__`` (its
+command line, e.g. ``python -m tactiskill.data``) belongs to the top layer."""
+
+LAYERS = (
+    ("keys", "io", "workers", "cli", "config", "migrate", "checkpoint", "layers"),  # key names, atomic files, pools, configs
+    ("sim",),  # Inspire models, scene, objects, the batched MuJoCo backend, quaternion geometry
+    ("data",),  # the on-disk format, calibration, 60 Hz alignment, the synthetic generator
+    ("retarget",),  # human hand -> Inspire joints, tactile-constrained refinement, the demo cache
+    ("rewards",),  # unweighted reward kernels and the YAML-weighted composer (the env calls them)
+    ("envs",),  # the batched TorchRL env, terminations, curricula, the demo bank, observation transforms
+    ("policies",),  # bases, residual actor, critic, action composition, building them from a config
+    ("objectives",),  # PPO loss, penalties, the update
+    ("evaluation",),  # rollouts from frame 0, the paper's metrics, evaluation runs, the report, plots
+    ("deploy",),  # 12 -> 6 retargeting, Inspire commands, the serial protocol, the player, export
+    ("loggers", "search", "demo"),  # run logging, Optuna studies, the physics demo
+    ("train", "evaluate", "report"),  # the training loop; the evaluation and report command lines
+    ("__main__", "__init__"),  # the Hydra entry point and the package facade (make_env)
+)

@@ -1,0 +1,68 @@
+"""Migrating the configs that runs saved (``config.yaml``, the config inside ``policy.pt``) to the current
+schema: the one place where old option names and missing options are handled, so that library code reads
+every option from the config as it is today (``conf/``) and never guesses a fallback.
+
+A config records its schema as ``config_version`` (``conf/config.yaml``); a config without it is
+version 1. Each step below moves a config one version up.
+"""
+
+from __future__ import annotations
+
+import copy
+
+CONFIG_VERSION = 2
+
+
+# options removed in version 2 with the code behind them, and the value that meant "off"
+REMOVED_V2 = {("env", "replay_grip"): 0.0, ("base", "grip"): 0.0, ("algo", "residual", "grip_scale"): 0.0,
+              ("algo", "residual", "noise_rho"): 0.0, ("algo", "residual", "gate_floor"): 0.0}
+# options added before version 2 without a version bump: what the code assumed when a config lacked them
+ADDED_V2 = {("algo", "stage"): "residual", ("algo", "residual", "gate"): "none", ("algo", "residual", "gate_distance"): 0.005,
+            ("algo", "kl_estimator"): "sample", ("algo", "critic_lr"): None, ("algo", "bounds_loss_coef"): 1.0,
+            ("algo", "residual_l2_coef"): 0.0, ("algo", "residual_l2_gate"): "all", ("env", "num_threads"): None}
+
+
+def _node(c: dict, path: tuple) -> dict:
+    for k in path[:-1]:
+        c = c.setdefault(k, {})
+    return c
+
+
+def _v1_to_v2(c: dict) -> None:
+    """The residual low-pass moved from the env to the policy (``env.residual_smoothing`` ->
+    ``algo.residual.smoothing``; configs from before either option ran without it); the options of
+    rejected experiments went (a run that used one cannot be rebuilt by this version); options that older
+    configs lack get the value the code then assumed."""
+    env, residual = c.setdefault("env", {}), c.setdefault("algo", {}).setdefault("residual", {})
+    residual.setdefault("smoothing", env.pop("residual_smoothing", 0.0))
+    for path, off in REMOVED_V2.items():
+        value = _node(c, path).pop(path[-1], off)
+        if value not in (off, None):
+            raise ValueError(f"{'.'.join(path)}={value}: this run used an option removed from tactiskill "
+                             f"(config_version 2); rebuild it with a commit from before the removal")
+    for path, value in ADDED_V2.items():
+        _node(c, path).setdefault(path[-1], value)
+    algo, n = c["algo"], int(env.get("num_envs", 64))
+    if "frames_per_batch" in algo:  # the batch is derived: env.num_envs x algo.horizon, in algo.minibatches
+        fpb, mb = int(algo.pop("frames_per_batch")), int(algo.pop("minibatch"))
+        if fpb % n or fpb % mb:
+            raise ValueError(f"algo.frames_per_batch={fpb} is not a whole number of env.num_envs={n} steps "
+                             f"and algo.minibatch={mb} minibatches")
+        algo["horizon"], algo["minibatches"] = fpb // n, fpb // mb
+    c.setdefault("base", {}).setdefault("checkpoint", None)
+
+
+STEPS = {1: _v1_to_v2}
+
+
+def migrate_config(config: dict) -> dict:
+    """A copy of a saved run config (a plain dict) migrated to :data:`CONFIG_VERSION`."""
+    c = copy.deepcopy(dict(config))
+    version = int(c.get("config_version", 1))
+    if version > CONFIG_VERSION:
+        raise ValueError(f"config_version {version} is newer than this tactiskill's ({CONFIG_VERSION}): upgrade tactiskill")
+    while version < CONFIG_VERSION:
+        STEPS[version](c)
+        version += 1
+    c["config_version"] = CONFIG_VERSION
+    return c

@@ -1,0 +1,166 @@
+"""Synthetic TactiDex: generated data validates and is physically consistent."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from tactiskill.sim import geometry as G
+from tactiskill.data import layout as L
+from tactiskill.data.dataset import TactiDexDataset
+from tactiskill.data.synthetic.generate import generate_synthetic
+from tactiskill.data.synthetic.hand import human_hand_spec
+
+
+def test_human_hand_has_20_dof_21_keypoints_and_132_taxels():
+    for side in ("right", "left"):
+        m = human_hand_spec(side, scale=1.05).compile()
+        assert m.njnt == 20 and m.nu == 20
+        assert sum(1 for i in range(m.nsite) if m.site(i).name.startswith("kp_")) == 21
+        assert m.nsensor == L.NUM_PRESSURE
+
+
+def test_generated_dataset_validates_with_stated_rates(synth_root):
+    ds = TactiDexDataset(synth_root)
+    assert ds.validate() == 8
+    sides = {e["side"] for e in ds.entries}
+    assert sides >= {"RH", "BiH"} or sides >= {"LH", "BiH"}
+    for seq in ds:
+        dt = np.diff(seq.time)
+        assert 1 / np.median(dt) == pytest.approx(120.0, rel=0.01)
+        for h in seq.hands.values():
+            tdt = np.diff(h.tactile_time)
+            assert 1 / np.median(tdt) == pytest.approx(17.0, rel=0.05)
+            assert tdt.std() > 1e-4  # jitter is present
+            assert h.tactile_adc.dtype == np.uint16 and h.tactile_adc.max() <= 4095
+        assert [p[0] for p in seq.annotations.phases][:3] == ["approach", "grasp", "manipulate"]
+
+
+def test_forces_rise_at_grasp_and_fall_at_release(synth_root):
+    ds = TactiDexDataset(synth_root)
+    for seq in ds:
+        for side, h in seq.hands.items():
+            f = seq.debug[f"{side}/finger_force"].sum(1)
+            app = seq.phase("approach")
+            man = seq.phase("manipulate")
+            rel = seq.phase("release")
+            tt = h.tactile_time
+            during = f[(tt > man[0]) & (tt < man[1])]
+            before = f[tt < app[1] - 0.3]
+            after = f[tt >= min(rel[1] - 0.25, tt[-3])]  # end of the release (the tactile stream may stop early)
+            if during.max() < 0.5:  # the idle hand of a bimanual handover phase
+                continue
+            assert during.mean() > 5 * max(before.mean(), 0.05), seq.sequence_id
+            assert after.mean() < 0.3 * during.mean(), seq.sequence_id
+
+
+def test_pressing_fingertips_touch_the_object_surface(synth_root):
+    ds = TactiDexDataset(synth_root)
+    dists = []
+    for seq in ds:
+        meshes = {n: trimesh.load(ds.object_mesh(n), force="mesh") for n in seq.objects}
+        for side, h in seq.hands.items():
+            tips = h.keypoints[:, [4, 8, 12, 16, 20]]
+            tip_force = seq.debug[f"{side}/taxel_force"][:, [L.finger_taxels(i, ("tip",)) for i in range(5)]].sum(-1)
+            for k in np.linspace(0, len(h.tactile_time) - 1, 25).astype(int):
+                pressing = np.flatnonzero(tip_force[k] > 1.0)
+                if not len(pressing):
+                    continue
+                frame = int(np.argmin(np.abs(seq.time - h.tactile_time[k])))
+                per_obj = []
+                for name, track in seq.objects.items():  # the object a fingertip presses is the nearest
+                    local = G.rotate(G.conj(track.quat[frame]), tips[frame, pressing] - track.pos[frame])
+                    per_obj.append(np.abs(trimesh.proximity.signed_distance(meshes[name], local)))
+                dists.extend(np.min(per_obj, axis=0).tolist())
+    dists = np.array(dists)
+    print(f"fingertip-to-surface distance while the tip presses: median {1e3 * np.median(dists):.1f} mm, "
+          f"90th pct {1e3 * np.percentile(dists, 90):.1f} mm over {len(dists)} samples")
+    assert len(dists) > 20
+    assert np.median(dists) < 0.004
+    assert np.percentile(dists, 90) < 0.01
+
+
+def test_calibration_recovers_ground_truth_finger_forces(synth_root):
+    ds = TactiDexDataset(synth_root)
+    err, n = [], 0
+    for seq in ds:
+        for side, h in seq.hands.items():
+            cal = ds.calibration(h.calibration_id)
+            est = cal.finger_force(h.tactile_adc)
+            gt = seq.debug[f"{side}/finger_force"]
+            m = gt > 0.5
+            err.extend((np.abs(est[m] - gt[m]) / gt[m]).tolist())
+            n += m.sum()
+    print(f"calibrated vs ground-truth finger force, mean relative error above 0.5 N: {100 * np.mean(err):.2f}% (n={n})")
+    assert n > 50 and np.mean(err) <= 0.05
+
+
+def test_generation_is_deterministic_and_resumes(tmp_path, synth_root):
+    root = tmp_path / "again"
+    generate_synthetic(root, 3, seed=3, workers=1, quiet=True)
+    first = json.loads((root / "manifest.json").read_text())["sequences"]
+    stamps = {e["id"]: (root / e["file"]).stat().st_mtime_ns for e in first}
+    ref = json.loads((synth_root / "manifest.json").read_text())["sequences"]
+    for e in first:  # same seed -> the same sequences, byte for byte, as the 8-sequence run
+        match = [r for r in ref if r["id"] == e["id"]]
+        if match:
+            assert (root / e["file"]).read_bytes() == (synth_root / match[0]["file"]).read_bytes()
+    generate_synthetic(root, 5, seed=3, workers=1, quiet=True)  # "resume" to more sequences
+    after = json.loads((root / "manifest.json").read_text())["sequences"]
+    assert len(after) == 5
+    for sid, st in stamps.items():
+        assert (root / f"sequences/{sid}.h5").stat().st_mtime_ns == st  # not redone
+    with pytest.raises(ValueError, match="seed 3"):
+        generate_synthetic(root, 5, seed=4, workers=1, quiet=True)
+
+
+def test_a_killed_generation_resumes_without_redoing_finished_sequences(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "tactiskill.data", "generate", f"root={root}", "num_sequences=4", "seed=5", "workers=1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=os.environ.copy())
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((root / "sequences").glob("*.h5")):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = {p.name: p.stat().st_mtime_ns for p in (root / "sequences").glob("*.h5")}
+    assert done, "nothing was written before the kill"
+    stats = generate_synthetic(root, 4, seed=5, workers=1, quiet=True)
+    assert not list(root.rglob(".*.tmp"))  # a temporary left by the kill is cleaned up
+    assert stats["accepted"] == 4
+    for name, st in done.items():
+        assert (root / "sequences" / name).stat().st_mtime_ns == st
+    assert TactiDexDataset(root).validate() == 4
+
+
+def test_forked_workers_run_after_the_parent_ran_parallel_torch(tmp_path, synth_root):
+    """A process that has run a parallel torch operation, then generates with two forked workers (a
+    fresh cache, so the workers run CoACD's OpenMP decomposition): this hung forever while the
+    workers inherited the parent's OpenMP thread count; they must finish with the same bytes."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys, torch\n"
+            "torch.set_num_threads(2)\n"
+            "assert float(torch.randn(4_000_000).exp().sum()) > 0\n"
+            "from tactiskill.data.synthetic.generate import generate_synthetic\n"
+            "print(generate_synthetic(sys.argv[1], 2, seed=3, workers=2, quiet=True)['accepted'])\n")
+    root = tmp_path / "forked"
+    env = {**os.environ, "TACTISKILL_CACHE": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, "-c", code, str(root)], env=env, timeout=240, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-1] == "2"
+    ref = {e["id"]: e["file"] for e in json.loads((synth_root / "manifest.json").read_text())["sequences"]}
+    made = json.loads((root / "manifest.json").read_text())["sequences"]
+    assert any(e["id"] in ref for e in made)
+    for e in made:
+        if e["id"] in ref:
+            assert (root / e["file"]).read_bytes() == (synth_root / ref[e["id"]]).read_bytes()

@@ -1,0 +1,137 @@
+"""tactiskill.evaluation: the paper's metrics on hand-computed cases (edge cases included) and the rollout
+that records them."""
+
+import numpy as np
+import pytest
+
+from tactiskill.config import compose_config
+from tactiskill.envs.factory import make_env
+from tactiskill.evaluation import metrics as M
+from .conftest import CHEAP
+
+
+def test_ote_t_in_cm():
+    ref = np.zeros((4, 3))
+    pos = np.array([[0.01, 0, 0], [0, 0.02, 0], [0, 0, 0.03], [0, 0, 0]])  # 1, 2, 3, 0 cm
+    assert M.ote_t(pos, ref) == pytest.approx(1.5)
+
+
+def test_ote_r_angle_and_double_cover():
+    ident = np.tile([1.0, 0, 0, 0], (3, 1))
+    half = np.sin(np.radians(45)), np.cos(np.radians(45))  # 90 deg about z
+    q = np.array([[1.0, 0, 0, 0], [half[1], 0, 0, half[0]], [-1.0, 0, 0, 0]])  # 0, 90, 0 (-q == q)
+    assert M.ote_r(q, ident) == pytest.approx(30.0, abs=1e-6)
+
+
+def test_mpjpe_and_tip_err():
+    ref = np.zeros((2, 5, 3))
+    x = ref.copy()
+    x[0, 0] = [0.05, 0, 0]  # one 5 cm error out of 10 joint-frames
+    assert M.mpjpe(x, ref) == pytest.approx(0.5)
+    assert M.tip_err(x, ref) == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="5 fingertips"):
+        M.tip_err(np.zeros((2, 4, 3)), np.zeros((2, 4, 3)))
+    with pytest.raises(ValueError, match="joint_pos"):
+        M.mpjpe(np.zeros((2, 3)), np.zeros((2, 3)))
+
+
+def test_force_errors():
+    gt = np.array([[1.0, 0, 0, 0, 0], [2.0, 0, 0, 0, 0]])
+    sim = np.array([[0.0, 0, 0, 0, 0], [2.0, 0, 0, 0, 5.0]])
+    assert M.mtfe(sim, gt) == pytest.approx((1.0 + 5.0) / 10)
+    assert M.max_err(sim, gt) == pytest.approx(5.0)
+
+
+def test_contact_f1_cases():
+    gt = np.array([[1.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    sim = np.array([[1.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # TP 2, FP 1, FN 1
+    assert M.contact_f1(sim, gt, 0.3) == pytest.approx(2 * 2 / (2 * 2 + 1 + 1))
+    none = np.zeros((2, 3))
+    assert M.contact_f1(none, none) == 1.0  # neither has contact
+    assert M.contact_f1(none, gt) == 0.0  # exactly one has none
+    assert M.contact_f1(gt, none) == 0.0
+    assert M.contact_f1(np.full((2, 3), 0.3), np.full((2, 3), 0.3)) == 1.0  # at tau is not contact
+
+
+def _row(**kw):
+    base = {"ote_r": 10.0, "ote_t": 1.0, "mpjpe": 2.0, "tip_err": 3.0, "mtfe": 1.0, "contact_f1": 0.5, "max_err": 2.0}
+    base.update(kw)
+    return base
+
+
+@pytest.mark.parametrize("key,bad", [("ote_r", 30.1), ("ote_t", 3.1), ("mpjpe", 8.1), ("tip_err", 6.1)])
+def test_kinematic_thresholds(key, bad):
+    assert M.episode_criteria([_row()], True)["success_kin"]
+    assert M.episode_criteria([_row(**{key: 30.0 if key == "ote_r" else {"ote_t": 3.0, "mpjpe": 8.0, "tip_err": 6.0}[key]})],
+                              True)["success_kin"]  # thresholds are inclusive
+    c = M.episode_criteria([_row(**{key: bad})], True)
+    assert not c["success_kin"] and not c["success_tac"] and not c["safe_tac"]
+
+
+def test_tactile_and_safety_criteria():
+    c = M.episode_criteria([_row()], True)
+    assert c == {"success_kin": True, "success_tac": True, "peak_safe": True, "safe_tac": True}
+    c = M.episode_criteria([_row(mtfe=3.5)], True)
+    assert c["success_kin"] and not c["success_tac"]
+    c = M.episode_criteria([_row(contact_f1=0.2)], True)
+    assert not c["success_tac"]
+    c = M.episode_criteria([_row(max_err=3.0)], True)  # PeakSafe@3N is strict
+    assert c["success_tac"] and not c["peak_safe"] and not c["safe_tac"]
+
+
+def test_bimanual_needs_both_hands_and_failed_episode_fails():
+    assert not M.episode_criteria([_row(), _row(ote_t=4.0)], True)["success_kin"]
+    assert M.episode_criteria([_row(), _row()], True)["success_kin"]
+    assert not any(M.episode_criteria([_row()], False).values())  # terminated: fails everything
+
+
+def test_episode_metrics_and_aggregate():
+    t = 3
+    tr = M.HandTrace(obj_pos=np.zeros((t, 3)), obj_pos_ref=np.zeros((t, 3)), obj_quat=np.tile([1.0, 0, 0, 0], (t, 1)),
+                     obj_quat_ref=np.tile([1.0, 0, 0, 0], (t, 1)), joint_pos=np.zeros((t, 15, 3)),
+                     joint_pos_ref=np.zeros((t, 15, 3)), tip_pos=np.zeros((t, 5, 3)), tip_pos_ref=np.zeros((t, 5, 3)),
+                     f_sim=np.ones((t, 5)), f_gt=np.ones((t, 5)))
+    ok = M.episode_metrics([tr], True)
+    bad = M.episode_metrics([tr], False)
+    agg = M.aggregate([ok, bad])
+    assert ok["success_kin"] == 1.0 and ok["contact_f1"] == 1.0 and ok["mtfe"] == 0.0
+    assert agg["success_kin"] == 0.5 and agg["completed"] == 0.5 and agg["ote_t"] == 0.0
+    with pytest.raises(ValueError, match="no episodes"):
+        M.aggregate([])
+
+
+def _trace(obj_err_cm: list[float]) -> M.HandTrace:
+    t = len(obj_err_cm)
+    pos = np.zeros((t, 3))
+    pos[:, 0] = np.asarray(obj_err_cm) / 100.0
+    q = np.tile([1.0, 0, 0, 0], (t, 1))
+    return M.HandTrace(obj_pos=pos, obj_pos_ref=np.zeros((t, 3)), obj_quat=q, obj_quat_ref=q,
+                       joint_pos=np.zeros((t, 15, 3)), joint_pos_ref=np.zeros((t, 15, 3)), tip_pos=np.zeros((t, 5, 3)),
+                       tip_pos_ref=np.zeros((t, 5, 3)), f_sim=np.ones((t, 5)), f_gt=np.ones((t, 5)))
+
+
+def test_matched_metrics_compare_two_rollouts_on_the_frames_both_executed():
+    # the long rollout tracks better on the shared frames but drifts late; its own mean hides that
+    long, short = _trace([0.1, 0.1, 0.1, 2.0, 2.0, 2.0]), _trace([0.3, 0.3, 0.3])
+    assert M.episode_metrics([long], True)["ote_t"] > M.episode_metrics([short], False)["ote_t"]
+    a, b, t = M.matched_metrics([long], [short])
+    assert t == 3 and a["ote_t"] == pytest.approx(0.1) and b["ote_t"] == pytest.approx(0.3)
+    assert set(a) == set(M.MATCHED) and M.truncated(long, 2).obj_pos.shape == (2, 3)
+    with pytest.raises(ValueError, match="hand traces"):
+        M.matched_metrics([long], [short, short])
+
+
+def test_evaluation_rollout_records_each_reward_term(synth_root):
+    from tactiskill.evaluation.rollout import rollout
+    from tactiskill.policies.factory import build_policy
+
+    cfg = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "dataset.max_sequences=2", *CHEAP])
+    e = make_env(cfg=cfg, split=None, eval_mode=True, per_demo=True)
+    policy, _, _ = build_policy(cfg, e)
+    episodes = rollout(e, policy, max_steps=12)
+    terms = e.base_env.reward.active_terms
+    for ep in episodes:
+        assert set(ep.terms) == set(terms)
+        # the weighted terms are the env reward: their per-step means times the steps give the summed return
+        assert sum(ep.terms.values()) * ep.steps == pytest.approx(ep.reward, rel=1e-4, abs=1e-4)
+        assert ep.terms["object_pos"] > 0.0

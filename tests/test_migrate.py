@@ -1,0 +1,72 @@
+"""Saved run configs of older schemas migrate, in one place, to the config the code reads today."""
+
+import copy
+
+import pytest
+from omegaconf import OmegaConf
+
+from tactiskill.config import compose_config
+from tactiskill.migrate import CONFIG_VERSION, migrate_config
+
+
+def _current() -> dict:
+    return OmegaConf.to_container(compose_config(), resolve=True)
+
+
+def _as_version_1(c: dict) -> dict:
+    """The current default config as a run before config_version 2 saved it."""
+    old = copy.deepcopy(c)
+    del old["config_version"]
+    r = old["algo"]["residual"]
+    old["env"]["residual_smoothing"] = r.pop("smoothing")
+    old["env"]["replay_grip"], old["base"]["grip"] = 0.0, 0.0
+    r.update(grip_scale=0.0, noise_rho=0.0, gate_floor=0.0)
+    a = old["algo"]
+    a["frames_per_batch"] = old["env"]["num_envs"] * a.pop("horizon")
+    a["minibatch"] = a["frames_per_batch"] // a.pop("minibatches")
+    return old
+
+
+def test_the_current_config_is_version_2_and_migrates_to_itself():
+    c = _current()
+    assert c["config_version"] == CONFIG_VERSION == 2
+    assert migrate_config(c) == c
+
+
+def test_a_version_1_config_becomes_todays():
+    c = _current()
+    old = _as_version_1(c)
+    assert old["algo"]["frames_per_batch"] == 2048 and old["algo"]["minibatch"] == 512
+    assert migrate_config(old) == c
+
+
+def test_a_config_from_before_the_options_gets_what_the_code_then_assumed():
+    old = _as_version_1(_current())
+    del old["env"]["residual_smoothing"]
+    for k in ("gate", "gate_distance"):
+        del old["algo"]["residual"][k]
+    del old["algo"]["kl_estimator"], old["algo"]["residual_l2_gate"]
+    new = migrate_config(old)
+    assert new["algo"]["residual"]["smoothing"] == 0.0 and new["algo"]["residual"]["gate"] == "none"
+    assert new["algo"]["kl_estimator"] == "sample" and new["algo"]["residual_l2_gate"] == "all"
+
+
+@pytest.mark.parametrize("path", [("env", "replay_grip"), ("base", "grip"), ("algo", "residual", "grip_scale"),
+                                  ("algo", "residual", "noise_rho"), ("algo", "residual", "gate_floor")])
+def test_a_run_that_used_a_removed_option_is_refused_by_name(path):
+    old = _as_version_1(_current())
+    node = old
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = 0.15
+    with pytest.raises(ValueError, match=".".join(path) + "=0.15"):
+        migrate_config(old)
+
+
+def test_a_batch_that_is_not_whole_steps_and_a_newer_schema_are_refused():
+    old = _as_version_1(_current())
+    old["algo"]["frames_per_batch"] = 2000
+    with pytest.raises(ValueError, match="algo.frames_per_batch=2000"):
+        migrate_config(old)
+    with pytest.raises(ValueError, match="config_version 3 is newer"):
+        migrate_config({**_current(), "config_version": 3})

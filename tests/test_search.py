@@ -1,0 +1,141 @@
+"""Sweeps: every sweep file composes at the extremes of its search space; the Optuna sweeper resumes a
+killed study without losing or duplicating trials, shares a journal between two workers, and prunes."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+from omegaconf import OmegaConf
+
+from tactiskill import search as S
+from tactiskill.config import compose_config
+from tactiskill.envs.factory import env_config
+from tactiskill.rewards.composer import RewardComposer
+from .conftest import CHEAP
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEPS = sorted((ROOT / "sweeps").glob("*.yaml"))
+
+
+def _grid_extremes(params: dict) -> list[dict]:
+    choices = {k: str(v).split(",") for k, v in params.items()}
+    first = {k: v[0] for k, v in choices.items()}
+    return [first] + [{**first, k: v[-1]} for k, v in choices.items()]
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=[p.stem for p in SWEEPS])
+def test_sweep_file_composes_at_its_extremes(path):
+    raw = OmegaConf.load(path)
+    sweeper = raw.hydra.sweeper
+    optuna_sweep = any("optuna" in str(d) for d in raw.get("defaults", []))
+    params = OmegaConf.to_container(sweeper.params)
+    points = S.extremes(params) if optuna_sweep else _grid_extremes(params)
+    assert len(points) == len(params) + 1
+    for point in points:
+        cfg = compose_config([f"+sweep={path.stem}", *[f"{k}={v}" for k, v in point.items()]])
+        OmegaConf.to_container(cfg, resolve=True)
+        env_config(cfg)
+        RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True))
+        for k, v in point.items():  # the override landed where the sweep meant it (a group: its name)
+            got = OmegaConf.select(cfg, k)
+            assert str(got.name if OmegaConf.is_dict(got) else got) == str(v), k
+
+
+def test_search_space_syntax():
+    d, fixed = S.parse_space({"a": "interval(0, 2)", "b": "tag(log, interval(0.001, 1))", "c": "choice(x, y)",
+                              "d": "range(1, 5)", "e": "int(interval(1, 9))", "f": "3"})
+    assert d["a"] == optuna.distributions.FloatDistribution(0.0, 2.0)
+    assert d["b"].log and d["b"].low == 0.001
+    assert d["c"].choices == ("x", "y")
+    assert (d["d"].low, d["d"].high, d["d"].step) == (1, 4, 1)
+    assert isinstance(d["e"], optuna.distributions.IntDistribution)
+    assert fixed == {"f": 3}
+    with pytest.raises(ValueError, match="params.g"):
+        S.parse_space({"g": "interval(0"})
+
+
+def _sweep_cmd(tmp, synth_root, *extra):
+    return [sys.executable, "-m", "tactiskill", "-m", "+sweep=smoke", f"dataset.root={synth_root}", "dataset.split=train",
+            "dataset.max_sequences=1", f"hydra.sweeper.storage={tmp / 'study.journal'}", f"hydra.sweep.dir={tmp / 'sweep'}",
+            *CHEAP, *extra]
+
+
+def _env():
+    return {**os.environ, "WANDB_SILENT": "true"}
+
+
+def _study(tmp):
+    st, _ = S.storage(str(tmp / "study.journal"), "smoke")
+    return optuna.load_study(study_name="smoke", storage=st)
+
+
+def _states(study):
+    out = {}
+    for t in study.trials:
+        out[t.state.name] = out.get(t.state.name, 0) + 1
+    return out
+
+
+@pytest.mark.slow
+def test_killed_sweep_resumes_to_exactly_n_trials(tmp_path, synth_root):
+    cmd = _sweep_cmd(tmp_path, synth_root, "hydra.sweeper.pruner.name=none")
+    err = open(tmp_path / "stderr.log", "w")  # a file, not a pipe: a full pipe would block the sweep
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err, env=_env())
+    deadline = time.time() + 600
+    while time.time() < deadline and proc.poll() is None:
+        if (tmp_path / "study.journal").exists():
+            states = _states(_study(tmp_path))
+            if states.get("COMPLETE", 0) >= 2 and states.get("RUNNING", 0) >= 1:
+                break
+        time.sleep(0.3)
+    assert proc.poll() is None, (tmp_path / "stderr.log").read_text()[-3000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = _study(tmp_path)
+    assert _states(before)["COMPLETE"] == 2
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+    study = _study(tmp_path)
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(complete) == 4  # none lost, none extra
+    failed = [t for t in study.trials if t.state == optuna.trial.TrialState.FAIL and not t.user_attrs.get("duplicate")]
+    assert len(failed) == 1  # the trial running at the kill, retried with the same parameters
+    assert any(t.user_attrs.get("retry_of") == failed[0].number and t.params == failed[0].params for t in complete)
+    assert len({tuple(sorted(t.params.items())) for t in complete}) == 4
+    assert (tmp_path / "sweep" / "optuna" / "history.png").stat().st_size > 1000
+    assert (tmp_path / "sweep" / "optuna" / "history.html").is_file()
+
+
+@pytest.mark.slow
+def test_two_workers_share_one_journal(tmp_path, synth_root):
+    cmd = _sweep_cmd(tmp_path, synth_root, "hydra.sweeper.pruner.name=none")
+    logs = [tmp_path / f"stderr{i}.log" for i in range(2)]
+    procs = [subprocess.Popen(cmd + [f"hydra.sweep.dir={tmp_path / f'sweep{i}'}"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                              stderr=open(logs[i], "w"), env=_env()) for i in range(2)]
+    for p, log in zip(procs, logs):
+        assert p.wait(timeout=900) == 0, log.read_text()[-6000:]
+    study = _study(tmp_path)
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(complete) == 4
+    assert len({tuple(sorted(t.params.items())) for t in complete}) == 4  # no duplicate trial
+    pids = {int(t.user_attrs["worker"].rsplit(":", 1)[1]) for t in complete}
+    assert pids <= {p.pid for p in procs}  # every finished trial was run by one of the two workers
+
+
+@pytest.mark.slow
+def test_pruner_stops_a_weak_trial(tmp_path, synth_root):
+    # trial 0 with a large alignment weight sets the median; trial 1 without it earns a lower eval return
+    first = subprocess.run(_sweep_cmd(tmp_path, synth_root, "hydra.sweeper.n_trials=1", "reward.w_a=interval(5.0,5.0)"),
+                           cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    assert first.returncode == 0, first.stderr[-3000:]
+    second = subprocess.run(_sweep_cmd(tmp_path, synth_root, "hydra.sweeper.n_trials=2", "reward.w_a=interval(0.0,0.0)"),
+                            cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    assert second.returncode == 0, second.stderr[-3000:]
+    study = _study(tmp_path)
+    assert [t.state.name for t in study.trials] == ["COMPLETE", "PRUNED"]
+    assert study.trials[1].last_step is not None  # it reported before it was stopped
