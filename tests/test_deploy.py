@@ -10,10 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tactiskill.deploy import inspire_protocol as P
 from tactiskill.deploy.commands import CommandMap
-from tactiskill.deploy.player import load_commands, play, safe_stream
+from tactiskill.deploy.__main__ import main as deploy_main
+from tactiskill.deploy.player import (KEEP, MAX_STEP_CEILING, check_commands, check_play, limit_stream, load_commands,
+                                     play)
 from tactiskill.deploy.retarget import CoupledHand, retarget_12_to_6
 from tactiskill.deploy.sim_hand import SimulatedHand
 from tactiskill.deploy.transport import DeviceError, SerialHand
@@ -87,12 +91,67 @@ def test_retargeting_recovers_a_coupled_trajectory_and_smooths_noise():
         retarget_12_to_6(np.zeros((5, 6)), "right")
 
 
-def test_safe_stream_clamps_and_limits_steps():
-    cmd = np.array([[0] * 6, [1000] * 6, [1200] * 6, [-50] * 6])
-    out, clamped = safe_stream(cmd, max_step=100)
-    assert clamped == 12
-    assert out[:, 0].tolist() == [0, 100, 200, 100]
-    assert np.abs(np.diff(out, axis=0)).max() <= 100
+def test_retargeting_takes_a_coupling_violating_trajectory_close_to_its_fingertips():
+    """The paper's objective (sum over fingertips of unsquared distances, W = 50 / 20 / 10): on a 12-DoF
+    trajectory whose coupled joints violate the couplings by 0.3 rad, the optimised commands reach at most
+    40 % of the anchor initialisation's mean fingertip error (the squared, finger-averaged loss left it at
+    99 %)."""
+    hand = CoupledHand("right")
+    t = torch.linspace(0, 1, 60)[:, None]
+    q6 = torch.cat([0.2 + 0.9 * t, 0.2 + 0.8 * t, 0.2 + 0.7 * t, 0.2 + 0.6 * t, 0.1 + 0.3 * t, 0.4 + 0.4 * t], 1)
+    mimic = torch.tensor([i not in hand.anchor_idx.tolist() for i in range(12)]).float()
+    q12 = torch.minimum(torch.maximum(hand.expand(q6) + 0.3 * mimic, hand.kin.lower), hand.kin.upper)
+    _, rep = retarget_12_to_6(q12.numpy(), "right")
+    assert rep["tip_err_mm_before"] > 10.0
+    assert rep["tip_err_mm_after"] <= 0.4 * rep["tip_err_mm_before"]
+    for f in ("thumb", "index", "middle", "ring", "pinky"):
+        b, a = rep["per_finger_before"][f], rep["per_finger_after"][f]
+        assert a["mean"] < b["mean"] and a["max"] <= b["max"] + 1e-6, f
+
+
+@pytest.mark.parametrize("value,message", [(np.nan, "not a finite number"), (np.inf, "not a finite number"),
+                                           (1e20, "outside"), (1000.6, "outside"), (-5, "outside"), (-1.2, "outside")])
+def test_bad_commands_are_refused_not_clamped(value, message):
+    cmd = np.full((4, 6), 500.0)
+    cmd[2, 3] = value
+    with pytest.raises(ValueError, match=rf"commands\[2, 3\].*{message}"):
+        check_commands(cmd, "file")
+    with pytest.raises(ValueError, match="non-empty"):
+        check_commands(np.zeros((0, 6)), "file")
+    cmd[2, 3] = KEEP
+    out = check_commands(cmd + np.array([0, 0, 0, 0, 0, 0.4]), "file")
+    assert out.dtype == np.int64 and out[2, 3] == KEEP and out[0, 5] == 500
+
+
+@pytest.mark.parametrize("args,message", [((np.nan, 50, 1), "rate=nan"), ((0.0, 50, 1), "rate=0.0"), ((500, 50, 1), "rate=500"),
+                                          ((60, -5, 1), "max_step=-5"), ((60, 0, 1), "max_step=0"),
+                                          ((60, MAX_STEP_CEILING + 1, 1), "max_step=251"), ((60, 2.5, 1), "max_step=2.5"),
+                                          ((60, 50, 300), "hand_id=300"), ((60, 50, -1), "hand_id=-1")])
+def test_bad_player_arguments_are_refused_by_name(args, message):
+    with pytest.raises(ValueError, match=message):
+        check_play(*args)
+
+
+commands = st.lists(st.lists(st.one_of(st.integers(0, 1000), st.just(KEEP)), min_size=6, max_size=6), min_size=1,
+                    max_size=40).map(lambda x: np.array(x, dtype=np.int64))
+
+
+@settings(max_examples=300, deadline=None)
+@given(cmd=commands, start=st.lists(st.integers(0, 1000), min_size=6, max_size=6), step=st.integers(1, MAX_STEP_CEILING))
+def test_the_stream_stays_in_range_limited_and_moves_toward_the_command(cmd, start, step):
+    out = limit_stream(cmd, np.array(start), step)
+    assert out.shape == cmd.shape
+    prev = np.array(start)
+    for t in range(len(cmd)):
+        keep = cmd[t] == KEEP
+        assert (out[t][keep] == KEEP).all()
+        sent = out[t][~keep]
+        assert ((sent >= 0) & (sent <= 1000)).all()
+        assert (np.abs(sent - prev[~keep]) <= step).all()
+        # toward the file's command, never against it, and never past it
+        assert (np.abs(cmd[t][~keep] - sent) <= np.abs(cmd[t][~keep] - prev[~keep])).all()
+        assert (np.sign(sent - prev[~keep]) * np.sign(cmd[t][~keep] - prev[~keep]) >= 0).all()
+        prev = np.where(keep, prev, out[t])
 
 
 def test_dry_run_prints_frames_and_logs(tmp_path):
@@ -101,6 +160,9 @@ def test_dry_run_prints_frames_and_logs(tmp_path):
     assert res["status"] == "completed" and res["steps"] == 5
     assert lines[0].endswith(P.write_registers_frame(P.ANGLE_SET, [500] * 6).hex(" "))
     assert (tmp_path / "log.csv").read_text().count("\n") == 6
+    lines.clear()
+    play(np.full((2, 6), 500), 200.0, None, echo=lines.append, hand_id=7)  # the dry run shows the id it would use
+    assert lines[0].endswith(P.write_registers_frame(P.ANGLE_SET, [500] * 6, hand_id=7).hex(" "))
 
 
 class _FlakyHand:
@@ -172,7 +234,7 @@ def test_export_then_play_whole_trajectory_on_pty(tmp_path, synth_root):
     sim = SimulatedHand()
     try:
         hand = SerialHand(sim.port, timeout=0.1)
-        res = play(cmds, 200.0, hand, max_step=1000, log_path=tmp_path / "play.csv")
+        res = play(cmds, 200.0, hand, max_step=MAX_STEP_CEILING, log_path=tmp_path / "play.csv")
         hand.close()
     finally:
         sim.close()
@@ -180,3 +242,48 @@ def test_export_then_play_whole_trajectory_on_pty(tmp_path, synth_root):
     assert sim.angles_set() == cmds[-1].tolist()  # the last command reached the hand
     rows = (tmp_path / "play.csv").read_text().strip().split("\n")
     assert len(rows) == len(cmds) + 1 and rows[-1].split(",")[8:14] != [""] * 6  # angles read back
+
+
+def _npz(path, commands, rate=60.0):
+    with open(path, "wb") as f:
+        np.savez(f, commands=np.asarray(commands), command_rate_hz=np.float64(rate))
+    return path
+
+
+def test_play_execute_on_the_pty_refuses_every_bad_class_before_a_byte_goes_out(tmp_path, capsys):
+    """``deploy play execute=true`` against the simulated hand: each bad class is refused with its own
+    message and no write frame reaches the hand; a good file with a -1 channel plays, the -1 sent as
+    "keep" (the hand holds that actuator) and a 1000-unit jump rate-limited from the measured angles."""
+    ok = np.full((30, 6), 200)
+    bad_files = {
+        "rate_nan": (_npz(tmp_path / "a.npz", ok, rate=np.nan), [], "command_rate_hz=nan"),
+        "rate_high": (_npz(tmp_path / "b.npz", ok, rate=500.0), [], "command_rate_hz=500.0"),
+        "huge": (_npz(tmp_path / "c.npz", np.where(np.arange(6) == 2, 1e20, ok)), [], "commands[0, 2] = 1e+20 is outside"),
+        "negative": (_npz(tmp_path / "d.npz", np.where(np.arange(6) == 1, -5, ok)), [], "commands[0, 1] = -5 is outside"),
+        "empty": (_npz(tmp_path / "e.npz", np.zeros((0, 6))), [], "non-empty"),
+        "not_npz": ((tmp_path / "f.npz"), [], "is not a tactiskill command file"),
+        "rate_arg": (_npz(tmp_path / "g.npz", ok), ["rate=nan"], "rate=nan Hz"),
+        "max_step": (tmp_path / "g.npz", ["max_step=-5"], "max_step=-5"),
+        "max_step_big": (tmp_path / "g.npz", ["max_step=5000"], "max_step=5000"),
+        "hand_id": (tmp_path / "g.npz", ["hand_id=300"], "hand_id=300"),
+    }
+    (tmp_path / "f.npz").write_text("not an archive")
+    sim = SimulatedHand()
+    try:
+        for name, (path, extra, message) in bad_files.items():
+            rc = deploy_main(["play", f"file={path}", "execute=true", f"port={sim.port}", *extra])
+            err = capsys.readouterr().err
+            assert rc == 2 and message in err and err.count("\n") == 1, (name, err)
+        assert sim.writes == 0 and sim.requests == 0
+        good = np.zeros((40, 6), dtype=int)  # closed, from the simulated hand's open (1000) start
+        good[:, 4] = KEEP
+        rc = deploy_main(["play", f"file={_npz(tmp_path / 'ok.npz', good)}", "execute=true", f"port={sim.port}",
+                          "rate=200", "max_step=100", f"log={tmp_path / 'ok.csv'}"])
+        assert rc == 0 and sim.writes == 40
+        assert sim.angles_set()[4] == KEEP  # sent as -1: the hand keeps that actuator
+        rows = [r.split(",") for r in (tmp_path / "ok.csv").read_text().strip().split("\n")[1:]]
+        sent = np.array([[int(v) for v in r[2:8]] for r in rows])
+        assert (sent[:, 4] == KEEP).all() and sent[0, 0] == 900 and np.abs(np.diff(sent[:, 0])).max() <= 100
+        assert sent[-1, 0] == 0  # it got there
+    finally:
+        sim.close()

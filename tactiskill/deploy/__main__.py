@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 import time
@@ -42,27 +43,39 @@ class SimArgs:
 def _export(a: ExportArgs) -> int:
     from .export import export
 
+    from .retarget import format_report
+
     out = export(a.run, a.sequence, a.out)
+    for side, rep in json.loads(out.with_suffix(".json").read_text())["retarget"].items():
+        print(format_report(side, rep))
     print(f"wrote {out}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")
     return 0
 
 
 def _play(a: PlayArgs) -> int:
-    from .player import load_commands, play
-    from .transport import SerialHand
+    from .player import check_play, load_commands, play
+    from .transport import DeviceError, SerialHand
 
-    cmds, rate = load_commands(a.file)
-    if a.execute and not a.port:
-        print("error: play: execute=true needs port=<serial port>", file=sys.stderr)
+    try:  # every argument and the whole file are checked before the port is opened
+        cmds, file_rate = load_commands(a.file)
+        rate, max_step, hand_id = check_play(file_rate if a.rate is None else a.rate, a.max_step, a.hand_id)
+        if a.execute and not a.port:
+            raise ValueError("play: execute=true needs port=<serial port>")
+        hand = SerialHand(a.port, hand_id=hand_id) if a.execute else None
+    except (ValueError, FileNotFoundError, DeviceError) as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
-    hand = SerialHand(a.port, hand_id=a.hand_id) if a.execute else None
+    print(f"play: {len(cmds)} frames at {rate:g} Hz to hand {hand_id}{'' if a.execute else ' (dry run)'}", flush=True)
     try:
-        res = play(cmds, a.rate or rate, hand, a.max_step, Path(a.log or a.file.with_suffix(".play.csv")))
+        res = play(cmds, rate, hand, max_step, Path(a.log or a.file.with_suffix(".play.csv")), hand_id=hand_id)
+    except DeviceError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     finally:
         if hand is not None:
             hand.close()
     print(f"play: {res['status']}: {res['steps']}/{res['total']} steps in {res['seconds']:.1f} s, "
-          f"{res['clamped']} values clamped")
+          f"{res['limited']} values rate-limited")
     return 0
 
 

@@ -32,7 +32,7 @@ from .. import checkpoint as C
 from ..sim import geometry as G
 from ..io import atomic_path, atomic_write_text
 from .commands import CommandMap
-from .retarget import Retarget6Config, retarget_12_to_6
+from .retarget import Retarget6Config, format_report, retarget_12_to_6
 
 log = logging.getLogger(__name__)
 WRIST_RATE = 100.0
@@ -85,9 +85,7 @@ def export(run_dir: Path, sequence: str, out: Path | None = None, cmd_map: Comma
         dps.append(dp)
         dqs.append(dq)
         reports[side] = rep
-        log.info("%s hand: fingertip error %.2f -> %.2f mm (max %.2f -> %.2f), smoothness %.5f -> %.5f rad^2",
-                 side, rep["tip_err_mm_before"], rep["tip_err_mm_after"], rep["tip_err_mm_max_before"],
-                 rep["tip_err_mm_max_after"], rep["smooth_before"], rep["smooth_after"])
+        log.info("%s", format_report(side, rep))
     env.close()
     meta = {"run": str(run_dir), "sequence": sequence, "steps": ep.steps, "completed": ep.completed, "cause": ep.cause,
             "retarget": reports, "format": "tactiskill-deploy/1"}

@@ -28,6 +28,7 @@ DEFAULT_FORCE_SET = 1044
 VOLTAGE = 1472
 POS_SET = 1474
 ANGLE_SET = 1486
+HAND_ID_RANGE = (0, 254)  # the id byte of a frame
 FORCE_SET = 1498
 SPEED_SET = 1522
 POS_ACT = 1534
@@ -65,8 +66,8 @@ def _u16(values, signed=False) -> bytes:
 
 
 def _frame(header: bytes, hand_id: int, cmd: int, address: int, data: bytes) -> bytes:
-    if not 0 <= hand_id <= 254:
-        raise ValueError(f"hand_id {hand_id} out of range 0..254")
+    if not HAND_ID_RANGE[0] <= hand_id <= HAND_ID_RANGE[1]:
+        raise ValueError(f"hand_id {hand_id} out of range {HAND_ID_RANGE[0]}..{HAND_ID_RANGE[1]}")
     if not 0 <= address <= 0xFFFF:
         raise ValueError(f"address {address} out of range")
     body = bytes([hand_id, 3 + len(data), cmd]) + struct.pack("<H", address) + data

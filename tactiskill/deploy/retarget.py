@@ -3,13 +3,15 @@
 The real hand has 6 actuators; its 12 joints follow them through the mimic couplings
 (q_child = mult · q_driver + offset). Given a simulated 12-DoF trajectory q12 [T, 12], the 6-D command
 trajectory q6 [T, 6] (actuator order) is initialised by the anchor map Psi (each actuator's driven
-joint) and refined with Adam on the whole trajectory at once:
+joint) and refined with Adam on the whole trajectory at once, minimising the paper's objective
 
-    L = w_pos · mean_t,i ||tip_i(expand(q6_t)) - tip_i(q12_t)||^2      (fingertips, m^2)
-      + w_anchor · mean_t ||q6_t - Psi(q12_t)||^2                        (rad^2)
-      + w_smooth · mean_t ||q6_{t+1} - q6_t||^2                           (rad^2)
+    L = E_t[ w_pos · sum_f ||tip_f(expand(q6_t)) - tip_f(q12_t)||_2      (five fingertips, m, unsquared)
+           + w_anchor · ||q6_t - Psi(q12_t)||^2                         (rad^2)
+           + w_smooth · ||q6_{t+1} - q6_t||^2 ]                          (rad^2, t < T)
 
 with q6 kept inside the actuators' joint limits; defaults w = 50 / 20 / 10, lr 0.01, 100 iterations.
+The Euclidean norm is taken as sqrt(d^2 + eps^2) with eps = 1 µm, so its gradient stays finite at a
+fingertip that already matches.
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..sim.inspire.tables import ACTUATED_JOINTS, actuated_limits, joint_rows
 from ..retarget.kinematics import hand_kinematics
+from ..sim.inspire.tables import ACTUATED_JOINTS, FINGERS, actuated_limits, joint_rows
 
 
 @dataclass
@@ -30,6 +32,7 @@ class Retarget6Config:
     w_smooth: float = 10.0
     lr: float = 0.01
     iters: int = 100
+    eps: float = 1e-6  # m, smoothing of the fingertip distance at 0
 
 
 class CoupledHand:
@@ -65,14 +68,14 @@ class CoupledHand:
 
 def retarget_12_to_6(q12: np.ndarray, side: str, joint_order: list[str] | None = None,
                      cfg: Retarget6Config | None = None) -> tuple[np.ndarray, dict]:
-    """q12 [T, 12] (in ``joint_order``, default the chain's) -> q6 [T, 6] and a report of fingertip
-    errors (mm, mean and max) of the anchor initialisation and of the optimised result, and the
-    mean squared step (smoothness, rad^2)."""
+    """q12 [T, 12] (in ``joint_order``, default the chain's) -> q6 [T, 6] and a report: fingertip errors (mm)
+    of the anchor initialisation and of the optimised result, mean and max over the trajectory, overall and
+    per finger (thumb, index, middle, ring, pinky), and the mean squared step (smoothness, rad^2)."""
     cfg = cfg or Retarget6Config()
     hand = CoupledHand(side)
     q12 = np.asarray(q12, dtype=np.float32)
-    if q12.ndim != 2 or q12.shape[1] != 12 or not np.all(np.isfinite(q12)):
-        raise ValueError(f"retarget_12_to_6: q12 must be a finite [T, 12] array, got shape {q12.shape}")
+    if q12.ndim != 2 or q12.shape[1] != 12 or len(q12) == 0 or not np.all(np.isfinite(q12)):
+        raise ValueError(f"retarget_12_to_6: q12 must be a finite, non-empty [T, 12] array, got shape {q12.shape}")
     if joint_order is not None:
         q12 = q12[:, [list(joint_order).index(n) for n in hand.names]]
     target = torch.as_tensor(q12)
@@ -81,22 +84,23 @@ def retarget_12_to_6(q12: np.ndarray, side: str, joint_order: list[str] | None =
     anchor = hand.anchor(target).clamp(hand.lower, hand.upper)
     q6 = anchor.clone().requires_grad_(True)
     opt = torch.optim.Adam([q6], lr=cfg.lr)
+    eps2 = float(cfg.eps) ** 2
 
-    def losses(q):
-        pos = (hand.tips(hand.expand(q)) - tips_ref).pow(2).sum(-1).mean()
-        anc = (q - anchor).pow(2).sum(-1).mean()
-        smooth = (q[1:] - q[:-1]).pow(2).sum(-1).mean() if len(q) > 1 else q.sum() * 0
-        return pos, anc, smooth
+    def loss_of(q):
+        dist = ((hand.tips(hand.expand(q)) - tips_ref).pow(2).sum(-1) + eps2).sqrt()  # [T, 5] m
+        per_t = cfg.w_pos * dist.sum(-1) + cfg.w_anchor * (q - anchor).pow(2).sum(-1)  # [T]
+        smooth = (q[1:] - q[:-1]).pow(2).sum(-1).sum() if len(q) > 1 else q.sum() * 0
+        return (per_t.sum() + cfg.w_smooth * smooth) / len(q)
 
-    def tip_err(q):
+    def tip_err(q) -> dict:
         with torch.no_grad():
-            d = torch.linalg.norm(hand.tips(hand.expand(q)) - tips_ref, dim=-1) * 1000.0
-        return float(d.mean()), float(d.max())
+            d = torch.linalg.norm(hand.tips(hand.expand(q)) - tips_ref, dim=-1) * 1000.0  # [T, 5] mm
+        return {"mean": float(d.mean()), "max": float(d.max()),
+                "per_finger": {f: {"mean": float(d[:, i].mean()), "max": float(d[:, i].max())} for i, f in enumerate(FINGERS)}}
 
     before = tip_err(anchor)
     for _ in range(int(cfg.iters)):
-        pos, anc, smooth = losses(q6)
-        loss = cfg.w_pos * pos + cfg.w_anchor * anc + cfg.w_smooth * smooth
+        loss = loss_of(q6)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -105,6 +109,18 @@ def retarget_12_to_6(q12: np.ndarray, side: str, joint_order: list[str] | None =
     out = q6.detach()
     after = tip_err(out)
     step = lambda q: float((q[1:] - q[:-1]).pow(2).sum(-1).mean()) if len(q) > 1 else 0.0
-    report = {"tip_err_mm_before": before[0], "tip_err_mm_max_before": before[1], "tip_err_mm_after": after[0],
-              "tip_err_mm_max_after": after[1], "smooth_before": step(anchor), "smooth_after": step(out)}
+    report = {"tip_err_mm_before": before["mean"], "tip_err_mm_max_before": before["max"], "tip_err_mm_after": after["mean"],
+              "tip_err_mm_max_after": after["max"], "per_finger_before": before["per_finger"],
+              "per_finger_after": after["per_finger"], "smooth_before": step(anchor), "smooth_after": step(out)}
     return out.numpy(), report
+
+
+def format_report(side: str, rep: dict) -> str:
+    """The report of :func:`retarget_12_to_6` as lines: overall, then per finger, before -> after (mm)."""
+    lines = [f"{side} hand: fingertip error {rep['tip_err_mm_before']:.2f} -> {rep['tip_err_mm_after']:.2f} mm mean, "
+             f"{rep['tip_err_mm_max_before']:.2f} -> {rep['tip_err_mm_max_after']:.2f} mm max; "
+             f"smoothness {rep['smooth_before']:.5f} -> {rep['smooth_after']:.5f} rad^2"]
+    for f in FINGERS:
+        b, a = rep["per_finger_before"][f], rep["per_finger_after"][f]
+        lines.append(f"  {f:<7} {b['mean']:6.2f} -> {a['mean']:6.2f} mm mean, {b['max']:6.2f} -> {a['max']:6.2f} mm max")
+    return "\n".join(lines)

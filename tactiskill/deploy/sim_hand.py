@@ -17,6 +17,7 @@ from . import inspire_protocol as P
 class SimulatedHand:
     def __init__(self, hand_id: int = 1, lag: float = 0.5, contact_at: int = 400):
         self.hand_id, self.lag, self.contact_at = hand_id, lag, contact_at
+        self.writes = 0  # write frames received (commands that reached the wire)
         self.mem = bytearray(4096)
         for k in range(P.NUM_DOF):
             self._put(P.ANGLE_SET + 2 * k, 1000)
@@ -70,6 +71,7 @@ class SimulatedHand:
                 continue
             self.requests += 1
             if req.cmd == P.CMD_WRITE:
+                self.writes += 1
                 self.mem[req.address:req.address + len(req.data)] = req.data
                 resp = P.response_frame(self.hand_id, P.CMD_WRITE, req.address, b"\x01")
             else:
