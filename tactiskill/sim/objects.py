@@ -11,12 +11,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import trimesh
+
+from ..io import atomic_path
 
 
 def cache_dir() -> Path:
@@ -96,15 +97,8 @@ def _mesh_key(mesh: trimesh.Trimesh, threshold: float, max_hull: int) -> str:
 
 
 def _atomic_savez(path: Path, **arrays) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:  # a file object: savez would append ".npz" to a path
+        np.savez(f, **arrays)
 
 
 def convex_parts(mesh: trimesh.Trimesh, threshold: float = 0.05, max_hull: int = 32) -> list[tuple[np.ndarray, np.ndarray]]:
