@@ -93,15 +93,17 @@ def test_kl_schedule_moves_the_actor_lr_only():
 
 
 def test_analytic_kl_is_the_exact_gaussian_kl_and_selectable():
-    from tactiskill.policies.actor import ResidualNormal
+    from torchrl.modules import IndependentNormal
+
     from tactiskill.objectives.ppo import gaussian_kl, kl_key
+    from tactiskill.policies.actor import ResidualNormal
 
     torch.manual_seed(0)
     mu0, s0, mu1, s1 = torch.randn(64, 12), torch.rand(64, 12) + 0.1, torch.randn(64, 12), torch.rand(64, 12) + 0.1
-    new = ResidualNormal(mu1, s1)
+    new = IndependentNormal(mu1, s1)  # the ungated actor's distribution
     by_hand = (torch.log(s0 / s1) + (s1 ** 2 + (mu1 - mu0) ** 2) / (2 * s0 ** 2) - 0.5).sum(-1).mean()
     assert torch.allclose(gaussian_kl(new, mu0, s0), by_hand)
-    assert gaussian_kl(ResidualNormal(mu0, s0), mu0, s0).item() == 0.0
+    assert gaussian_kl(IndependentNormal(mu0, s0), mu0, s0).item() == 0.0
     gate = torch.zeros(64, 12)
     gate[:, :3] = 1.0  # a gated distribution counts only the gate's dims
     part = (torch.log(s0 / s1) + (s1 ** 2 + (mu1 - mu0) ** 2) / (2 * s0 ** 2) - 0.5)[:, :3].sum(-1).mean()
