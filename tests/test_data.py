@@ -69,6 +69,10 @@ BAD_INPUTS = {
     "non-unit quaternion": (lambda f: f["objects/box/quat"].__setitem__(7, [1.0, 0.2, 0.0, 0.0]),
                             "objects/box/quat.*non-unit quaternion at frame 7"),
     "unknown format version": (lambda f: f.attrs.__setitem__("format_version", "9.9"), "unknown format version '9.9'"),
+    "rate not a number": (lambda f: f.attrs.__setitem__("kin_rate_hz", "fast"), "'@kin_rate_hz': 'fast' is not a number"),
+    "keypoints in the wrong units": (lambda f: f["hands/right/keypoints"].__setitem__((3, 4, 0), 1e6),
+                                     "hands/right/keypoints.*1e\\+06 m .*outside the ±5 m workspace"),
+    "object far away": (lambda f: f["objects/box/pos"].__setitem__((0, 2), -40.0), "objects/box/pos.*outside"),
 }
 
 
@@ -246,3 +250,67 @@ def test_show_cli_renders_png(dataset_root, tmp_path):
     assert main(["show", f"root={dataset_root}", "sequence=seq2", f"out={out}"]) == 0
     assert out.stat().st_size > 20_000
     assert main(["show", f"root={dataset_root}", "sequence=nope", f"out={out}"]) == 2
+
+
+def _manifest(root):
+    return json.loads((root / "manifest.json").read_text())
+
+
+def _write(root, m):
+    (root / "manifest.json").write_text(json.dumps(m))
+
+
+@pytest.mark.parametrize("case,pattern", [
+    ("nan mass", r"object 'box': field 'mass' must be finite and > 0, got nan"),
+    ("negative friction", r"object 'box': field 'friction' must be finite and >= 0, got -0.5"),
+    ("zero scale", r"object 'box': field 'scale' must be finite and > 0"),
+    ("num_frames", r"sequence seq0: field 'num_frames' is 10 but .*seq0.h5 has 360"),
+    ("side", r"sequence seq0: field 'side' is 'LH' but .*seq0.h5 has 'RH'"),
+    ("id", r"sequence seq0: field 'id' is 'seq0' but .*seq0.h5 has 'seqX'"),
+])
+def test_validate_checks_the_manifest_against_itself_and_the_files(dataset_root, case, pattern):
+    m = _manifest(dataset_root)
+    box, e0 = m["objects"]["box"], m["sequences"][0]
+    if case == "nan mass":
+        box["mass"] = float("nan")
+    elif case == "negative friction":
+        box["friction"] = -0.5
+    elif case == "zero scale":
+        box["scale"] = [1.0, 0.0, 1.0]
+    elif case == "num_frames":
+        e0["num_frames"] = 10
+    elif case == "side":
+        e0["side"] = "LH"
+    else:
+        _corrupt(dataset_root, lambda f: f.attrs.__setitem__("sequence_id", "seqX"))
+    _write(dataset_root, m)
+    with pytest.raises(DataError, match=pattern):
+        TactiDexDataset(dataset_root).validate()
+
+
+@pytest.mark.parametrize("edit,pattern", [
+    (lambda m: m.__setitem__("sequences", {"seq0": {}}), "field 'sequences' must be a list of entries, got dict"),
+    (lambda m: m["sequences"][1].pop("file"), r"field 'sequences\[1\].file': missing or not a string"),
+    (lambda m: m["sequences"][2].__setitem__("id", "seq0"), r"field 'sequences\[2\].id': duplicate id 'seq0'"),
+    (lambda m: m.__setitem__("objects", ["box"]), "field 'objects' must be a mapping, got list"),
+])
+def test_a_malformed_manifest_is_named_when_the_dataset_opens(dataset_root, edit, pattern):
+    m = _manifest(dataset_root)
+    edit(m)
+    _write(dataset_root, m)
+    with pytest.raises(DataError, match=pattern) as err:
+        TactiDexDataset(dataset_root)
+    assert "manifest.json" in str(err.value)
+
+
+def test_a_damaged_object_header_names_the_file(dataset_root):
+    path = dataset_root / "sequences" / "seq0.h5"
+    with h5py.File(path, "r") as f:
+        header = h5py.h5o.get_info(f["hands/right/keypoints"].id).addr  # the dataset's object header
+    data = bytearray(path.read_bytes())
+    for k in range(header, header + 64):
+        data[k] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(DataError, match="seq0.h5") as err:
+        TactiDexDataset(dataset_root)["seq0"]
+    assert "Traceback" not in str(err.value)

@@ -398,3 +398,39 @@ def test_torch_quaternion_helpers_match_the_numpy_geometry():
     np.testing.assert_allclose(quat_from_rotvec(v).numpy(), G.from_axis_angle(v.numpy() / theta[:, None], theta),
                                atol=1e-12)
     np.testing.assert_allclose(quat_from_rotvec(torch.zeros(1, 3)).numpy(), [[1.0, 0.0, 0.0, 0.0]])
+
+
+def _textured_cube_obj(path, size=0.05):
+    """A closed cube whose every face has its own texture coordinates: a loader splits its vertices at the
+    UV seams (24 vertices for 8 corners), as in a textured scan."""
+    c = [(x, y, z) for x in (0, size) for y in (0, size) for z in (0, size)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    lines = [f"v {x} {y} {z}" for x, y, z in c]
+    faces = []
+    for q, quad in enumerate(quads):
+        base = 4 * q
+        lines += [f"vt {0.1 * q + u} {v}" for u, v in ((0, 0), (0.09, 0), (0.09, 0.09), (0, 0.09))]
+        a, b, cc, d = (i + 1 for i in quad)
+        faces += [f"f {a}/{base + 1} {b}/{base + 2} {cc}/{base + 3}", f"f {a}/{base + 1} {cc}/{base + 3} {d}/{base + 4}"]
+    path.write_text("\n".join(lines + faces) + "\n")
+    return path
+
+
+def test_a_textured_obj_is_welded_at_its_seams_and_loads_like_its_stl(tmp_path):
+    obj = O.load_mesh(_textured_cube_obj(tmp_path / "cube.obj"))
+    assert obj.is_watertight and obj.volume == pytest.approx(0.05 ** 3, rel=1e-6)
+    trimesh.creation.box([0.05, 0.05, 0.05]).export(tmp_path / "cube.stl")
+    assert O.load_mesh(tmp_path / "cube.stl").volume == pytest.approx(obj.volume, rel=1e-6)
+
+
+def test_per_axis_scale_and_a_named_defect(tmp_path):
+    box = trimesh.creation.box([1.0, 1.0, 1.0])
+    box.export(tmp_path / "mm.ply")
+    scaled = O.load_mesh(tmp_path / "mm.ply", scale=[0.04, 0.02, 0.01])  # e.g. a scan in other units per axis
+    np.testing.assert_allclose(scaled.extents, [0.04, 0.02, 0.01], rtol=1e-9)
+    open_box = trimesh.Trimesh(box.vertices, box.faces[:-1])  # one triangle missing
+    open_box.export(tmp_path / "open.stl")
+    with pytest.raises(MeshError, match=r"not watertight \(3 open edges, 0 non-manifold edges, 0 degenerate faces\)"):
+        O.load_mesh(tmp_path / "open.stl")
+    with pytest.raises(MeshError, match="scale must be positive"):
+        O.load_mesh(tmp_path / "mm.ply", scale=[1.0, -1.0, 1.0])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from functools import cached_property
 from pathlib import Path
 
@@ -34,6 +35,7 @@ class TactiDexDataset:
         for key in ("sequences", "objects", "calibrations"):
             if key not in self.manifest:
                 raise DataError(f"{path}: field '{key}': missing")
+        _check_manifest(self.manifest, path)
         if split is not None and split not in SPLITS:
             raise DataError(f"{path}: unknown split {split!r}; choose one of {SPLITS}")
         self.split = split
@@ -96,17 +98,18 @@ class TactiDexDataset:
         return align(seq, cals, rate, tau)
 
     def validate(self) -> int:
-        """Check every sequence, mesh and calibration; raise one DataError listing all problems."""
+        """Check every sequence, mesh and calibration, and that the manifest agrees with the files; raise one
+        DataError listing all problems."""
         from ..sim.objects import MeshError, load_mesh
 
+        where = self.root / "manifest.json"
         problems = []
         for name, obj in self.objects.items():
             try:
-                load_mesh(self.root / obj["mesh"], float(obj.get("scale", 1.0)), label=f"object {name!r}")
-                if float(obj["mass"]) <= 0:
-                    raise MeshError(f"object {name!r}: field 'mass' must be positive")
-            except (MeshError, KeyError, ValueError) as exc:
-                problems.append(f"{self.root / 'manifest.json'}: {exc}")
+                scale = _object_numbers(name, obj)
+                load_mesh(self.root / obj["mesh"], scale, label=f"object {name!r}")
+            except (MeshError, DataError, KeyError, ValueError) as exc:
+                problems.append(f"{where}: {exc}")
         for glove in self.manifest["calibrations"]:
             try:
                 self.calibration(glove)
@@ -116,8 +119,11 @@ class TactiDexDataset:
             try:
                 seq = read_sequence(self.root / e["file"], known_objects=self.objects)
                 if e.get("split") not in SPLITS:
-                    raise DataError(f"{self.root / 'manifest.json'}: sequence {e['id']}: field 'split' "
-                                    f"must be one of {SPLITS}")
+                    raise DataError(f"{where}: sequence {e['id']}: field 'split' must be one of {SPLITS}")
+                for key, value in (("id", seq.sequence_id), ("num_frames", len(seq.time)), ("side", seq.annotations.side)):
+                    if key in e and e[key] != value:
+                        raise DataError(f"{where}: sequence {e['id']}: field '{key}' is {e[key]!r} but "
+                                        f"{self.root / e['file']} has {value!r}")
                 for side, h in seq.hands.items():
                     if h.calibration_id not in self.manifest["calibrations"]:
                         raise DataError(f"{self.root / e['file']}: field 'hands/{side}@calibration_id': "
@@ -127,3 +133,47 @@ class TactiDexDataset:
         if problems:
             raise DataError(f"{len(problems)} problem(s) in {self.root}:\n  " + "\n  ".join(problems))
         return len(self.entries)
+
+
+def _check_manifest(m: dict, path: Path) -> None:
+    """The manifest's structure: ``sequences`` a list of entries with a string ``id`` and ``file`` (ids unique),
+    ``objects`` and ``calibrations`` mappings; each error names the field."""
+    if not isinstance(m["sequences"], list):
+        raise DataError(f"{path}: field 'sequences' must be a list of entries, got {type(m['sequences']).__name__}")
+    for key in ("objects", "calibrations"):
+        if not isinstance(m[key], dict):
+            raise DataError(f"{path}: field '{key}' must be a mapping, got {type(m[key]).__name__}")
+    seen = set()
+    for k, e in enumerate(m["sequences"]):
+        if not isinstance(e, dict):
+            raise DataError(f"{path}: field 'sequences[{k}]' must be an entry (a mapping), got {e!r}")
+        for key in ("id", "file"):
+            if not isinstance(e.get(key), str) or not e.get(key):
+                raise DataError(f"{path}: field 'sequences[{k}].{key}': missing or not a string")
+        if e["id"] in seen:
+            raise DataError(f"{path}: field 'sequences[{k}].id': duplicate id {e['id']!r}")
+        seen.add(e["id"])
+
+
+def _finite(name: str, key: str, value, low: float, inclusive: bool) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DataError(f"object {name!r}: field '{key}' must be a number, got {value!r}") from None
+    if not (math.isfinite(v) and (v >= low if inclusive else v > low)):
+        raise DataError(f"object {name!r}: field '{key}' must be finite and {'>=' if inclusive else '>'} {low:g}, got {value!r}")
+    return v
+
+
+def _object_numbers(name: str, obj: dict):
+    """A manifest object's mass (finite, > 0), friction (finite, >= 0, if given) and scale (finite, > 0: one
+    number, or three for per-axis); returns the scale."""
+    _finite(name, "mass", obj.get("mass"), 0.0, False)
+    if "friction" in obj:
+        _finite(name, "friction", obj["friction"], 0.0, True)
+    scale = obj.get("scale", 1.0)
+    if isinstance(scale, list | tuple):
+        if len(scale) != 3:
+            raise DataError(f"object {name!r}: field 'scale' must be one number or three, got {scale!r}")
+        return [_finite(name, "scale", v, 0.0, False) for v in scale]
+    return _finite(name, "scale", scale, 0.0, False)

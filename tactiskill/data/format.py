@@ -27,6 +27,7 @@ KIN_RATE_HZ = 120.0
 TACTILE_RATE_HZ = 17.0
 RATE_TOLERANCE = {"kinematics": 0.05, "tactile": 0.15}  # relative, on the median interval
 QUAT_TOLERANCE = 1e-3
+WORKSPACE_M = 5.0  # |coordinate| bound of every position (a motion-capture volume is ~1-2 m across)
 NUM_KEYPOINTS = 21
 KEYPOINT_NAMES = (
     "wrist", "thumb_cmc", "thumb_mcp", "thumb_ip", "thumb_tip",
@@ -151,6 +152,25 @@ class _Reader:
         v = obj.attrs[key]
         return v.decode() if isinstance(v, bytes) else v
 
+    def number(self, obj, key: str, where: str) -> float:
+        v = self.attr(obj, key, where)
+        try:
+            out = float(v)
+        except (TypeError, ValueError):
+            self.fail(f"{where}@{key}" if where else f"@{key}", f"{v!r} is not a number")
+        if not np.isfinite(out):
+            self.fail(f"{where}@{key}" if where else f"@{key}", f"{v!r} is not finite")
+        return out
+
+    def positions(self, key: str, shape: tuple) -> np.ndarray:
+        """Positions (m) within the plausible workspace (:data:`WORKSPACE_M`)."""
+        x = self.array(key, shape, "f")
+        if x.size and np.abs(x).max() > WORKSPACE_M:
+            i = np.unravel_index(np.argmax(np.abs(x)), x.shape)
+            self.fail(key, f"position {x[i]:.4g} m at index {list(map(int, i))} is outside the ±{WORKSPACE_M:g} m workspace "
+                           f"(units not metres?)")
+        return x
+
     def array(self, key: str, shape: tuple, kind: str) -> np.ndarray:
         """Read dataset ``key``; ``shape`` uses None for free dims; ``kind`` is a numpy dtype kind set."""
         if key not in self.f:
@@ -212,61 +232,70 @@ def read_sequence(path: Path, known_objects=None) -> Sequence:
     """Read and validate one sequence file. ``known_objects``: names from the manifest, if any."""
     path = Path(path)
     f, r, version = _open(path)
-    with f:
-        kin_rate = float(r.attr(f, "kin_rate_hz", ""))
-        tac_rate = float(r.attr(f, "tactile_rate_hz", ""))
-        t = r.timestamps("time", kin_rate, RATE_TOLERANCE["kinematics"])
-        if abs(kin_rate - KIN_RATE_HZ) > RATE_TOLERANCE["kinematics"] * KIN_RATE_HZ:
-            r.fail("@kin_rate_hz", f"{kin_rate} Hz is not the format's ~{KIN_RATE_HZ:g} Hz")
-        if abs(tac_rate - TACTILE_RATE_HZ) > RATE_TOLERANCE["tactile"] * TACTILE_RATE_HZ:
-            r.fail("@tactile_rate_hz", f"{tac_rate} Hz is not the format's ~{TACTILE_RATE_HZ:g} Hz")
-        n = len(t)
-        if "hands" not in f or not len(f["hands"]):
-            r.fail("hands", "missing (need at least one of right/left)")
-        hands = {}
-        for side in f["hands"]:
-            if side not in SIDES:
-                r.fail(f"hands/{side}", f"unknown hand (expected one of {SIDES})")
-            p = f"hands/{side}"
-            tt = r.timestamps(f"{p}/tactile_time", tac_rate, RATE_TOLERANCE["tactile"])
-            adc = r.array(f"{p}/tactile_adc", (len(tt), L.NUM_CELLS), "ui")
-            if adc.size and (adc.min() < 0 or adc.max() > ADC_MAX):
-                r.fail(f"{p}/tactile_adc", f"values outside 0..{ADC_MAX}")
-            hands[side] = HandStream(
-                keypoints=r.array(f"{p}/keypoints", (n, NUM_KEYPOINTS, 3), "f"),
-                wrist_pos=r.array(f"{p}/wrist_pos", (n, 3), "f"),
-                wrist_quat=r.quats(f"{p}/wrist_quat", n),
-                tactile_time=tt, tactile_adc=adc,
-                calibration_id=str(r.attr(f[p], "calibration_id", p)),
-            )
-        objects = {}
-        for name in f.get("objects", {}):
-            if known_objects is not None and name not in known_objects:
-                r.fail(f"objects/{name}", "unknown object (not in the dataset manifest)")
-            objects[name] = ObjectTrack(r.array(f"objects/{name}/pos", (n, 3), "f"),
-                                        r.quats(f"objects/{name}/quat", n))
-        if "annotations" not in f:
-            r.fail("annotations", "missing")
-        a = f["annotations"]
-        side_code = str(r.attr(a, "side", "annotations"))
-        if side_code not in SIDE_CODE:
-            r.fail("annotations@side", f"must be one of {tuple(SIDE_CODE)}, got {side_code!r}")
-        if set(SIDE_CODE[side_code]) != set(hands):
-            r.fail("annotations@side", f"{side_code} does not match the hands present {sorted(hands)}")
-        names = [x.decode() if isinstance(x, bytes) else str(x) for x in r.array("annotations/phase_name", (None,), "OSU")]
-        starts = r.array("annotations/phase_start", (len(names),), "f")
-        ends = r.array("annotations/phase_end", (len(names),), "f")
-        if np.any(ends < starts):
-            r.fail("annotations/phase_end", "a phase ends before it starts")
-        ann = Annotations(str(r.attr(a, "task_id", "annotations")), side_code,
-                          str(r.attr(a, "description", "annotations")),
-                          [(nm, float(s), float(e)) for nm, s, e in zip(names, starts, ends)])
-        debug = {}
-        if "debug" in f:
-            f["debug"].visititems(lambda k, v: debug.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset) else None)
-        return Sequence(str(r.attr(f, "sequence_id", "")), t, hands, objects, ann,
-                        str(r.attr(f, "subject", "")), float(r.attr(f, "hand_scale", "")),
-                        kin_rate, tac_rate, version, debug)
+    try:
+        with f:
+            return _read_sequence(f, r, version, known_objects)
+    except DataError:
+        raise
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:  # a damaged object header or dataset
+        raise DataError(f"{path}: unreadable HDF5 content ({type(exc).__name__}: {exc})") from exc
+
+
+def _read_sequence(f, r: _Reader, version: str, known_objects) -> Sequence:
+    kin_rate = r.number(f, "kin_rate_hz", "")
+    tac_rate = r.number(f, "tactile_rate_hz", "")
+    t = r.timestamps("time", kin_rate, RATE_TOLERANCE["kinematics"])
+    if abs(kin_rate - KIN_RATE_HZ) > RATE_TOLERANCE["kinematics"] * KIN_RATE_HZ:
+        r.fail("@kin_rate_hz", f"{kin_rate} Hz is not the format's ~{KIN_RATE_HZ:g} Hz")
+    if abs(tac_rate - TACTILE_RATE_HZ) > RATE_TOLERANCE["tactile"] * TACTILE_RATE_HZ:
+        r.fail("@tactile_rate_hz", f"{tac_rate} Hz is not the format's ~{TACTILE_RATE_HZ:g} Hz")
+    n = len(t)
+    if "hands" not in f or not len(f["hands"]):
+        r.fail("hands", "missing (need at least one of right/left)")
+    hands = {}
+    for side in f["hands"]:
+        if side not in SIDES:
+            r.fail(f"hands/{side}", f"unknown hand (expected one of {SIDES})")
+        p = f"hands/{side}"
+        tt = r.timestamps(f"{p}/tactile_time", tac_rate, RATE_TOLERANCE["tactile"])
+        adc = r.array(f"{p}/tactile_adc", (len(tt), L.NUM_CELLS), "ui")
+        if adc.size and (adc.min() < 0 or adc.max() > ADC_MAX):
+            r.fail(f"{p}/tactile_adc", f"values outside 0..{ADC_MAX}")
+        hands[side] = HandStream(
+            keypoints=r.positions(f"{p}/keypoints", (n, NUM_KEYPOINTS, 3)),
+            wrist_pos=r.positions(f"{p}/wrist_pos", (n, 3)),
+            wrist_quat=r.quats(f"{p}/wrist_quat", n),
+            tactile_time=tt, tactile_adc=adc,
+            calibration_id=str(r.attr(f[p], "calibration_id", p)),
+        )
+    objects = {}
+    for name in f.get("objects", {}):
+        if known_objects is not None and name not in known_objects:
+            r.fail(f"objects/{name}", "unknown object (not in the dataset manifest)")
+        objects[name] = ObjectTrack(r.positions(f"objects/{name}/pos", (n, 3)),
+                                    r.quats(f"objects/{name}/quat", n))
+    if "annotations" not in f:
+        r.fail("annotations", "missing")
+    a = f["annotations"]
+    side_code = str(r.attr(a, "side", "annotations"))
+    if side_code not in SIDE_CODE:
+        r.fail("annotations@side", f"must be one of {tuple(SIDE_CODE)}, got {side_code!r}")
+    if set(SIDE_CODE[side_code]) != set(hands):
+        r.fail("annotations@side", f"{side_code} does not match the hands present {sorted(hands)}")
+    names = [x.decode() if isinstance(x, bytes) else str(x) for x in r.array("annotations/phase_name", (None,), "OSU")]
+    starts = r.array("annotations/phase_start", (len(names),), "f")
+    ends = r.array("annotations/phase_end", (len(names),), "f")
+    if np.any(ends < starts):
+        r.fail("annotations/phase_end", "a phase ends before it starts")
+    ann = Annotations(str(r.attr(a, "task_id", "annotations")), side_code,
+                      str(r.attr(a, "description", "annotations")),
+                      [(nm, float(s), float(e)) for nm, s, e in zip(names, starts, ends)])
+    debug = {}
+    if "debug" in f:
+        f["debug"].visititems(lambda k, v: debug.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset) else None)
+    return Sequence(str(r.attr(f, "sequence_id", "")), t, hands, objects, ann,
+                    str(r.attr(f, "subject", "")), r.number(f, "hand_scale", ""),
+                    kin_rate, tac_rate, version, debug)
 
 
 def read_calibration_records(path: Path) -> CalibrationRecords:

@@ -61,8 +61,9 @@ class PreparedMesh:
     inertia: np.ndarray  # 3x3 about the COM, mesh frame
 
 
-def load_mesh(src: str | Path | trimesh.Trimesh, scale: float = 1.0, label: str | None = None) -> trimesh.Trimesh:
-    """Load and validate a triangle mesh; raise :class:`MeshError` naming the source on failure."""
+def load_mesh(src: str | Path | trimesh.Trimesh, scale=1.0, label: str | None = None) -> trimesh.Trimesh:
+    """Load and validate a triangle mesh (OBJ, STL, PLY, GLB: whatever trimesh reads), scaled by ``scale`` (one
+    number, or three per axis); raise :class:`MeshError` naming the source and what is wrong on failure."""
     where = label or (str(src) if not isinstance(src, trimesh.Trimesh) else "<in-memory mesh>")
     if isinstance(src, trimesh.Trimesh):
         mesh = src.copy()
@@ -78,14 +79,30 @@ def load_mesh(src: str | Path | trimesh.Trimesh, scale: float = 1.0, label: str 
             raise MeshError(f"{where}: file holds no triangles")
     if not np.all(np.isfinite(mesh.vertices)):
         raise MeshError(f"{where}: vertices contain NaN or inf")
-    if scale <= 0 or not np.isfinite(scale):
-        raise MeshError(f"{where}: scale must be positive, got {scale}")
-    mesh.apply_scale(scale)
+    factors = np.broadcast_to(np.asarray(scale, dtype=float), (3,)) if np.ndim(scale) <= 1 else None
+    if factors is None or not (np.all(np.isfinite(factors)) and np.all(factors > 0)):
+        raise MeshError(f"{where}: scale must be positive and finite (one number or three, per axis), got {scale}")
+    if np.all(factors == factors[0]):
+        mesh.apply_scale(float(factors[0]))
+    else:
+        mesh.apply_transform(np.diag([*factors, 1.0]))
+    if not mesh.is_watertight:  # textured scans split vertices at UV seams and normal creases: weld them first
+        mesh.merge_vertices(merge_tex=True, merge_norm=True)
     if not mesh.is_watertight:
-        raise MeshError(f"{where}: mesh is not watertight (open edges); close it before simulating")
+        raise MeshError(f"{where}: mesh is not watertight ({_defects(mesh)}); close the holes (e.g. trimesh's "
+                        f"fill_holes, or a remesh in MeshLab/Blender) before simulating")
     if mesh.volume <= 1e-12:
         raise MeshError(f"{where}: mesh has zero (or negative) volume {mesh.volume:.3e} m^3")
     return mesh
+
+
+def _defects(mesh: trimesh.Trimesh) -> str:
+    """What keeps a mesh from being closed: edges used by one face (open), by more than two (non-manifold),
+    and faces of zero area (degenerate)."""
+    _, counts = np.unique(mesh.edges_sorted, axis=0, return_counts=True)
+    degenerate = int((mesh.area_faces <= 1e-14).sum())
+    return (f"{int((counts == 1).sum())} open edges, {int((counts > 2).sum())} non-manifold edges, "
+            f"{degenerate} degenerate faces")
 
 
 def _mesh_key(mesh: trimesh.Trimesh, threshold: float, max_hull: int) -> str:
