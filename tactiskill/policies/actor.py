@@ -37,17 +37,20 @@ class ResidualNormal(D.Independent):
     """The residual's diagonal normal whose log-probability and entropy count only the dims the contact gate
     lets through (``gate > 0``, :class:`~tactiskill.policies.compose.ContactGate`): a gated-off dim's sample
     never reaches the env, so leaving it in PPO's likelihood ratio would add noise that no return can explain
-    (and clip updates for it). The mean is the plain normal's."""
+    (and clip updates for it). Without a gate in its input (an exported actor run on observations alone) it
+    is the plain normal. The mean is the plain normal's."""
 
-    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, gate: torch.Tensor):
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, gate: torch.Tensor | None = None):
         super().__init__(D.Normal(loc, scale), 1)
-        self.mask = (gate > 0).to(loc.dtype)
+        self.mask = None if gate is None else (gate > 0).to(loc.dtype)  # None: no gate in the input, every dim
 
     def log_prob(self, value: torch.Tensor) -> torch.Tensor:
-        return (self.base_dist.log_prob(value) * self.mask).sum(-1)
+        lp = self.base_dist.log_prob(value)
+        return (lp if self.mask is None else lp * self.mask).sum(-1)
 
     def entropy(self) -> torch.Tensor:
-        return (self.base_dist.entropy() * self.mask).sum(-1)
+        e = self.base_dist.entropy()
+        return (e if self.mask is None else e * self.mask).sum(-1)
 
     @property
     def deterministic_sample(self) -> torch.Tensor:
