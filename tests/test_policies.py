@@ -123,3 +123,50 @@ def test_residual_smoothing_low_passes_only_the_residual(synth_root):
     assert "ResidualLowPass" not in kinds(build_policy(off, make_env(cfg=off, num_envs=2))[0])
     with pytest.raises(ValueError, match="algo.residual.smoothing"):
         build_policy(env_cfg(synth_root, "inspire", "algo.residual.smoothing=1.0"), e)
+
+
+def _bank_env(f_human):
+    """A stand-in env for the bases: one demo, one hand, the reference at mid-range, ``f_human`` [T, 5]."""
+    from types import SimpleNamespace
+
+    t = f_human.shape[0]
+    jf = joint_finger()
+    bank = SimpleNamespace(q=torch.zeros(1, t, 1, 12), f_human=f_human.reshape(1, t, 1, 5), length=torch.tensor([t]))
+    flex = torch.tensor([0.0 if n == "thumb_yaw" else 1.0 for n in JOINTS])
+    return SimpleNamespace(bank=bank, q_lower=torch.full((12,), -1.0), q_upper=torch.full((12,), 1.0), joint_finger=jf,
+                           flex_mask=flex, num_hands=1)
+
+
+def test_force_base_integrates_the_force_error_up_to_the_ceiling_and_releases():
+    """base=force: while the human presses with a finger its flexion offset grows with the force error
+    (gain x error per step), the target capped at the finger's ceiling; it stops growing where the
+    measured force reaches the target, never exceeds max_offset, shrinks at ``release`` when the human
+    lets go, and restarts at a reset. The thumb's yaw never moves."""
+    from tactiskill.policies.bases import ForceBase
+
+    f_human = torch.zeros(10, 5)
+    f_human[:6, 1] = 20.0  # the index presses 20 N (above its 7 N ceiling) for six frames
+    f_human[:6, 0] = 5.0  # the thumb 5 N
+    base = ForceBase(_bank_env(f_human), gain=0.01, ceiling=7.0, thumb_ceiling=13.0, tau=0.3, max_offset=0.5, release=0.25)
+    demo, init, no = torch.zeros(1, dtype=torch.long), torch.ones(1, 1, dtype=torch.bool), torch.zeros(1, 1, dtype=torch.bool)
+    f_sim = torch.zeros(1, 5)
+    cmd = base(demo, torch.zeros(1, dtype=torch.long), f_sim, init)
+    index = [JOINTS.index("index_a"), JOINTS.index("index_b")]
+    assert base.offset[0, 0].tolist() == pytest.approx([0.05, 0.07, 0.0, 0.0, 0.0])  # 0.01 x (5, min(20, 7)) N
+    assert cmd[0, index].tolist() == pytest.approx([0.07, 0.07]) and cmd[0, JOINTS.index("thumb_yaw")] == 0.0
+    f_sim[0, 1] = 7.0  # the index now feels its ceiling: its offset holds
+    base(demo, torch.ones(1, dtype=torch.long), f_sim, no)
+    assert base.offset[0, 0, 1].item() == pytest.approx(0.07) and base.offset[0, 0, 0].item() == pytest.approx(0.10)
+    f_sim[0, 1] = 0.0
+    for k in range(2, 5):  # no force: it grows to max_offset and no further
+        base(demo, torch.tensor([k]), f_sim, no)
+    assert base.offset[0, 0, 1].item() == pytest.approx(0.28)
+    for k in range(5, 5 + 30):
+        base(demo, torch.tensor([min(k, 4)]), f_sim, no)
+    assert base.offset[0, 0, 1].item() == pytest.approx(0.5)
+    base(demo, torch.tensor([6]), f_sim, no)  # frame 7: the human let go -> release by 0.25 x 0.5 per step
+    assert base.offset[0, 0, 1].item() == pytest.approx(0.375)
+    base(demo, torch.tensor([6]), f_sim, init)  # a reset restarts the offset
+    assert base.offset.abs().max().item() == 0.0
+    with pytest.raises(ValueError, match="base.gain"):
+        ForceBase(_bank_env(f_human), gain=0.0, ceiling=7.0, thumb_ceiling=13.0, tau=0.3, max_offset=0.5, release=0.1)

@@ -54,6 +54,7 @@ class HandObjectTrackingEnv(EnvBase):
         self._prev_body = None
         self.env_steps = 0
         self.eval_mode = not self.cfg.rsi
+        self.start_frame: torch.Tensor | None = None  # [N] evaluation episodes start here instead of frame 0
         assign_objects(self)
         object_table(self)
         self._rng = torch.Generator().manual_seed(seed)
@@ -129,8 +130,8 @@ class HandObjectTrackingEnv(EnvBase):
         if not self.eval_mode:
             hi = (length.float() * self.cfg.rsi_max_fraction).clamp(min=1).long()
             start = (torch.rand(len(idx), generator=self._rng) * hi.float()).long()
-        else:
-            start = torch.zeros(len(idx), dtype=torch.long)
+        else:  # frame 0, or the frames a caller asked for (benchmarks, tests)
+            start = torch.zeros(len(idx), dtype=torch.long) if self.start_frame is None else self.start_frame[idx]
         self.frame[idx] = start
         self._ref_rows.clear()
         self.steps[idx] = 0

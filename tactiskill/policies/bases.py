@@ -1,5 +1,5 @@
-"""Frozen bases the residual corrects: PD replay of the retargeted reference, a zero command (stage 1),
-or a frozen stage-1 imitator."""
+"""Frozen bases the residual corrects: PD replay of the retargeted reference, the force-seeking replay
+(``base=force``), a zero command (stage 1), or a frozen stage-1 imitator."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from .compose import ComposeAction
 from .networks import ResidualNet
 
 
-BASE_KINDS = ("replay", "imitator", "zero")
+BASE_KINDS = ("replay", "force", "imitator", "zero")
 
 
 class ReplayBase(nn.Module):
@@ -30,6 +30,54 @@ class ReplayBase(nn.Module):
     def forward(self, demo_index: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
         nxt = torch.minimum(frame + 1, self.length[demo_index] - 1)
         return replay_command(self.q[demo_index, nxt], self.lower, self.upper)
+
+
+class ForceBase(nn.Module):
+    """PD replay whose fingers seek the human's force (``base=force``). The reference posture stops at the
+    object's surface, so a position servo replaying it squeezes with almost nothing; here each finger's
+    flexion joints get an offset o_i (rad) that integrates the force error while the human presses with
+    that finger (F_human,i > ``tau``):
+
+        o_i <- clip(o_i + gain * (min(F_human,i, ceiling_i) - F_i), 0, max_offset)   while pressing
+        o_i <- max(o_i - release * max_offset, 0)                                      otherwise
+
+    F_i is the finger's measured force (``f_sim``: the sum of its touch pads, what the real hand's
+    FORCE_ACT reports per actuator) and F_human,i the reference of the next frame. The ceiling models the
+    real hand's FORCE_SET (a position target that stops at a per-finger force): about 7 N per finger
+    and 13 N for the thumb (fact sheet §2.5). The offset restarts at every reset (``is_init``); it is
+    collection state, one row per world."""
+
+    def __init__(self, env: HandObjectTrackingEnv, gain: float, ceiling: float, thumb_ceiling: float, tau: float,
+                 max_offset: float, release: float):
+        super().__init__()
+        for name, v in (("gain", gain), ("ceiling", ceiling), ("thumb_ceiling", thumb_ceiling), ("max_offset", max_offset)):
+            if not float(v) > 0.0:
+                raise ValueError(f"base.{name} must be > 0, got {v}")
+        if not 0.0 < float(release) <= 1.0:
+            raise ValueError(f"base.release must be in (0, 1] (a fraction of max_offset per step), got {release}")
+        self.replay = ReplayBase(env)
+        b = env.bank
+        self.f_human, self.h = b.f_human, env.num_hands
+        self.joint_finger, self.flex_mask = env.joint_finger, env.flex_mask
+        self.ceiling = torch.tensor([float(thumb_ceiling)] + [float(ceiling)] * 4)
+        self.gain, self.tau, self.max_offset = float(gain), float(tau), float(max_offset)
+        self.release = float(release) * float(max_offset)
+        self.offset: torch.Tensor | None = None
+
+    def forward(self, demo_index: torch.Tensor, frame: torch.Tensor, f_sim: torch.Tensor,
+                is_init: torch.Tensor) -> torch.Tensor:
+        n = demo_index.shape[0]
+        nxt = torch.minimum(frame + 1, self.replay.length[demo_index] - 1)
+        f_ref = self.f_human[demo_index, nxt]  # [n, H, 5]
+        f = f_sim.reshape(n, self.h, 5)
+        if self.offset is None or self.offset.shape != f.shape:
+            self.offset = torch.zeros_like(f)
+        o = torch.where(is_init.reshape(n, 1, 1), torch.zeros_like(self.offset), self.offset)
+        pressing = f_ref > self.tau
+        seek = (o + self.gain * (torch.minimum(f_ref, self.ceiling) - f)).clamp(0.0, self.max_offset)
+        self.offset = torch.where(pressing, seek, (o - self.release).clamp(min=0.0))
+        q = self.replay.q[demo_index, nxt] + self.offset[..., self.joint_finger] * self.flex_mask
+        return replay_command(q, self.replay.lower, self.replay.upper)
 
 
 class ZeroBase(nn.Module):
@@ -55,11 +103,16 @@ class ImitatorBase(nn.Module):
         return self.compose(zero, self.net(observation, zero))
 
 
-def make_base(kind: str, env: HandObjectTrackingEnv, imitator: dict | None = None) -> TensorDictModule:
-    """The frozen base as a TensorDict module writing ``base_action``; ``imitator`` is a stage-1 export."""
+def make_base(kind: str, env: HandObjectTrackingEnv, imitator: dict | None = None, params: dict | None = None
+              ) -> TensorDictModule:
+    """The frozen base as a TensorDict module writing ``base_action``; ``imitator`` is a stage-1 export,
+    ``params`` the force base's settings (``conf/base/force.yaml``)."""
     h = env.num_hands
     if kind == "replay":
         return TensorDictModule(ReplayBase(env), in_keys=[K.DEMO_INDEX, K.FRAME], out_keys=[K.BASE_ACTION])
+    if kind == "force":
+        return TensorDictModule(ForceBase(env, **(params or {})), in_keys=[K.DEMO_INDEX, K.FRAME, K.F_SIM, K.IS_INIT],
+                                out_keys=[K.BASE_ACTION])
     if kind == "zero":
         return TensorDictModule(ZeroBase(18 * h), in_keys=[K.OBSERVATION], out_keys=[K.BASE_ACTION])
     if kind == "imitator":

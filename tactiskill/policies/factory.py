@@ -14,6 +14,8 @@ from .actor import is_gated, make_actor
 from .bases import make_base
 from .compose import GATES, ComposeAction, ContactGate, ResidualLowPass
 
+FORCE_PARAMS = ("gain", "ceiling", "thumb_ceiling", "tau", "max_offset", "release")  # conf/base/force.yaml
+
 
 def base_kind(cfg: DictConfig) -> str:
     return "zero" if cfg.algo.stage == "imitator" else str(cfg.base.kind)
@@ -35,7 +37,9 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
         actor = make_actor(obs_dim, be.num_hands, algo.actor_cells, r.wrist, r.log_std_init, r.init_gain,
                            gated=gate is not None)
     compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, gated=gate is not None)
-    base = make_base(base_kind(cfg), be, imitator)
+    kind = base_kind(cfg)
+    params = {k: cfg.base[k] for k in FORCE_PARAMS} if kind == "force" else None
+    base = make_base(kind, be, imitator, params)
     alpha = float(r.smoothing)
     lowpass = ResidualLowPass(alpha) if alpha > 0.0 else None
     return make_policy(base, actor, compose, gate, lowpass), actor, compose

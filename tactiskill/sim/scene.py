@@ -40,6 +40,7 @@ class WristServo:
     kp_rot: float = 10.0
     kv_rot: float = 0.3
     torque_limit: float = 3.0
+    armature: float = 0.0  # kg and kg·m² on the free joint's dofs: the reflected inertia of an arm holding the hand
 
 
 @dataclass
@@ -112,7 +113,8 @@ def attach_floating_hand(spec: mujoco.MjSpec, child: mujoco.MjSpec, prefix: str,
     """Attach ``child``'s ``base`` body under a free joint with the bounded wrist servo."""
     frame = spec.worldbody.add_frame(pos=list(pos), quat=list(quat))
     base = frame.attach_body(child.body("base"), prefix, "")
-    base.add_freejoint(name=f"{prefix}wrist_free")
+    free = base.add_freejoint(name=f"{prefix}wrist_free")
+    free.armature = w.armature
     base.add_site(name=f"{prefix}wrist", pos=[0, 0, 0], size=[0.005, 0, 0], group=3)
     _gravcomp(base)
 

@@ -38,3 +38,4 @@ wrist:                       # bounded Cartesian PD of the floating wrist toward
   kp_rot: 10.0               # N·m/rad
   kv_rot: 0.3                # N·m·s/rad
   torque_limit: 3.0          # N·m
+  armature: 0.0              # kg, kg·m² on the wrist's free joint (an arm's reflected inertia)

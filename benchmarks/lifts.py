@@ -1,0 +1,99 @@
+"""Does a base without learning lift what the human lifts? One line per lift sequence, then the count.
+
+    python benchmarks/lifts.py [--base replay] [--hands RH LH BiH] [--split null] [overrides ...]
+
+For every sequence of the split (``null``: all) whose reference object rises at least 3 cm off its start,
+the base alone (``base=<kind>``; Hydra-style overrides accepted, e.g. ``env.wrist.kp_rot=100``) is rolled
+out from frame 0 with the terminations off. Per sequence: the object, its peak rise achieved against the
+reference's, the largest deviation from the reference object position over the lift (the frames where
+the reference is at least half its peak rise), and the summed finger forces simulated vs human at the
+first lift frame. A sequence counts as lifted when the object rises at least half the reference's peak
+rise; ``within 3 cm`` also needs it to stay within 3 cm of the reference over the lift. The last line:
+``lifted K/N (within 3 cm: M/N)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+from torchrl.envs import ExplorationType, set_exploration_type
+
+from tactiskill import keys as K
+from tactiskill.config import compose_config
+from tactiskill.envs.factory import make_env
+from tactiskill.policies.factory import base_only, build_policy
+
+RISE_MIN = 0.03  # m: a sequence is a lift sequence when its reference object rises this much
+WITHIN = 0.03  # m
+
+
+def lifts(overrides: list[str]) -> tuple[int, int, int]:
+    cfg = compose_config(["env.terminate_on_hand=false", "env.terminate_on_object=false", *overrides])
+    env = make_env(cfg=cfg, eval_mode=True, per_demo=True)
+    be = env.base_env
+    policy = base_only(build_policy(cfg, env)[0])
+    n, h, t_max = be.num_envs, be.num_hands, int(be.bank.length.max()) - 1
+    obj, ref, fs, fh = [], [], [], []
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(t_max):
+            td = env.step(policy(td))
+            nxt = td["next"]
+            obj.append(nxt[K.OBJ_POS].reshape(n, h, 3).clone())
+            ref.append(be.ref("obj_pos").clone())
+            fs.append(nxt[K.F_SIM].reshape(n, h, 5).sum(-1))
+            fh.append(be.ref("f_human").sum(-1))
+            td = env.step_mdp(td)
+    obj, ref, fs, fh = (torch.stack(x, 1).numpy() for x in (obj, ref, fs, fh))  # [n, T, h, ...]
+    length = be.bank.length.numpy() - 1
+    total = lifted = within = 0
+    for w in range(n):
+        t = int(length[w])
+        for hi in range(h):
+            name = be.bank.obj_names[w][hi]
+            if hi > 0 and name == be.bank.obj_names[w][0]:
+                continue  # one object held by both hands counts once
+            rise_ref = ref[w, :t, hi, 2] - ref[w, 0, hi, 2]
+            peak_ref = float(rise_ref.max())
+            if peak_ref < RISE_MIN:
+                continue
+            rise = obj[w, :t, hi, 2] - ref[w, 0, hi, 2]
+            lift = rise_ref >= 0.5 * peak_ref
+            dev = float(np.linalg.norm(obj[w, :t, hi] - ref[w, :t, hi], axis=-1)[lift].max())
+            first = int(np.argmax(lift))
+            ok = float(rise.max()) >= 0.5 * peak_ref
+            total, lifted, within = total + 1, lifted + ok, within + (ok and dev <= WITHIN)
+            print(f"{be.bank.ids[w]:<22} {name:<14} rise {100 * rise.max():5.1f} / {100 * peak_ref:5.1f} cm  "
+                  f"max dev {100 * dev:5.1f} cm  sum F sim {fs[w, first, hi]:5.1f} N vs human {fh[w, first, hi]:5.1f} N"
+                  f"  {'lifted' if ok else 'dropped'}{' (within 3 cm)' if ok and dev <= WITHIN else ''}", flush=True)
+    env.close()
+    return lifted, within, total
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--base", default="replay", help="the base to roll out (base=<kind>)")
+    ap.add_argument("--hands", nargs="+", default=["RH", "LH", "BiH"], choices=("RH", "LH", "BiH"),
+                    help="which sequences: right-hand, left-hand (each with its side's hand), bimanual")
+    ap.add_argument("--split", default="null", help="dataset split (null: every sequence)")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. env.wrist.kp_rot=100")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    robots = {"RH": ["robot=inspire", "robot.hands=[right]"], "LH": ["robot=inspire", "robot.hands=[left]"],
+              "BiH": ["robot=inspire_bimanual"]}
+    counts = {}
+    for which in args.hands:
+        print(f"-- {which}, base={args.base}", flush=True)
+        counts[which] = lifts([*robots[which], f"base={args.base}", f"dataset.split={args.split}", *args.overrides])
+    for which, (k, m, n) in counts.items():
+        print(f"{which}: lifted {k}/{n} (within 3 cm: {m}/{n})")
+    k, m, n = (sum(c[i] for c in counts.values()) for i in range(3))
+    print(f"lifted {k}/{n} (within 3 cm: {m}/{n})  [{time.perf_counter() - t0:.0f} s]")
+
+
+if __name__ == "__main__":
+    main()
