@@ -85,7 +85,7 @@ def export(run_dir: Path, sequence: str, out: Path | None = None, cmd_map: Comma
         dps.append(dp)
         dqs.append(dq)
         reports[side] = rep
-        log.info("%s", format_report(side, rep))
+        log.debug("%s", format_report(side, rep))
     env.close()
     meta = {"run": str(run_dir), "sequence": sequence, "steps": ep.steps, "completed": ep.completed, "cause": ep.cause,
             "retarget": reports, "format": "tactiskill-deploy/1"}
