@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (as the Makefile sets it)
 
@@ -110,10 +111,11 @@ def _isolated_cache(tmp_path_factory):
         os.environ["TACTISKILL_CACHE"] = old
 
 
-@pytest.fixture
-def dataset_root(tmp_path):
+@pytest.fixture(scope="session")
+def _dataset_template(tmp_path_factory):
+    """A tiny hand-made TactiDex root (3 sequences: RH, LH, BiH), built once; tests get a copy."""
     rng = np.random.default_rng(1)
-    root = tmp_path / "tactidex"
+    root = tmp_path_factory.mktemp("template") / "tactidex"
     gloves = {s: GloveModel.sample(L.NUM_CELLS, rng) for s in ("right", "left")}
     (root / "objects").mkdir(parents=True)
     trimesh.creation.box([0.05, 0.05, 0.05]).export(root / "objects" / "box.obj")
@@ -132,3 +134,11 @@ def dataset_root(tmp_path):
                           "objects": {"box": {"mesh": "objects/box.obj", "mass": 0.1, "scale": 1.0}},
                           "subjects": {"s01": {"hand_scale": 1.0}}})
     return root
+
+
+@pytest.fixture
+def dataset_root(_dataset_template, tmp_path):
+    """A fresh copy of the tiny dataset, free to corrupt."""
+    import shutil
+
+    return Path(shutil.copytree(_dataset_template, tmp_path / "tactidex"))

@@ -96,6 +96,7 @@ def test_calibration_recovers_ground_truth_finger_forces(synth_root):
     assert n > 50 and np.mean(err) <= 0.05
 
 
+@pytest.mark.slow
 def test_generation_is_deterministic_and_resumes(tmp_path, synth_root):
     root = tmp_path / "again"
     generate_synthetic(root, 3, seed=3, workers=1, quiet=True)
@@ -115,6 +116,7 @@ def test_generation_is_deterministic_and_resumes(tmp_path, synth_root):
         generate_synthetic(root, 5, seed=4, workers=1, quiet=True)
 
 
+@pytest.mark.slow
 def test_a_killed_generation_resumes_without_redoing_finished_sequences(tmp_path):
     import os
     import signal
@@ -140,6 +142,7 @@ def test_a_killed_generation_resumes_without_redoing_finished_sequences(tmp_path
     assert TactiDexDataset(root).validate() == 4
 
 
+@pytest.mark.slow
 def test_forked_workers_run_after_the_parent_ran_parallel_torch(tmp_path, synth_root):
     """A process that has run a parallel torch operation, then generates with two forked workers (a
     fresh cache, so the workers run CoACD's OpenMP decomposition): this hung forever while the

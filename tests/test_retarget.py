@@ -85,6 +85,7 @@ def _rh_sequence(ds):
     return next(e["id"] for e in ds.entries if e["side"] == "RH")
 
 
+@pytest.mark.slow
 def test_refinement_removes_penetration_and_restores_contact(synth_root):
     from tactiskill.data.dataset import TactiDexDataset
     from tactiskill.retarget.process import process_sequence
@@ -143,6 +144,7 @@ def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
     assert not [p for p in P.cache_path(key).parent.iterdir() if p.name.startswith(".")]
 
 
+@pytest.mark.slow
 def test_show_overlays_human_keypoints_on_the_retargeted_robot(synth_root, tmp_path):
     from tactiskill.data.__main__ import main
     from tactiskill.data.dataset import TactiDexDataset
@@ -159,6 +161,7 @@ def test_show_overlays_human_keypoints_on_the_retargeted_robot(synth_root, tmp_p
     assert img.std() > 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_full_collision_model_matches_mujoco_geom_distances(side):
     """The full model's pad distances are MuJoCo's own distances between each distal link's collision
@@ -202,6 +205,7 @@ def test_full_collision_model_matches_mujoco_geom_distances(side):
     assert np.max(errors) < 0.0015 and np.mean(errors) < 0.0008, errors
 
 
+@pytest.mark.slow
 def test_full_collision_model_refinement_keeps_the_whole_hand_out_and_smooth(synth_root):
     """The full model refines against every collision geom of the hand: measured on that geometry the
     reference stays out of the object where the sparse model lets the thumb and palm in, and the
@@ -233,6 +237,7 @@ def test_full_collision_model_refinement_keeps_the_whole_hand_out_and_smooth(syn
         hand_kinematics("right", "dense")
 
 
+@pytest.mark.slow
 def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypatch):
     """The refinement looks up in the SDF only the surface samples that can matter (``_NearSet``);
     looking up every sample on every call must give the same solution to the last bit, while the
@@ -265,6 +270,7 @@ def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypa
             np.testing.assert_array_equal(getattr(h, field), getattr(every.hands[side], field), err_msg=field)
 
 
+@pytest.mark.slow
 def test_parallel_processing_matches_in_process_and_fills_the_cache(synth_root, tmp_path, monkeypatch):
     from tactiskill.data.dataset import TactiDexDataset
     from tactiskill.retarget import process as P
