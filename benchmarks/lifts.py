@@ -8,7 +8,8 @@ out from frame 0 with the terminations off. Per sequence: the object, its peak r
 reference's, the largest deviation from the reference object position over the lift (the frames where
 the reference is at least half its peak rise), and the summed finger forces simulated vs human at the
 first lift frame. A sequence counts as lifted when the object rises at least half the reference's peak
-rise; ``within 3 cm`` also needs it to stay within 3 cm of the reference over the lift. The last line:
+rise and the physics never blew up; ``within 3 cm`` also needs it to stay within 3 cm of the reference over
+the lift. The last line:
 ``lifted K/N (within 3 cm: M/N)``.
 """
 
@@ -23,6 +24,7 @@ from torchrl.envs import ExplorationType, set_exploration_type
 
 from tactiskill import keys as K
 from tactiskill.config import compose_config
+from tactiskill.envs.config import FAILURE_CAUSES
 from tactiskill.envs.factory import make_env
 from tactiskill.policies.factory import base_only, build_policy
 
@@ -37,6 +39,8 @@ def lifts(overrides: list[str]) -> tuple[int, int, int]:
     policy = base_only(build_policy(cfg, env)[0])
     n, h, t_max = be.num_envs, be.num_hands, int(be.bank.length.max()) - 1
     obj, ref, fs, fh = [], [], [], []
+    blown = torch.zeros(n, dtype=torch.bool)  # a physics failure (blow-up) in any step
+    physics = FAILURE_CAUSES.index("physics")
     td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(t_max):
@@ -46,6 +50,7 @@ def lifts(overrides: list[str]) -> tuple[int, int, int]:
             ref.append(be.ref("obj_pos").clone())
             fs.append(nxt[K.F_SIM].reshape(n, h, 5).sum(-1))
             fh.append(be.ref("f_human").sum(-1))
+            blown |= nxt[K.FAILURE_CAUSE] == physics
             td = env.step_mdp(td)
     obj, ref, fs, fh = (torch.stack(x, 1).numpy() for x in (obj, ref, fs, fh))  # [n, T, h, ...]
     length = be.bank.length.numpy() - 1
@@ -64,11 +69,12 @@ def lifts(overrides: list[str]) -> tuple[int, int, int]:
             lift = rise_ref >= 0.5 * peak_ref
             dev = float(np.linalg.norm(obj[w, :t, hi] - ref[w, :t, hi], axis=-1)[lift].max())
             first = int(np.argmax(lift))
-            ok = float(rise.max()) >= 0.5 * peak_ref
+            ok = float(rise.max()) >= 0.5 * peak_ref and not bool(blown[w])
             total, lifted, within = total + 1, lifted + ok, within + (ok and dev <= WITHIN)
             print(f"{be.bank.ids[w]:<22} {name:<14} rise {100 * rise.max():5.1f} / {100 * peak_ref:5.1f} cm  "
                   f"max dev {100 * dev:5.1f} cm  sum F sim {fs[w, first, hi]:5.1f} N vs human {fh[w, first, hi]:5.1f} N"
-                  f"  {'lifted' if ok else 'dropped'}{' (within 3 cm)' if ok and dev <= WITHIN else ''}", flush=True)
+                  f"  {'physics blow-up' if blown[w] else 'lifted' if ok else 'dropped'}"
+                  f"{' (within 3 cm)' if ok and dev <= WITHIN else ''}", flush=True)
     env.close()
     return lifted, within, total
 
