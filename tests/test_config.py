@@ -62,16 +62,26 @@ def test_dataclass_defaults_equal_the_yaml(cls, node, extra):
     """The YAML is the one source of defaults: a dataclass mirroring a config node has the same fields and
     the same defaults (TorchRL's config-store parity test is the model)."""
     yaml = OmegaConf.to_container(OmegaConf.select(compose_config(), node), resolve=True)
+    problems = _parity_problems(cls, yaml, extra)
+    assert not problems, f"{node}: " + "; ".join(problems)
+
+
+def _parity_problems(cls, yaml: dict, extra: set) -> list[str]:
     want = _defaults(cls)
-    assert set(yaml) - extra == set(want), f"{node}: YAML-only {set(yaml) - extra - set(want)}, " \
-                                           f"dataclass-only {set(want) - set(yaml)}"
+    out = [f"YAML-only {k}" for k in sorted(set(yaml) - extra - set(want))]
+    out += [f"dataclass-only {k}" for k in sorted(set(want) - set(yaml))]
     for k, v in want.items():
-        same = yaml[k] == pytest.approx(v) if isinstance(v, float) else yaml[k] == v
-        assert same, f"{node}.{k}: YAML {yaml[k]!r}, {cls.__name__} {v!r}"
+        if k in yaml and not (yaml[k] == pytest.approx(v) if isinstance(v, float) else yaml[k] == v):
+            out.append(f"{k}: YAML {yaml[k]!r}, {cls.__name__} {v!r}")
+    return out
 
 
-def test_the_parity_check_fails_on_a_drifted_default():
+def test_the_parity_check_names_a_drifted_default_and_a_missing_field():
     @dataclasses.dataclass
     class Drifted:
         kp_pos: float = 1.0
-    assert _defaults(Drifted) != OmegaConf.to_container(compose_config().env.wrist)
+        extra_gain: float = 2.0
+
+    yaml = {"kp_pos": 2000.0}
+    assert _parity_problems(Drifted, yaml, set()) == ["dataclass-only extra_gain", "kp_pos: YAML 2000.0, Drifted 1.0"]
+    assert _parity_problems(Drifted, {"kp_pos": 1.0, "extra_gain": 2.0}, set()) == []

@@ -95,10 +95,16 @@ def test_module_size(module):
     assert n <= MAX_LINES, f"{MODULES[module]} has {n} lines (at most {MAX_LINES})"
 
 
-def test_the_checker_sees_a_violation(tmp_path):
-    """The import parser resolves relative imports: a lower layer importing a higher one is caught."""
-    f = PKG / "sim" / "scene.py"
-    deps = _imports(f)
-    assert "tactiskill.sim.inspire" in deps or any(d.startswith("tactiskill.sim.inspire") for d in deps)
-    assert _layer("tactiskill.sim.scene") < _layer("tactiskill.envs.tracking_env")
-    assert any(_layer(i) > _layer("tactiskill.sim.scene") for i in ["tactiskill.envs.tracking_env"])
+def test_the_checker_resolves_relative_imports_and_sees_a_violation():
+    """A relative import in a low layer that names a higher one (here: sim/scene.py's own imports, and a
+    made-up ``from ..envs import tracking_env`` in sim/) resolves to the right module and breaks the rule."""
+    deps = _imports(PKG / "sim" / "scene.py")
+    assert "tactiskill.sim.inspire" in deps and "tactiskill.sim.objects" in deps
+    fake = PKG / "sim" / "_layer_probe.py"
+    fake.write_text("from ..envs import tracking_env\nfrom .. import keys as K\n")
+    try:
+        probe = _imports(fake)
+    finally:
+        fake.unlink()
+    assert probe == {"tactiskill.envs.tracking_env", "tactiskill.keys"}
+    assert _layer("tactiskill.envs.tracking_env") > _layer("tactiskill.sim._layer_probe") > _layer("tactiskill.keys")
