@@ -25,15 +25,26 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from tactiskill import keys as K
 from tactiskill.config import compose_config
 from tactiskill.envs.config import FAILURE_CAUSES
-from tactiskill.envs.factory import make_env
+from tactiskill.envs.factory import make_env, split_ids
 from tactiskill.policies.factory import base_only, build_policy
 
 RISE_MIN = 0.03  # m: a sequence is a lift sequence when its reference object rises this much
 WITHIN = 0.03  # m
 
 
+def lift_sequences(overrides: list[str]) -> list[str]:
+    """The sequences of the split whose recorded object rises at least :data:`RISE_MIN` (only these are
+    retargeted and rolled out)."""
+    ds, ids = split_ids(compose_config(overrides))
+    return [sid for sid in ids if any(o.pos[:, 2].max() - o.pos[0, 2] >= RISE_MIN for o in ds[sid].objects.values())]
+
+
 def lifts(overrides: list[str]) -> tuple[int, int, int]:
-    cfg = compose_config(["env.terminate_on_hand=false", "env.terminate_on_object=false", *overrides])
+    ids = lift_sequences(overrides)
+    if not ids:
+        return 0, 0, 0
+    cfg = compose_config(["env.terminate_on_hand=false", "env.terminate_on_object=false", *overrides,
+                          f"dataset.sequences=[{','.join(ids)}]"])
     env = make_env(cfg=cfg, eval_mode=True, per_demo=True)
     be = env.base_env
     policy = base_only(build_policy(cfg, env)[0])

@@ -1,6 +1,6 @@
 """Frames/s of the retargeting stages on synthetic sequences: stage 1 alone, with the refinement, and
 with the refinement looking up every surface sample in the SDF on every iteration (no culling; the
-same solution to the last bit, see ``retarget._NearSet``), with the culling speed-up.
+same solution to the last bit, see ``retarget.surface._NearSet``), with the culling speed-up.
 
     python benchmarks/retarget.py [--root <dataset>] [--sequences N]
 """
@@ -15,6 +15,7 @@ import torch
 from tactiskill.data.dataset import TactiDexDataset
 from tactiskill.data.default import ensure_default_dataset
 from tactiskill.retarget import retarget as R
+from tactiskill.retarget import surface as S
 from tactiskill.retarget.process import process_sequence
 
 
@@ -37,12 +38,12 @@ def main() -> None:
     for name, cfg, cull in (("stage 1 only", R.RetargetConfig(refine=False), True),
                             ("stage 1 + refinement", R.RetargetConfig(), True),
                             ("  no sample culling", R.RetargetConfig(), False)):
-        R.CULL = cull
+        S.CULL = cull
         frames, dt = run(ds, ids, cfg)
         rows[name] = dt
         print(f"{name:<22} {frames} frames in {dt:.1f} s: {frames / dt:.0f} frames/s ({len(ids)} single-hand sequences)",
               flush=True)
-    R.CULL = True
+    S.CULL = True
     print(f"culling speed-up of the refined run: {rows['  no sample culling'] / rows['stage 1 + refinement']:.2f}x")
 
 

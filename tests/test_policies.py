@@ -170,3 +170,66 @@ def test_force_base_integrates_the_force_error_up_to_the_ceiling_and_releases():
     assert base.offset.abs().max().item() == 0.0
     with pytest.raises(ValueError, match="base.gain"):
         ForceBase(_bank_env(f_human), gain=0.0, ceiling=7.0, thumb_ceiling=13.0, tau=0.3, max_offset=0.5, release=0.1)
+
+
+def _tactile_rollout(cfg, mutate, steps=40):
+    """Observations, critic observations, actions and rewards of a seeded deterministic rollout after
+    ``mutate(bank)`` edits the demos' tactile data in place."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from tactiskill.envs.factory import make_env
+    from tactiskill.policies.actor import residual_net
+    from tactiskill.policies.factory import build_policy
+
+    env = make_env(cfg=cfg, num_envs=4, seed=0)
+    mutate(env.base_env.bank)
+    torch.manual_seed(0)
+    policy, actor, _ = build_policy(cfg, env)
+    last = [m for m in residual_net(actor).modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.normal_(0.0, 0.3)  # a residual that reacts to every input, tactile slot included
+    out = []
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        for _ in range(steps):
+            td = env.step(policy(td))
+            out.append(torch.cat([td[K.OBSERVATION], td[K.CRITIC_OBSERVATION], td[K.ACTION],
+                                  td["next", K.REWARD]], -1))
+            td = env.step_mdp(td)
+    env.close()
+    return torch.stack(out)
+
+
+def _zero_tactile(bank):
+    bank.f_human.zero_()
+    bank.contact.zero_()
+
+
+def _swap_tactile(bank):
+    bank.f_human.copy_(bank.f_human.roll(1, dims=0))  # every demo gets another demo's forces
+    bank.contact.copy_(bank.contact.roll(1, dims=0))
+
+
+@pytest.mark.parametrize("reward", ["kinematic", "full"])
+def test_the_kinematic_baseline_reads_no_tactile_signal(synth_root, reward):
+    """reward=kinematic is the paper's kinematic baseline: with every demo's tactile data zeroed or taken
+    from another demo, its observations (actor and critic), actions and rewards stay bit-identical;
+    Full's change. Re-opening a tactile path under it is refused with the option named."""
+    cfg = compose_config([f"dataset.root={synth_root}", "dataset.split=null", f"reward={reward}", *CHEAP])
+    ref = _tactile_rollout(cfg, lambda bank: None)
+    for mutate in (_zero_tactile, _swap_tactile):
+        other = _tactile_rollout(cfg, mutate)
+        if reward == "kinematic":
+            assert torch.equal(other, ref), mutate.__name__
+        else:
+            assert not torch.equal(other, ref), mutate.__name__
+    if reward == "kinematic":
+        from tactiskill.envs.factory import make_env
+        from tactiskill.policies.factory import build_policy
+
+        for extra, name in ((["obs=default"], "obs.actor has tactile_target"),
+                            (["algo.residual.gate=contact"], "algo.residual.gate=contact"),
+                            (["algo.residual_l2_gate=free"], "residual_l2_gate=free"), (["base=force"], "base=force")):
+            bad = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "reward=kinematic", *CHEAP, *extra])
+            with pytest.raises(ValueError, match=name):
+                build_policy(bad, make_env(cfg=bad, num_envs=2, seed=0))

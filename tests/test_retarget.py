@@ -243,12 +243,12 @@ def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypa
     looking up every sample on every call must give the same solution to the last bit, while the
     culled run leaves most samples out."""
     from tactiskill.data.dataset import TactiDexDataset
-    from tactiskill.retarget import retarget as R
+    from tactiskill.retarget import surface as R
     from tactiskill.retarget.process import process_sequence
 
     ds = TactiDexDataset(synth_root)
     sid = _rh_sequence(ds)
-    cfg = RetargetConfig(iters=60, refine_iters=30, penetration_iters=40)
+    cfg = RetargetConfig(iters=60, refine_iters=30, penetration_iters=40)  # segment links and transfer on
     looked_up, total = [], []
     culled_call = R._NearSet.__call__
 
@@ -305,3 +305,51 @@ def test_parallel_processing_matches_in_process_and_fills_the_cache(synth_root, 
     monkeypatch.setattr(P, "process_sequence", fails_on_second)
     with pytest.raises(RuntimeError, match=f"{ids[1]}.*refinement diverged"):
         P.process_missing(ds, ids, cheap, workers=2, progress=False)
+
+
+def test_grasp_balance_needs_opposing_contacts_within_the_force_limits():
+    """The friction-cone programme: a pinch holds, one side or an L (normals 90 degrees apart, mu = 1)
+    does not, support from below holds only under the centre of mass, and the per-finger force limits
+    (7 N, 13 N thumb) cap the weight a pinch can carry (friction 2 x 7 N)."""
+    from tactiskill.retarget.grasp import GRAVITY, balance
+
+    com = np.zeros(3)
+    side = np.array([[0.02, 0, 0], [-0.02, 0, 0]])
+    inward = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
+    w = 1.2 * 0.1 * GRAVITY
+    assert balance(side, inward, ["thumb", "index"], com, w)
+    assert not balance(side[:1], inward[:1], ["thumb"], com, w)
+    assert not balance(np.array([[0.02, 0, 0], [0, 0, 0.02]]), np.array([[-1.0, 0, 0], [0, 0, -1.0]]),
+                       ["thumb", "index"], com, w)
+    assert balance(np.array([[0, 0, -0.02]]), np.array([[0, 0, 1.0]]), ["palm"], com, w)
+    assert not balance(np.array([[0.03, 0, -0.02]]), np.array([[0, 0, 1.0]]), ["palm"], com, w)
+    assert balance(side, inward, ["thumb", "index"], com, 13.5)  # under 2 x 7 N of friction
+    assert not balance(side, inward, ["thumb", "index"], com, 14.5)
+    # two contacts of one finger share its limit; the same contacts on two hands do not
+    two = np.array([[0.02, 0, 0.01], [0.02, 0, -0.01], [-0.02, 0, 0.01], [-0.02, 0, -0.01]])
+    n4 = np.repeat(inward, 2, axis=0)
+    assert not balance(two, n4, ["index", "index", "thumb", "thumb"], com, 14.5)
+    assert balance(two, n4, ["0:index", "1:index", "0:thumb", "1:thumb"], com, 14.5)
+
+
+def test_human_contacts_find_the_pressing_segment_and_its_surface_point():
+    """A thumb proximal segment pressing 1 cm off a box's +x face: that group alone presses, and its
+    contact is the face point under it; far from the box, or under the force threshold, nothing does."""
+    from tactiskill.data import layout as L
+    from tactiskill.retarget.grasp import GROUPS, human_contacts
+
+    box = trimesh.creation.box((0.06, 0.06, 0.06))
+    t = 3
+    kp = np.full((t, 21, 3), 0.5)  # every keypoint far from the box
+    kp[:, 1] = [0.04, 0.005, 0.0]
+    kp[:, 2] = [0.04, -0.005, 0.01]  # segment centre (0.04, 0, 0.005): 1 cm off the +x face
+    force = np.zeros((t, L.NUM_CELLS))
+    force[:, L.region_taxels("thumb_proximal")] = 0.5
+    force[2] = 0.0
+    pos, quat = np.zeros((t, 3)), np.tile([1.0, 0, 0, 0], (t, 1))
+    press, point = human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04)
+    assert press.shape == (t, GROUPS) and point.shape == (t, GROUPS, 3)
+    assert press[:2].sum() == 2 and press[:2, 6].all() and not press[2].any()  # group 6: thumb proximal
+    np.testing.assert_allclose(point[0, 6], [0.03, 0.0, 0.005], atol=1e-6)
+    far, _ = human_contacts(force, kp + 0.05, box, pos, quat, threshold=0.3, distance=0.04)
+    assert not far.any()

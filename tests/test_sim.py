@@ -179,8 +179,9 @@ def test_pd_step_response_reaches_target_within_half_a_second():
     assert abs(traj[5] - 0.8) > 0.3  # and it is a real servo, not a teleport
 
 
-@pytest.mark.parametrize("mass", [0.1, 0.3])
+@pytest.mark.parametrize("mass", [0.1, 0.3, 1.0])
 def test_touch_pads_read_weight_of_object_on_upturned_hand(mass):
+    """The 16 touch pads of a hand holding a plate on its upturned palm sum to the plate's weight (3 %)."""
     spec = hand_spec("right")
     spec.body("base").quat = rpy_to_quat((0.0, -math.pi / 2, 0.0))  # palm normal (+x) -> world +z
     box = trimesh.creation.box([0.05, 0.07, 0.012])
@@ -191,7 +192,7 @@ def test_touch_pads_read_weight_of_object_on_upturned_hand(mass):
         mujoco.mj_step(model, data)
     touch = sum(data.sensor(f"touch_{p}").data[0] for p in T.PADS)
     weight = mass * 9.81
-    assert abs(touch - weight) < 0.1 * weight, (touch, weight)
+    assert abs(touch - weight) < 0.03 * weight, (touch, weight)
     assert np.linalg.norm(data.body("plate").cvel) < 1e-2  # at rest
 
 

@@ -59,11 +59,15 @@ def _cmd_process(args) -> int:
     from .dataset import TactiDexDataset
 
     ds = TactiDexDataset(args.root)
-    cfg = RetargetConfig(refine=args.refine, keypoint_scale=args.keypoint_scale)
-    rows = []
+    extra = {k: getattr(args, k) for k in ("segment_weight", "transfer_weight") if getattr(args, k) is not None}
+    cfg = RetargetConfig(refine=args.refine, keypoint_scale=args.keypoint_scale, **extra)
+    rows, grasps = [], []
     for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences, workers=args.workers or default_workers()):
         for side, q in demo.quality.items():
-            rows.append((demo.sequence_id, side, q))
+            if side != "grasp":
+                rows.append((demo.sequence_id, side, q))
+        grasps += [(demo.sequence_id, name, g) for name, g in demo.quality.get("grasp", {}).items()
+                   if g["after"]["lift_frames"]]
     print(f"{'sequence':<22}{'hand':<6}{'tip err mean/max (cm)':>24}{'max pen. (mm)':>16}{'contact consist.':>18}")
     for sid, side, q in rows:
         b, a = q["before"], q["after"]
@@ -78,6 +82,13 @@ def _cmd_process(args) -> int:
             mx = max(q[stage]["max_penetration_mm"] for _, _, q in rows)
             print(f"mean {stage:<6}: tip err {m['tip_err_mean_cm']:.2f} cm, penetration mean {m['max_penetration_mm']:.2f} "
                   f"mm (max {mx:.2f} mm), contact consistency {m['contact_consistency']:.3f}")
+    if grasps:
+        print(f"{'sequence':<22}{'object':<14}{'lift frames':>12}{'grasp holds 1.2 m g (share of lift frames)':>45}")
+        for sid, name, g in grasps:
+            print(f"{sid:<22}{name:<14}{g['after']['lift_frames']:>12}"
+                  f"{g['before']['feasible_share']:>33.2f} -> {g['after']['feasible_share']:.2f}")
+        good = sum(g["after"]["feasible_share"] >= 0.9 for _, _, g in grasps)
+        print(f"grasps that hold in >= 90% of their lift frames: {good}/{len(grasps)}")
     return 0
 
 
@@ -117,6 +128,10 @@ class ProcessArgs:
     root: Path = arg("dataset root")
     sequences: list[str] | None = arg("sequence ids (null: all)", None)
     refine: bool = arg("the tactile-constrained refinement", True)
+    segment_weight: float | None = arg("attraction of the pressing palm / proximal links (null: the default; 0: pads only)",
+                                       None)
+    transfer_weight: float | None = arg("pull of pressing pads / links onto the human's contact points (null: the "
+                                        "default; 0: none)", None)
     keypoint_scale: float = arg("human keypoint scale about the wrist", 1.0)
     workers: int | None = arg("processes for uncached sequences (null: min(cores, 4))", None)
 

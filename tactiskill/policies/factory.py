@@ -31,6 +31,7 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
     """(policy, actor, compose) for ``env``'s base env; ``actor`` reuses trained weights."""
     algo, be = cfg.algo, env.base_env
     r = algo.residual
+    check_tactile_free(cfg)
     obs_dim = env.observation_spec[K.OBSERVATION].shape[-1]
     gate = contact_gate(cfg, env)
     if actor is None:
@@ -43,6 +44,28 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
     alpha = float(r.smoothing)
     lowpass = ResidualLowPass(alpha) if alpha > 0.0 else None
     return make_policy(base, actor, compose, gate, lowpass), actor, compose
+
+
+def tactile_paths(cfg: DictConfig) -> list[str]:
+    """The options through which a policy would read the human's tactile signal (F_human)."""
+    found = [f"obs.{k} has tactile_target" for k in ("actor", "critic") if "tactile_target" in list(cfg.obs[k])]
+    if str(cfg.algo.residual.gate) == "contact":
+        found.append("algo.residual.gate=contact (opens on F_human)")
+    if str(cfg.algo.residual_l2_gate) == "free":
+        found.append("algo.residual_l2_gate=free (picks fingers by F_human)")
+    if base_kind(cfg) == "force":
+        found.append("base=force (tracks F_human)")
+    return found
+
+
+def check_tactile_free(cfg: DictConfig) -> None:
+    """A reward marked ``tactile: false`` (the kinematic baseline) must get no tactile input or structure."""
+    if cfg.reward.get("tactile", True):
+        return
+    paths = tactile_paths(cfg)
+    if paths:
+        raise ValueError(f"reward={cfg.reward.name} is tactile-free (reward.tactile=false), but " + "; ".join(paths)
+                         + ". Undo those overrides, or set reward.tactile=true to study a tactile-informed variant.")
 
 
 def contact_gate(cfg: DictConfig, env) -> ContactGate | None:

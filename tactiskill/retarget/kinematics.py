@@ -38,6 +38,17 @@ TRACKED_FRAMES = tuple(KEYPOINT_FRAMES[k] for k in TRACKED_KEYPOINTS)
 LEVEL1 = ("index_proximal", "middle_proximal", "thumb_intermediate")
 TIPS = tuple(f for f in TRACKED_FRAMES if f.endswith("_tip"))
 LEVEL2 = tuple(f for f in TRACKED_FRAMES if f not in LEVEL1 and f not in TIPS)
+# The links besides the pads that the refinement attracts where the human presses with the matching glove
+# region (the glove-to-Inspire region map of the fact sheet): link group, glove regions, and the human
+# keypoints whose mean is that segment's position (MANO order). A finger's middle segment is already its pad
+# link (*_intermediate), attracted with the finger.
+SEGMENT_LINKS = (
+    (("hand_base_link",), ("palm",), (0, 5, 9, 13, 17)),
+    (("thumb_proximal_base", "thumb_proximal"), ("thumb_proximal",), (1, 2)),
+    (("thumb_intermediate",), ("thumb_middle",), (2, 3)),
+    *(((f"{f}_proximal",), (f"{f}_proximal",), (k, k + 1)) for f, k in (("index", 5), ("middle", 9), ("ring", 13),
+                                                                       ("pinky", 17))),
+)
 
 # Sample points on the palm-facing surfaces of the distal links, for penetration checks (link frame, m)
 _FINGER_PAD_SAMPLES = [(-0.0059, y, -0.005) for y in (0.005, 0.015, 0.025, 0.035)]
@@ -125,6 +136,7 @@ class HandKinematics:
         frames = set(self.chain.get_frame_names(exclude_fixed=False))
         distal = {DISTAL_LINKS[f]: f for f in FINGERS}
         self.samples, radius, pads, start = [], [], {}, 0
+        self.link_samples = {}  # link -> its sample indices
         for b in range(1, model.nbody):
             name = model.body(b).name
             if name not in frames:
@@ -134,13 +146,18 @@ class HandKinematics:
                 continue
             self.samples.append((name, torch.tensor(pts, dtype=dtype, device=device)))
             radius.append(torch.tensor(r, dtype=dtype, device=device))
+            self.link_samples[name] = torch.arange(start, start + len(pts))
             if name in distal:
-                pads[distal[name]] = torch.arange(start, start + len(pts))
+                pads[distal[name]] = self.link_samples[name]
             start += len(pts)
-        width = max(len(p) for p in pads.values())
         self.sample_radius = torch.cat(radius)
-        self.pad_index = torch.stack([torch.cat([pads[f], pads[f][-1:].expand(width - len(pads[f]))])
-                                      for f in FINGERS]).to(device)
+        self.pad_index = padded_index([pads[f] for f in FINGERS]).to(device)
+
+    def group_index(self, groups) -> torch.Tensor:
+        """[G, P] sample indices of each group of links (full model; a group's last index repeats)."""
+        if self.pad_index is None:
+            raise ValueError("link groups need the full collision model (dataset.retarget.collision_model=full)")
+        return padded_index([torch.cat([self.link_samples[link] for link in g]) for g in groups]).to(self.device)
 
     def local_all(self, q: torch.Tensor) -> dict:
         """Transforms (base frame) of every frame the points need, {name: [B, 4, 4]}."""
@@ -160,6 +177,12 @@ class HandKinematics:
                    for link, pts in self.samples]
         samples = torch.cat(samples, 1) if samples else tips[:, :0]
         return to_world(kp), to_world(tips), to_world(samples)
+
+
+def padded_index(rows: list[torch.Tensor], width: int | None = None) -> torch.Tensor:
+    """Rows of indices [G, width], each padded by repeating its last index (harmless under a min)."""
+    width = width or max(len(r) for r in rows)
+    return torch.stack([torch.cat([r, r[-1:].expand(width - len(r))]) for r in rows])
 
 
 @lru_cache(maxsize=8)

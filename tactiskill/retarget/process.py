@@ -30,6 +30,7 @@ from ..io import atomic_path
 from ..sim.objects import cache_dir
 from ..workers import process_pool
 from .geometry import bps_code, object_sdf
+from .grasp import Contacts, feasibility, human_contacts
 from .kinematics import TIP_KEYPOINTS, hand_kinematics
 from .retarget import (
     HandSolution,
@@ -150,7 +151,7 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
 
 # options of the full collision model (added after the cache format's version): with the sparse model
 # they change nothing and are not hashed, so sparse caches made before they existed stay valid
-_FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix")
+_FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight")
 
 
 def _key_config(cfg: RetargetConfig) -> dict:
@@ -195,16 +196,15 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
     seq = seq if seq is not None else ds[seq_id]
     al = ds.align_sequence(seq, tau=cfg.force_threshold)
     dt = 1.0 / al.rate_hz
-    objects = {}
-    sdfs = {}
+    objects, sdfs, meshes = {}, {}, {}
     for name, track in al.objects.items():
         mesh_path = ds.object_mesh(name)
-        mesh = trimesh.load(mesh_path, force="mesh")
+        mesh = meshes[name] = trimesh.load(mesh_path, force="mesh")
         sdfs[name] = object_sdf(mesh_path)
         lin, ang = velocities(track.pos, track.quat, dt)
         objects[name] = ProcessedObject(track.pos, track.quat, lin, ang, bps_code(mesh),
                                         float(ds.objects[name]["mass"]), str(ds.objects[name]["mesh"]))
-    hands, quality = {}, {}
+    hands, quality, solved = {}, {}, {}
     joint_names = None
     for side, h in al.hands.items():
         kin = hand_kinematics(side, cfg.collision_model)
@@ -224,14 +224,28 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
         o_pos, o_rot = _t(track.pos), _t(G.to_matrix(track.quat))
         stage1 = kinematic_retarget(kin, h.keypoints, h.wrist_pos, h.wrist_quat, cfg)
         q_before = _hand_quality(stage1, human_tips, active, sdfs[obj], o_pos, o_rot, kin, cfg)
-        sol = tactile_refine(kin, stage1, h.keypoints, h.wrist_pos, active, sdfs[obj], track.pos, track.quat, cfg) \
-            if cfg.refine else stage1
+        human = None
+        if kin.pad_index is not None and (cfg.segment_weight > 0 or cfg.transfer_weight > 0):
+            human = human_contacts(h.taxel_force, h.keypoints, meshes[obj], track.pos, track.quat,
+                                   cfg.force_threshold, cfg.contact_distance)
+        sol = tactile_refine(kin, stage1, h.keypoints, h.wrist_pos, active, sdfs[obj], track.pos, track.quat, cfg,
+                             human) if cfg.refine else stage1
+        if kin.pad_index is not None:
+            solved.setdefault(obj, []).append((Contacts(kin, meshes[obj], sdfs[obj]), stage1, sol))
         q_after = _hand_quality(sol, human_tips, active, sdfs[obj], o_pos, o_rot, kin, cfg)
         quality[side] = {"before": q_before, "after": q_after, "object": obj, "active_frames": int(active.any(1).sum())}
         lin, ang = velocities(sol.wrist_pos, sol.wrist_quat, dt)
         dq = gaussian_filter1d(np.gradient(sol.q, dt, axis=0), SMOOTH_SIGMA, axis=0, mode="nearest")
         hands[side] = ProcessedHand(obj, sol.wrist_pos, sol.wrist_quat, lin, ang, sol.q, dq, sol.tips, sol.bodies,
                                     human_tips, tip_d.astype(np.float64), h.f_human, active)
+    # can the reference grasp (every hand on the object together) balance 1.2x its weight off the table?
+    for name, sols in solved.items():
+        track, mass = al.objects[name], float(ds.objects[name]["mass"])
+        com = np.asarray(meshes[name].center_mass, dtype=np.float64)
+        quality.setdefault("grasp", {})[name] = {
+            stage: feasibility([(c, x.q, x.wrist_pos, x.wrist_quat) for c, *xs in sols for x in xs[i:i + 1]],
+                               track.pos, track.quat, mass, com)
+            for i, stage in enumerate(("before", "after"))}
     return ProcessedDemo(seq_id, seq.annotations.task_id, seq.annotations.side, al.rate_hz, al.time,
                          joint_names, hands, objects, quality)
 

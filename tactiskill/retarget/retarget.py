@@ -18,7 +18,12 @@ inactive fingers are down-weighted and pushed off it; (b) express the refined fi
 frame, carry them along the interval with the object, and solve a warm-started temporal IK; frames
 outside intervals keep stage 1. (c) Finally every frame is nudged out of residual penetration of the
 object's signed distance field. Steps (b) and (c) look up only the surface samples that can matter
-(:class:`_NearSet`; the same solution as looking up all of them).
+(:class:`~.surface._NearSet`; the same solution as looking up all of them).
+
+Where the glove says the human presses with the palm or a proximal segment (``segments`` [T, 7], the
+links of :data:`~.kinematics.SEGMENT_LINKS`), steps (a)-(c) attract that Inspire link to the surface as
+they do a pressing pad (weight ``segment_weight``; 0: the pads alone, the paper's refinement): most of the
+human's lift force sits off the fingertips, and without those contacts a reference grasp need not oppose.
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ import torch
 
 from ..sim import geometry as G
 from .geometry import ObjectSDF
-from .kinematics import PAD_DEPTH, HandKinematics, keypoint_targets, matrix_to_rot6d, rot6d_to_matrix
+from .kinematics import SEGMENT_LINKS, HandKinematics, keypoint_targets, matrix_to_rot6d, padded_index, rot6d_to_matrix
+from .surface import CULL, FAR, _NearSet, near_set, object_frame, penetration, surface_distances  # noqa: F401
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +65,8 @@ class RetargetConfig:
     clearance: float = 0.004
     penetration_weight: float = 300.0
     penetration_iters: int = 160  # the full model's smooth fix converges by ~160 (at 40 pads stay mm off)
+    segment_weight: float = 1.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
+    transfer_weight: float = 1.0  # pull of each pressing link onto the human's contact point, relative (0: none)
     consistency_distance: float = 0.005
     smooth_fix: float = 1.0  # full model: temporal smoothness of the penetration fix (joints, wrist x100, rotation)
     collision_model: str = "full"  # full (every collision geom of the hand from the MuJoCo model; pad = distal
@@ -152,77 +160,6 @@ def kinematic_retarget(kin: HandKinematics, keypoints, wrist_pos, wrist_quat, cf
     return _solution(params)
 
 
-def object_frame(points: torch.Tensor, obj_pos: torch.Tensor, obj_rot: torch.Tensor) -> torch.Tensor:
-    """World points [T, N, 3] into the object frame (obj_rot [T, 3, 3])."""
-    return torch.einsum("tji,tnj->tni", obj_rot, points - obj_pos[:, None])
-
-
-def surface_distances(kin: HandKinematics, sdf: ObjectSDF, tips_world, samples_world, obj_pos, obj_rot,
-                      near: _NearSet | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Signed distances (m, < 0 inside) to the object of the hand's surface samples [T, S] and of each
-    fingertip pad [T, 5]: with ``kin.collision == "full"`` the samples carry radii and a pad is its
-    distal link's collision geometry; with ``sparse`` a pad is its tip site minus :data:`PAD_DEPTH`.
-    ``near`` (full model) evaluates the SDF only at the samples it keeps (see :class:`_NearSet`)."""
-    local = object_frame(samples_world, obj_pos, obj_rot)
-    surface = (sdf(local) if near is None else near(sdf, local)) - kin.sample_radius
-    if kin.pad_index is not None:
-        return surface, surface[..., kin.pad_index].amin(-1)
-    return surface, sdf(object_frame(tips_world, obj_pos, obj_rot)) - PAD_DEPTH
-
-
-CULL_MARGIN = 0.005  # m: a sample is looked up if it may be this close to the object (or closer)
-CULL_EVERY = 10  # calls between full looks at every sample
-LIPSCHITZ = 3.0  # bound on |grad phi| of the interpolated grid: sqrt(3) inside it, + 1 for the fallback
-FAR = 1.0  # m: the distance given to a sample that is not looked up
-CULL = True  # False: look up every sample on every call (the reference the culling must match)
-
-
-class _NearSet:
-    """The surface samples [T, S] an optimisation must look up in the SDF. Every :data:`CULL_EVERY`
-    calls all samples are looked up (without gradient); in between, each sample's surface distance
-    lies within that value ± :data:`LIPSCHITZ` times how far it has moved since. A sample is looked up
-    if its lower bound is under :data:`CULL_MARGIN`, or if it is a pad sample of a finger marked in
-    ``keep`` [T, 5] (a pad attracted to the surface wherever it is) whose lower bound is under the
-    pad's least upper bound (it may be the pad's nearest sample). A sample left out gets :data:`FAR`:
-    it is provably outside the object, where the penetration loss is zero with zero gradient as at its
-    true distance, and never the nearest sample of an attracted pad; the looked-up values are the same
-    numbers, so the optimisation is the same to the last bit while most of a sequence's ~0.5 M samples
-    per iteration are not looked up."""
-
-    def __init__(self, kin: HandKinematics, keep: torch.Tensor):
-        self.keep, self.pads = keep.bool()[..., None], kin.pad_index
-        self.radius, self.calls = kin.sample_radius, 0
-        self.at = self.surface = None
-
-    def __call__(self, sdf: ObjectSDF, local: torch.Tensor) -> torch.Tensor:
-        with torch.no_grad():
-            if self.calls % CULL_EVERY == 0:
-                self.at, self.surface = local.detach().clone(), sdf(local) - self.radius
-                lo = hi = self.surface
-            else:
-                slack = LIPSCHITZ * torch.linalg.norm(local - self.at, dim=-1)
-                lo, hi = self.surface - slack, self.surface + slack
-            mask = lo < CULL_MARGIN
-            pad_lo = lo[:, self.pads]  # [T, 5, P]
-            nearest = (pad_lo <= hi[:, self.pads].amin(-1, keepdim=True)) & self.keep
-            mask[:, self.pads] |= nearest
-        self.calls += 1
-        return local.new_full(local.shape[:-1], FAR).index_put((mask,), sdf(local[mask]))
-
-
-def _near_set(kin: HandKinematics, keep: torch.Tensor) -> _NearSet | None:
-    """The culling for a full-model optimisation (None: the sparse model, or :data:`CULL` off)."""
-    return _NearSet(kin, keep) if CULL and kin.pad_index is not None else None
-
-
-def penetration(kin: HandKinematics, surface: torch.Tensor, pads: torch.Tensor, squeeze: float) -> torch.Tensor:
-    """Squared penetration per frame [T]: surface samples below 0 (full model: below -squeeze, the pads'
-    own allowance, since pads are samples too), pads below -squeeze."""
-    if kin.pad_index is not None:
-        return torch.relu(-surface - squeeze).pow(2).sum(-1)
-    return torch.relu(-surface).pow(2).sum(-1) + torch.relu(-pads - squeeze).pow(2).sum(-1)
-
-
 def contact_intervals(active: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs [a, b) of frames where any finger is in tactile contact."""
     any_c = active.any(1).astype(int)
@@ -231,8 +168,11 @@ def contact_intervals(active: np.ndarray) -> list[tuple[int, int]]:
 
 
 def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_pos, active: np.ndarray,
-                   sdf: ObjectSDF, obj_pos, obj_quat, cfg: RetargetConfig) -> HandSolution:
-    """Stage 2: contact intervals -> reference grasp -> propagation -> penetration removal."""
+                   sdf: ObjectSDF, obj_pos, obj_quat, cfg: RetargetConfig, human=None) -> HandSolution:
+    """Stage 2: contact intervals -> reference grasp -> propagation -> penetration removal. ``active``
+    [T, 5]: pressing fingers near the object; ``human`` (full model): :func:`~.grasp.human_contacts`'
+    ([T, 12] pressing groups: the pads, then the links of :data:`~.kinematics.SEGMENT_LINKS`; [T, 12, 3]
+    their contact points, object frame), or None (the pads alone)."""
     target = _t(keypoint_targets(scaled_keypoints(keypoints, wrist_pos, cfg.keypoint_scale)))
     o_pos, o_rot = _t(obj_pos), _t(G.to_matrix(obj_quat))
     w = kin.keypoint_weights.clone()
@@ -242,21 +182,46 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     out = HandSolution(stage1.wrist_pos.copy(), stage1.wrist_quat.copy(), stage1.q.copy(), stage1.tips.copy(),
                        stage1.bodies.copy())
     tip_kp = [kin.keypoints.index(k) for k in (4, 8, 12, 16, 20)]
-    for a, b in contact_intervals(active):
-        act = torch.as_tensor(active[a:b])
-        # (a) the reference frame: most active fingers, then the least fingertip motion in the object frame
+    use_seg = human is not None and kin.pad_index is not None and (cfg.segment_weight > 0 or cfg.transfer_weight > 0)
+    press_all = _t(human[0]).float() if use_seg else torch.zeros(len(active), 0)
+    seg_all = press_all[:, 5:]
+    goal_all = _t(human[1]) if use_seg else None
+    links = kin.group_index([g for g, _, _ in SEGMENT_LINKS]) if use_seg else None
+    groups = None if links is None else padded_index([*kin.pad_index, *links])  # pads, then the links
+    w_seg = cfg.surface_weight * 100 * cfg.segment_weight
+    w_goal = cfg.surface_weight * 100 * cfg.transfer_weight
+
+    def transfer(samples, o_p, o_r, press, goal):
+        """Each pressing group's sample nearest the human's contact point, pulled onto it [m²]."""
+        if not use_seg or cfg.transfer_weight <= 0:
+            return samples.new_zeros(())
+        local = object_frame(samples, o_p, o_r)[:, groups]  # [T, 12, P, 3]
+        d2 = ((local - goal[:, :, None]) ** 2).sum(-1).amin(-1)
+        return (press * d2).sum(-1).mean()
+
+    def link_phi(surface):
+        return surface[..., links].amin(-1) if use_seg else surface[..., :0]
+
+    def keep(pads, segs):
+        return pads if groups is None else torch.cat([pads, segs], -1)
+
+    for a, b in contact_intervals(np.concatenate([active, seg_all.numpy() > 0], 1)):
+        act, seg_ab, press_ab = torch.as_tensor(active[a:b]), seg_all[a:b], press_all[a:b]
+        # (a) the reference frame: most pressing fingers and links, then the least fingertip motion in the
+        # object frame
         tips_obj = object_frame(_t(stage1.tips[a:b]), o_pos[a:b], o_rot[a:b])
         motion = torch.zeros(b - a)
         if b - a > 1:
             motion[1:] = torch.linalg.norm(tips_obj[1:] - tips_obj[:-1], dim=-1).sum(-1)
             motion[0] = motion[1]
-        score = act.sum(1).float() * 10.0 - motion * 100.0
+        score = (act.sum(1).float() + seg_ab.sum(1)) * 10.0 - motion * 100.0
         ref = a + int(torch.argmax(score))
         fw = torch.where(torch.as_tensor(active[ref]), torch.tensor(1.0), torch.tensor(cfg.inactive_weight))
         wk = w.clone()
         wk[tip_kp] = w[tip_kp] * fw
         prm = _Params(kin, p1[ref:ref + 1], r1[ref:ref + 1], q1[ref:ref + 1])
-        act_ref = torch.as_tensor(active[ref:ref + 1]).float()
+        act_ref, seg_ref = torch.as_tensor(active[ref:ref + 1]).float(), seg_all[ref:ref + 1]
+        press_ref, goal_ref = press_all[ref:ref + 1], None if goal_all is None else goal_all[ref:ref + 1]
 
         def ref_loss():
             kp, tips, samples = prm.points()
@@ -268,7 +233,9 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
                 pen = torch.relu(-surface).pow(2).sum()
             else:
                 pen = penetration(kin, surface, phi, cfg.pad_squeeze).sum()
-            return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen
+            segs = w_seg * (seg_ref * (link_phi(surface) + cfg.pad_squeeze) ** 2).sum()
+            segs = segs + w_goal * transfer(samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1], press_ref, goal_ref)
+            return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen + segs
 
         _optimise(prm, ref_loss, cfg.refine_iters, cfg.lr)
         with torch.no_grad():
@@ -279,7 +246,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
         prm_i = _Params(kin, p1[seg], r1[seg], q1[seg])
         goal = o_pos[seg][:, None] + torch.einsum("tij,nj->tni", o_rot[seg], anchor)
         act_i = act.float()
-        near_i = _near_set(kin, act)
+        near_i = near_set(kin, keep(act_i, seg_ab), groups)
 
         def prop_loss():
             kp, tips, samples = prm_i.points()
@@ -289,6 +256,9 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             follow = (act_i * ((tips - goal) ** 2).sum(-1)).sum(-1).mean() * cfg.anchor_weight
             surface, phi = surface_distances(kin, sdf, tips, samples, o_pos[seg], o_rot[seg], near_i)
             stick = (act_i * (phi + cfg.pad_squeeze) ** 2).sum(-1).mean() * cfg.surface_weight * 100
+            stick = stick + w_seg * (seg_ab * (link_phi(surface) + cfg.pad_squeeze) ** 2).sum(-1).mean()
+            stick = stick + w_goal * transfer(samples, o_pos[seg], o_rot[seg], press_ab,
+                                              None if goal_all is None else goal_all[seg])
             smooth = (cfg.smooth_q * 10 * ((q[1:] - q[:-1]) ** 2).sum(-1).mean()
                       + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean())
             if kin.pad_index is not None:  # full model: the propagated grasp must not enter the object either
@@ -305,15 +275,16 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     prm = _Params(kin, _t(out.wrist_pos), _t(G.to_matrix(out.wrist_quat)), _t(out.q))
     q_ref = _t(out.q)
     act_all = _t(active).float()
-    near = _near_set(kin, act_all)
+    near = near_set(kin, keep(act_all, seg_all), groups)
 
     def pen_loss():
         _, tips, samples = prm.points()
         phi_s, phi_t = surface_distances(kin, sdf, tips, samples, o_pos, o_rot, near)
         pen = penetration(kin, phi_s, phi_t, cfg.pad_squeeze).mean()
-        keep = ((prm.q() - q_ref) ** 2).sum(-1).mean() * 1e-3 + (prm.dp ** 2).sum(-1).mean() * 10.0
+        keep_q = ((prm.q() - q_ref) ** 2).sum(-1).mean() * 1e-3 + (prm.dp ** 2).sum(-1).mean() * 10.0
         stick = (act_all * (phi_t + cfg.pad_squeeze) ** 2).sum(-1).mean()
-        loss = cfg.penetration_weight * 100 * pen + keep + cfg.surface_weight * 10 * stick
+        stick = stick + cfg.segment_weight * (seg_all * (link_phi(phi_s) + cfg.pad_squeeze) ** 2).sum(-1).mean()
+        loss = cfg.penetration_weight * 100 * pen + keep_q + cfg.surface_weight * 10 * stick
         if kin.pad_index is not None:  # full model: larger corrections, kept smooth in time
             q, (p, r) = prm.q(), prm.pose()
             loss = loss + cfg.smooth_fix * (((q[1:] - q[:-1]) ** 2).sum(-1).mean() + 100 * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()

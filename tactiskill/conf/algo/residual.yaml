@@ -20,7 +20,8 @@ entropy_coef: 0.0
 max_grad_norm: 1.0         # clipped separately for actor and critic
 bounds_loss_coef: 1.0      # x sum relu(|base + scale * mu| - 1)^2: keeps the mean command inside the box
 residual_l2_coef: 1.0      # x sum mu^2: pulls the residual mean toward 0 (the base) unless advantages disagree
-residual_l2_gate: free     # all dims | free: only fingers the human is not pressing with (F_human < reward.tau)
+residual_l2_gate: ${oc.select:reward.residual_l2_gate,free}  # all dims | free: only fingers the human is not
+                           # pressing with (F_human < reward.tau); a reward without tactile terms sets all
 reward_scale: 0.1          # rewards x this before GAE (returns O(10-100); the critic predicts them normalised)
 actor_cells: [512, 256, 128]
 critic_cells: [512, 256, 128]
@@ -28,7 +29,7 @@ residual:
   finger_scale: 0.25       # action units (joint range / 2) per residual unit (the baseline uses 2 over a
                            # learned imitator; over PD replay the useful corrections are ~0.05 units:
                            # pressing 2 N needs ~0.01 rad at kp 10, a 1.5 mm pad gap ~0.03 rad)
-  gate: contact            # contact: a finger's residual acts only while the human presses with it
+  gate: ${oc.select:reward.residual_gate,contact}  # contact: a finger's residual acts only while the human presses with it
                            # (F_human > reward.tau) or its fingertip is within gate_distance of the object,
                            # the other fingers follow the base exactly | none: every finger, always
   gate_distance: 0.005     # m, human fingertip-object distance that opens the gate

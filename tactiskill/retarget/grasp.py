@@ -1,0 +1,162 @@
+"""Can a reference grasp hold its object? Grasp-wrench feasibility of the hand's contacts.
+
+At one frame, the contacts are the hand's collision samples (the full model) within ``within`` of the
+object's surface; each pushes on the object along the surface's inward normal at its closest point,
+with Coulomb friction ``mu`` (the cone as an ``edges``-sided pyramid inscribed in it). The grasp can
+balance ``factor`` times the object's weight when non-negative edge forces exist whose total force is
+``factor·m·g`` upward and whose total torque about the object's centre of mass is zero, with each
+link's normal forces summing to no more than its limit (the real hand's: 7 N per finger, 13 N for the
+thumb; the palm is pushed by the arm). A linear programme (scipy's HiGHS) decides it.
+
+The same module finds where the human presses (:func:`human_contacts`): per contact group of the
+Inspire hand, whether its glove region carries force near the object, and the surface point it presses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import trimesh
+from scipy.optimize import linprog
+
+from ..data import layout as L
+from ..sim import geometry as G
+from .geometry import ObjectSDF
+from .kinematics import SEGMENT_LINKS, HandKinematics
+
+GRAVITY = 9.81
+MU = 1.0
+EDGES = 8
+WITHIN = 0.001  # m: a sample this close to the surface (or inside) is in contact
+FACTOR = 1.2  # the weight the contacts must balance, in units of m·g
+PALM_LIMIT = 50.0  # N
+
+
+LIMITS = {"thumb": 13.0, "index": 7.0, "middle": 7.0, "ring": 7.0, "pinky": 7.0}  # N, the real hand's
+
+
+def limit_group(link: str) -> str:
+    """The force limit a link shares: its finger's (all of a finger's links together) or the palm's."""
+    finger = link.split("_")[0]
+    return finger if finger in LIMITS else "palm"
+
+
+def group_limit(group: str) -> float:
+    """Normal-force limit (N) of a :func:`limit_group` (a finger's ~7 N, the thumb's ~13 N, the palm's)."""
+    return LIMITS.get(group, PALM_LIMIT)
+
+
+# the pads' glove regions and segment keypoints (MANO order), per finger: a pad takes the contact of the
+# more pressing of them (a finger's middle segment lies on its Inspire pad link; the thumb's does not)
+PAD_REGIONS = {"thumb": (("thumb_tip", (3, 4)),),
+               **{f: ((f"{f}_tip", (k + 2, k + 3)), (f"{f}_middle", (k + 1, k + 2)))
+                  for f, k in (("index", 5), ("middle", 9), ("ring", 13), ("pinky", 17))}}
+GROUPS = len(PAD_REGIONS) + len(SEGMENT_LINKS)  # the pads, then the links of SEGMENT_LINKS
+
+
+def human_contacts(taxel_force: np.ndarray, keypoints: np.ndarray, mesh: trimesh.Trimesh, obj_pos, obj_quat,
+                   threshold: float, distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where the human presses, per contact group (the 5 pads, then :data:`SEGMENT_LINKS`): ([T, 12]
+    bool, [T, 12, 3] object-frame points). A group presses when its glove region carries more than
+    ``threshold`` N and the segment (mean of its keypoints [T, 21, 3]) lies within ``distance`` of the
+    object; its contact is the object's surface point closest to the segment."""
+    regions = [[*PAD_REGIONS[f]] for f in PAD_REGIONS] + [[(r, kps) for r in rs] for _, rs, kps in SEGMENT_LINKS]
+    n_t = len(keypoints)
+    force = np.zeros((n_t, GROUPS))
+    centre = np.zeros((n_t, GROUPS, 3))
+    for g, options in enumerate(regions):
+        f = np.stack([taxel_force[:, L.region_taxels(r)].sum(-1) for r, _ in options], -1)  # [T, options]
+        best = f.argmax(-1)
+        force[:, g] = f.max(-1)
+        c = np.stack([keypoints[:, list(kps)].mean(1) for _, kps in options], 1)  # [T, options, 3]
+        centre[:, g] = c[np.arange(n_t), best]
+    local = G.rotate(G.conj(obj_quat)[:, None], centre - obj_pos[:, None])
+    closest, dist, _ = trimesh.proximity.ProximityQuery(mesh).on_surface(local.reshape(-1, 3))
+    inside = mesh.contains(local.reshape(-1, 3))
+    near = np.where(inside, 0.0, dist).reshape(n_t, GROUPS) < distance
+    return (force > threshold) & near, closest.reshape(n_t, GROUPS, 3)
+
+
+class Contacts:
+    """The contacts of one hand with one object: the object's mesh (its frame) and signed-distance grid."""
+
+    def __init__(self, kin: HandKinematics, mesh: trimesh.Trimesh, sdf: ObjectSDF):
+        if kin.pad_index is None:
+            raise ValueError("grasp feasibility needs the full collision model (dataset.retarget.collision_model=full)")
+        self.kin, self.mesh, self.sdf = kin, mesh, sdf
+        self.query = trimesh.proximity.ProximityQuery(mesh)
+        group = np.empty(len(kin.sample_radius), dtype=object)
+        for link, idx in kin.link_samples.items():
+            group[idx.numpy()] = limit_group(link)
+        self.group = group
+        self.radius = kin.sample_radius.numpy().astype(np.float64)
+
+    def at(self, q, wrist_pos, wrist_quat, obj_pos, obj_quat, within: float = WITHIN):
+        """Per frame, (points [C, 3], inward normals [C, 3], limit groups [C]) in the world frame."""
+        with torch.no_grad():
+            _, _, samples = self.kin.world_points(torch.as_tensor(q, dtype=torch.float32),
+                                                  torch.as_tensor(wrist_pos, dtype=torch.float32),
+                                                  torch.as_tensor(G.to_matrix(wrist_quat), dtype=torch.float32))
+        samples = samples.numpy().astype(np.float64)
+        out = []
+        for t in range(len(q)):
+            local = G.rotate(G.conj(obj_quat[t])[None], samples[t] - obj_pos[t])
+            # the grid's distance is within a cell of the exact one: look up exactly only what may touch
+            cand = np.flatnonzero(self.sdf.numpy(local) - self.radius < within + 2 * self.sdf.res)
+            closest, dist, tri = self.query.on_surface(local[cand]) if len(cand) else (np.zeros((0, 3)), np.zeros(0), np.zeros(0, int))
+            inside = self.query.signed_distance(local[cand]) > 0 if len(cand) else np.zeros(0, bool)
+            keep = np.where(inside, -dist, dist) - self.radius[cand] < within
+            rot = G.to_matrix(obj_quat[t])
+            n_in = -self.mesh.face_normals[tri[keep]] @ rot.T  # the force on the object points into it
+            out.append((closest[keep] @ rot.T + obj_pos[t], n_in, self.group[cand[keep]]))
+        return out
+
+
+def balance(points, normals, groups, com, weight: float, mu: float = MU, edges: int = EDGES) -> bool:
+    """Whether forces within the friction cones at the contacts (world frame), each limit group's normal
+    forces summed within :func:`group_limit` (a group name may carry a ``hand:`` prefix), can hold
+    ``weight`` (N) against gravity with no net torque about ``com``."""
+    if len(points) == 0:
+        return weight <= 0
+    n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    helper = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(n, helper)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = np.cross(n, t1)
+    ang = 2 * np.pi * np.arange(edges) / edges
+    # edge k of contact i: a unit normal force plus mu times a tangent direction (its normal part is 1)
+    dirs = n[:, None] + mu * (np.cos(ang)[None, :, None] * t1[:, None] + np.sin(ang)[None, :, None] * t2[:, None])
+    dirs = dirs.reshape(-1, 3)
+    arms = np.repeat(points - com, edges, axis=0)
+    # forces (N) and torques (N·m) on a common scale: torques over a 5 cm lever
+    a_eq = np.concatenate([dirs.T, np.cross(arms, dirs).T / 0.05], 0)  # [6, C*E]
+    b_eq = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])
+    groups = np.asarray(groups, dtype=object)
+    names = sorted(set(groups))
+    a_ub = np.stack([np.repeat(groups == g, edges).astype(float) for g in names])
+    b_ub = np.array([group_limit(g.rsplit(":", 1)[-1]) for g in names])
+    res = linprog(np.zeros(len(dirs)), A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    return bool(res.status == 0)
+
+
+def lift_frames(obj_pos: np.ndarray, rise: float = 0.01) -> np.ndarray:
+    """[T] bool: the frames where the object is off the table (``rise`` above its first position)."""
+    return obj_pos[:, 2] - obj_pos[0, 2] >= rise
+
+
+def feasibility(hands: list[tuple[Contacts, np.ndarray, np.ndarray, np.ndarray]], obj_pos, obj_quat, mass: float,
+                com_local: np.ndarray, factor: float = FACTOR) -> dict:
+    """The share of lift frames whose contacts (of every hand in ``hands``: (contacts, q, wrist_pos,
+    wrist_quat)) can balance ``factor`` times the object's weight: {"lift_frames", "feasible_share"}."""
+    frames = np.flatnonzero(lift_frames(obj_pos))
+    if not len(frames):
+        return {"lift_frames": 0, "feasible_share": None}
+    per_hand = [c.at(q[frames], wp[frames], wq[frames], obj_pos[frames], obj_quat[frames]) for c, q, wp, wq in hands]
+    ok = 0
+    for i, t in enumerate(frames):
+        pts = np.concatenate([h[i][0] for h in per_hand])
+        nrm = np.concatenate([h[i][1] for h in per_hand])
+        groups = [f"{k}:{g}" for k, h in enumerate(per_hand) for g in h[i][2]]
+        com = obj_pos[t] + G.rotate(obj_quat[t], com_local)
+        ok += balance(pts, nrm, groups, com, factor * mass * GRAVITY)
+    return {"lift_frames": int(len(frames)), "feasible_share": ok / len(frames)}
