@@ -248,7 +248,7 @@ def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypa
 
     ds = TactiDexDataset(synth_root)
     sid = _rh_sequence(ds)
-    cfg = RetargetConfig(iters=60, refine_iters=30, penetration_iters=40)  # segment links and transfer on
+    cfg = RetargetConfig(iters=60, refine_iters=30, penetration_iters=40, segment_weight=1.0, transfer_weight=1.0)
     looked_up, total = [], []
     culled_call = R._NearSet.__call__
 
@@ -353,3 +353,44 @@ def test_human_contacts_find_the_pressing_segment_and_its_surface_point():
     np.testing.assert_allclose(point[0, 6], [0.03, 0.0, 0.005], atol=1e-6)
     far, _ = human_contacts(force, kp + 0.05, box, pos, quat, threshold=0.3, distance=0.04)
     assert not far.any()
+
+
+@pytest.mark.slow
+def test_segment_attraction_brings_pressing_links_to_the_human_contact_points(synth_root):
+    """dataset.retarget.segment_weight / transfer_weight: the proximal links the human presses with end
+    nearer the surface points the human presses (their nearest sample, mean over the pressing links) than
+    with the pads-only refinement; the grasp report covers the lift frames."""
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget.grasp import human_contacts
+    from tactiskill.retarget.kinematics import SEGMENT_LINKS, padded_index
+    from tactiskill.retarget.process import process_sequence
+    from tactiskill.retarget.retarget import _t
+    from tactiskill.retarget.surface import object_frame
+
+    ds = TactiDexDataset(synth_root)
+    sid = _rh_sequence(ds)
+    kin = hand_kinematics("right", "full")
+    al = ds.align_sequence(ds[sid])
+    gaps = {}
+    for w in (0.0, 1.0):
+        demo = process_sequence(ds, sid, RetargetConfig(iters=60, refine_iters=40, penetration_iters=40,
+                                                        segment_weight=w, transfer_weight=w))
+        h, name = demo.hands["right"], demo.hands["right"].object
+        obj = demo.objects[name]
+        press, goal = human_contacts(al.hands["right"].taxel_force, al.hands["right"].keypoints,
+                                     trimesh.load(ds.object_mesh(name), force="mesh"), obj.pos, obj.quat, 0.3, 0.04)
+        press &= np.c_[h.contact, np.ones((len(press), press.shape[1] - 5), bool)]  # pads: where refined
+        assert press.any()
+        with torch.no_grad():
+            _, _, samples = kin.world_points(_t(h.q), _t(h.wrist_pos), _t(G.to_matrix(h.wrist_quat)))
+            local = object_frame(samples, _t(obj.pos), _t(G.to_matrix(obj.quat)))
+        groups = padded_index([*kin.pad_index, *kin.group_index([g for g, _, _ in SEGMENT_LINKS])])
+        d = torch.linalg.norm(local[:, groups] - _t(goal[:, :, None]), dim=-1).amin(-1).numpy()
+        gaps[w] = [round(float(d[press[:, g], g].mean()), 4) if press[:, g].any() else None for g in range(len(groups))]
+        grasp = demo.quality["grasp"][name]["after"]
+        assert grasp["lift_frames"] == int((obj.pos[:, 2] - obj.pos[0, 2] >= 0.01).sum()) > 0
+        assert 0.0 <= grasp["feasible_share"] <= 1.0
+    print("mean gap to the human contact per group (m), pads then links", gaps)
+    links = [g for g in range(5, len(gaps[0.0])) if gaps[0.0][g] is not None]
+    assert links
+    assert np.mean([gaps[1.0][g] for g in links]) < 0.8 * np.mean([gaps[0.0][g] for g in links])

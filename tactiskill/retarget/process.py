@@ -152,10 +152,14 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
 # options of the full collision model (added after the cache format's version): with the sparse model
 # they change nothing and are not hashed, so sparse caches made before they existed stay valid
 _FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight")
+# options added later still, hashed only when on (non-zero), so caches made before them stay valid
+_ZERO_IS_OFF = ("segment_weight", "transfer_weight")
 
 
 def _key_config(cfg: RetargetConfig) -> dict:
-    d = cfg.to_dict()
+    """The config as hashed: float options as floats (``1`` and ``1.0`` are one setting)."""
+    d = {k: float(v) if isinstance(getattr(RetargetConfig, k, None), float) else v for k, v in cfg.to_dict().items()}
+    d = {k: v for k, v in d.items() if not (k in _ZERO_IS_OFF and v == 0)}
     return d if cfg.collision_model != "sparse" else {k: v for k, v in d.items() if k not in _FULL_MODEL_OPTIONS}
 
 

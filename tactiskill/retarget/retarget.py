@@ -22,8 +22,9 @@ object's signed distance field. Steps (b) and (c) look up only the surface sampl
 
 Where the glove says the human presses with the palm or a proximal segment (``segments`` [T, 7], the
 links of :data:`~.kinematics.SEGMENT_LINKS`), steps (a)-(c) attract that Inspire link to the surface as
-they do a pressing pad (weight ``segment_weight``; 0: the pads alone, the paper's refinement): most of the
+they do a pressing pad (weight ``segment_weight``; 0, the default: the pads alone, the paper's refinement): most of the
 human's lift force sits off the fingertips, and without those contacts a reference grasp need not oppose.
+``transfer_weight`` pulls each pressing pad or link onto the surface point the human presses.
 """
 
 from __future__ import annotations
@@ -65,8 +66,8 @@ class RetargetConfig:
     clearance: float = 0.004
     penetration_weight: float = 300.0
     penetration_iters: int = 160  # the full model's smooth fix converges by ~160 (at 40 pads stay mm off)
-    segment_weight: float = 1.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
-    transfer_weight: float = 1.0  # pull of each pressing link onto the human's contact point, relative (0: none)
+    segment_weight: float = 0.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
+    transfer_weight: float = 0.0  # pull of each pressing link onto the human's contact point, relative (0: none)
     consistency_distance: float = 0.005
     smooth_fix: float = 1.0  # full model: temporal smoothness of the penetration fix (joints, wrist x100, rotation)
     collision_model: str = "full"  # full (every collision geom of the hand from the MuJoCo model; pad = distal

@@ -28,9 +28,9 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
   clearance: 0.004           # m: the distance non-contact hand samples keep from the object
   penetration_weight: 300.0  # weight of the penetration fix
   penetration_iters: 160     # iterations of the smooth penetration fix (converged; 40 is not)
-  segment_weight: 1.0        # attraction of the palm / proximal links where the glove says they press,
-                             # relative to the pads' (0: the pads alone)
-  transfer_weight: 1.0       # pull of each pressing pad / link onto the surface point the human presses,
+  segment_weight: 0.0        # attraction of the palm / proximal links where the glove says they press,
+                             # relative to the pads' (0: the pads alone, the paper's refinement)
+  transfer_weight: 0.0       # pull of each pressing pad / link onto the surface point the human presses,
                              # relative to the pads' attraction (0: anywhere on the surface)
   consistency_distance: 0.005  # m: a finger counts as touching in the contact-consistency report
   smooth_fix: 1.0            # temporal smoothness of the penetration fix (joints; wrist x100, rotation)
