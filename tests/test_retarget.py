@@ -168,7 +168,7 @@ def test_full_collision_model_matches_mujoco_geom_distances(side):
     geometry and the object (the sparse tip-site estimate can be off by a centimetre)."""
     from tactiskill.sim.inspire import FINGERS
     from tactiskill.retarget.kinematics import DISTAL_LINKS
-    from tactiskill.retarget.retarget import surface_distances
+    from tactiskill.retarget.surface import surface_distances
 
     kin = hand_kinematics(side, "full")
     size = 0.03  # a ball: smooth, so the link's surface sampling (8 mm) is the only approximation
@@ -387,7 +387,7 @@ def test_segment_attraction_brings_pressing_links_to_the_human_contact_points(sy
         groups = padded_index([*kin.pad_index, *kin.group_index([g for g, _, _ in SEGMENT_LINKS])])
         d = torch.linalg.norm(local[:, groups] - _t(goal[:, :, None]), dim=-1).amin(-1).numpy()
         gaps[w] = [round(float(d[press[:, g], g].mean()), 4) if press[:, g].any() else None for g in range(len(groups))]
-        grasp = demo.quality["grasp"][name]["after"]
+        grasp = demo.grasp[name]["after"]
         assert grasp["lift_frames"] == int((obj.pos[:, 2] - obj.pos[0, 2] >= 0.01).sum()) > 0
         assert 0.0 <= grasp["feasible_share"] <= 1.0
     print("mean gap to the human contact per group (m), pads then links", gaps)

@@ -63,11 +63,8 @@ def _cmd_process(args) -> int:
     cfg = RetargetConfig(refine=args.refine, keypoint_scale=args.keypoint_scale, **extra)
     rows, grasps = [], []
     for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences, workers=args.workers or default_workers()):
-        for side, q in demo.quality.items():
-            if side != "grasp":
-                rows.append((demo.sequence_id, side, q))
-        grasps += [(demo.sequence_id, name, g) for name, g in demo.quality.get("grasp", {}).items()
-                   if g["after"]["lift_frames"]]
+        rows += [(demo.sequence_id, side, q) for side, q in demo.quality.items()]
+        grasps += [(demo.sequence_id, name, g) for name, g in demo.grasp.items() if g["after"]["lift_frames"]]
     print(f"{'sequence':<22}{'hand':<6}{'tip err mean/max (cm)':>24}{'max pen. (mm)':>16}{'contact consist.':>18}")
     for sid, side, q in rows:
         b, a = q["before"], q["after"]

@@ -10,7 +10,7 @@ from torch import nn
 from .. import keys as K
 from ..envs.tracking_env import HandObjectTrackingEnv, replay_command
 from .actor import exported_actor_net
-from .compose import ComposeAction
+from .compose import ComposeAction, restarted
 from .networks import ResidualNet
 
 
@@ -70,9 +70,7 @@ class ForceBase(nn.Module):
         nxt = torch.minimum(frame + 1, self.replay.length[demo_index] - 1)
         f_ref = self.f_human[demo_index, nxt]  # [n, H, 5]
         f = f_sim.reshape(n, self.h, 5)
-        if self.offset is None or self.offset.shape != f.shape:
-            self.offset = torch.zeros_like(f)
-        o = torch.where(is_init.reshape(n, 1, 1), torch.zeros_like(self.offset), self.offset)
+        o = restarted(self.offset, f, is_init.reshape(n, 1, 1))
         pressing = f_ref > self.tau
         seek = (o + self.gain * (torch.minimum(f_ref, self.ceiling) - f)).clamp(0.0, self.max_offset)
         self.offset = torch.where(pressing, seek, (o - self.release).clamp(min=0.0))

@@ -59,6 +59,14 @@ class ComposeAction(nn.Module):
 GATES = ("none", "contact")  # algo.residual.gate
 
 
+def restarted(state: torch.Tensor | None, like: torch.Tensor, is_init: torch.Tensor) -> torch.Tensor:
+    """Per-world collection state (one row per world) for this step: zeros where ``is_init`` (broadcast to
+    it) marks a world's first step after a reset, and everywhere when the batch shape has changed."""
+    if state is None or state.shape != like.shape:
+        return torch.zeros_like(like)
+    return torch.where(is_init, torch.zeros_like(state), state)
+
+
 class ResidualLowPass(nn.Module):
     """The residual part of the command low-passed before it reaches the servos (``algo.residual.smoothing``
     = a in [0, 1)): r_t = a r_{t-1} + (1 - a)(action_t - base_t), command = clip(base_t + r_t, -1, 1), so the
@@ -75,9 +83,7 @@ class ResidualLowPass(nn.Module):
 
     def forward(self, action: torch.Tensor, base_action: torch.Tensor, is_init: torch.Tensor) -> torch.Tensor:
         a = action.clamp(-1.0, 1.0)
-        if self.state is None or self.state.shape != a.shape:
-            self.state = torch.zeros_like(a)
-        prev = torch.where(is_init, torch.zeros_like(self.state), self.state)
+        prev = restarted(self.state, a, is_init)
         self.state = self.alpha * prev + (1.0 - self.alpha) * (a - base_action)
         return (base_action + self.state).clamp(-1.0, 1.0)
 

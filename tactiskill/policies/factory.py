@@ -14,7 +14,6 @@ from .actor import is_gated, make_actor
 from .bases import make_base
 from .compose import GATES, ComposeAction, ContactGate, ResidualLowPass
 
-FORCE_PARAMS = ("gain", "ceiling", "thumb_ceiling", "tau", "max_offset", "release")  # conf/base/force.yaml
 
 
 def base_kind(cfg: DictConfig) -> str:
@@ -39,7 +38,8 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
                            gated=gate is not None)
     compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, gated=gate is not None)
     kind = base_kind(cfg)
-    params = {k: cfg.base[k] for k in FORCE_PARAMS} if kind == "force" else None
+    # the force base's settings are the rest of conf/base/force.yaml (a misspelt one fails in ForceBase)
+    params = {k: v for k, v in cfg.base.items() if k not in ("kind", "checkpoint")} if kind == "force" else None
     base = make_base(kind, be, imitator, params)
     alpha = float(r.smoothing)
     lowpass = ResidualLowPass(alpha) if alpha > 0.0 else None

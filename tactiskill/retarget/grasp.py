@@ -4,9 +4,10 @@ At one frame, the contacts are the hand's collision samples (the full model) wit
 object's surface; each pushes on the object along the surface's inward normal at its closest point,
 with Coulomb friction ``mu`` (the cone as an ``edges``-sided pyramid inscribed in it). The grasp can
 balance ``factor`` times the object's weight when non-negative edge forces exist whose total force is
-``factor·m·g`` upward and whose total torque about the object's centre of mass is zero, with each
-link's normal forces summing to no more than its limit (the real hand's: 7 N per finger, 13 N for the
-thumb; the palm is pushed by the arm). A linear programme (scipy's HiGHS) decides it.
+``factor·m·g`` upward and whose total torque about the object's centre of mass is zero, with the normal
+forces of each finger's links summing to no more than the real hand's limit for that finger
+(:data:`~tactiskill.sim.inspire.tables.FORCE_LIMIT_N`: 7 N, the thumb 13 N; the palm, pushed by the arm,
+:data:`PALM_LIMIT`). A linear programme (scipy's HiGHS) decides it.
 
 The same module finds where the human presses (:func:`human_contacts`): per contact group of the
 Inspire hand, whether its glove region carries force near the object, and the surface point it presses.
@@ -21,6 +22,8 @@ from scipy.optimize import linprog
 
 from ..data import layout as L
 from ..sim import geometry as G
+from ..sim.inspire import FINGERS
+from ..sim.inspire.tables import FORCE_LIMIT_N
 from .geometry import ObjectSDF
 from .kinematics import SEGMENT_LINKS, HandKinematics
 
@@ -30,9 +33,7 @@ EDGES = 8
 WITHIN = 0.001  # m: a sample this close to the surface (or inside) is in contact
 FACTOR = 1.2  # the weight the contacts must balance, in units of m·g
 PALM_LIMIT = 50.0  # N
-
-
-LIMITS = {"thumb": 13.0, "index": 7.0, "middle": 7.0, "ring": 7.0, "pinky": 7.0}  # N, the real hand's
+LIMITS = {f: FORCE_LIMIT_N["thumb" if f == "thumb" else "finger"] for f in FINGERS}  # N per finger
 
 
 def limit_group(link: str) -> str:
@@ -103,8 +104,11 @@ class Contacts:
             local = G.rotate(G.conj(obj_quat[t])[None], samples[t] - obj_pos[t])
             # the grid's distance is within a cell of the exact one: look up exactly only what may touch
             cand = np.flatnonzero(self.sdf.numpy(local) - self.radius < within + 2 * self.sdf.res)
-            closest, dist, tri = self.query.on_surface(local[cand]) if len(cand) else (np.zeros((0, 3)), np.zeros(0), np.zeros(0, int))
-            inside = self.query.signed_distance(local[cand]) > 0 if len(cand) else np.zeros(0, bool)
+            if not len(cand):
+                out.append((np.zeros((0, 3)), np.zeros((0, 3)), self.group[:0]))
+                continue
+            closest, dist, tri = self.query.on_surface(local[cand])
+            inside = self.query.signed_distance(local[cand]) > 0  # trimesh: positive inside
             keep = np.where(inside, -dist, dist) - self.radius[cand] < within
             rot = G.to_matrix(obj_quat[t])
             n_in = -self.mesh.face_normals[tri[keep]] @ rot.T  # the force on the object points into it

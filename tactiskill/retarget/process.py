@@ -38,9 +38,9 @@ from .retarget import (
     _t,
     kinematic_retarget,
     scaled_keypoints,
-    surface_distances,
     tactile_refine,
 )
+from .surface import surface_distances
 
 log = logging.getLogger(__name__)
 PROCESS_VERSION = 1
@@ -85,7 +85,8 @@ class ProcessedDemo:
     joint_names: list[str]
     hands: dict[str, ProcessedHand]
     objects: dict[str, ProcessedObject]
-    quality: dict = field(default_factory=dict)
+    quality: dict = field(default_factory=dict)  # per hand side: retargeting errors before / after refinement
+    grasp: dict = field(default_factory=dict)  # per object: :func:`~.grasp.feasibility` before / after refinement
 
     @property
     def num_frames(self) -> int:
@@ -95,7 +96,7 @@ class ProcessedDemo:
     def save(self, path: Path) -> None:
         arrays = {"time": self.time}
         meta = {"sequence_id": self.sequence_id, "task": self.task, "side": self.side, "rate_hz": self.rate_hz,
-                "joint_names": self.joint_names, "quality": self.quality, "hands": {}, "objects": {}}
+                "joint_names": self.joint_names, "quality": self.quality, "grasp": self.grasp, "hands": {}, "objects": {}}
         for s, h in self.hands.items():
             meta["hands"][s] = {"object": h.object}
             for k, v in h.__dict__.items():
@@ -113,6 +114,7 @@ class ProcessedDemo:
     def load(cls, path: Path) -> ProcessedDemo:
         with np.load(path) as z:
             meta = json.loads(bytes(z["meta"]).decode())
+            quality = meta["quality"]  # entries of b24bd40..0356b5f kept the grasp report in it
             hands = {}
             for s, hm in meta["hands"].items():
                 kw = {k.split("/")[-1]: z[k] for k in z.files if k.startswith(f"hand/{s}/")}
@@ -120,7 +122,7 @@ class ProcessedDemo:
             objects = {n: ProcessedObject(**{k: z[f"object/{n}/{k}"] for k in ("pos", "quat", "linvel", "angvel", "bps")},
                                           mass=om["mass"], mesh=om["mesh"]) for n, om in meta["objects"].items()}
             return cls(meta["sequence_id"], meta["task"], meta["side"], meta["rate_hz"], z["time"],
-                       meta["joint_names"], hands, objects, meta["quality"])
+                       meta["joint_names"], hands, objects, quality, meta.get("grasp", quality.pop("grasp", {})))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,7 +237,7 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
         sol = tactile_refine(kin, stage1, h.keypoints, h.wrist_pos, active, sdfs[obj], track.pos, track.quat, cfg,
                              human) if cfg.refine else stage1
         if kin.pad_index is not None:
-            solved.setdefault(obj, []).append((Contacts(kin, meshes[obj], sdfs[obj]), stage1, sol))
+            solved.setdefault(obj, []).append((Contacts(kin, meshes[obj], sdfs[obj]), {"before": stage1, "after": sol}))
         q_after = _hand_quality(sol, human_tips, active, sdfs[obj], o_pos, o_rot, kin, cfg)
         quality[side] = {"before": q_before, "after": q_after, "object": obj, "active_frames": int(active.any(1).sum())}
         lin, ang = velocities(sol.wrist_pos, sol.wrist_quat, dt)
@@ -243,15 +245,14 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
         hands[side] = ProcessedHand(obj, sol.wrist_pos, sol.wrist_quat, lin, ang, sol.q, dq, sol.tips, sol.bodies,
                                     human_tips, tip_d.astype(np.float64), h.f_human, active)
     # can the reference grasp (every hand on the object together) balance 1.2x its weight off the table?
+    grasp = {}
     for name, sols in solved.items():
-        track, mass = al.objects[name], float(ds.objects[name]["mass"])
-        com = np.asarray(meshes[name].center_mass, dtype=np.float64)
-        quality.setdefault("grasp", {})[name] = {
-            stage: feasibility([(c, x.q, x.wrist_pos, x.wrist_quat) for c, *xs in sols for x in xs[i:i + 1]],
-                               track.pos, track.quat, mass, com)
-            for i, stage in enumerate(("before", "after"))}
+        track, com = al.objects[name], np.asarray(meshes[name].center_mass, dtype=np.float64)
+        grasp[name] = {stage: feasibility([(c, x[stage].q, x[stage].wrist_pos, x[stage].wrist_quat) for c, x in sols],
+                                          track.pos, track.quat, objects[name].mass, com)
+                       for stage in ("before", "after")}
     return ProcessedDemo(seq_id, seq.annotations.task_id, seq.annotations.side, al.rate_hz, al.time,
-                         joint_names, hands, objects, quality)
+                         joint_names, hands, objects, quality, grasp)
 
 
 def _process_worker(root: str, seq_id: str, cfg: dict) -> tuple[str, float]:

@@ -20,11 +20,11 @@ outside intervals keep stage 1. (c) Finally every frame is nudged out of residua
 object's signed distance field. Steps (b) and (c) look up only the surface samples that can matter
 (:class:`~.surface._NearSet`; the same solution as looking up all of them).
 
-Where the glove says the human presses with the palm or a proximal segment (``segments`` [T, 7], the
-links of :data:`~.kinematics.SEGMENT_LINKS`), steps (a)-(c) attract that Inspire link to the surface as
-they do a pressing pad (weight ``segment_weight``; 0, the default: the pads alone, the paper's refinement): most of the
-human's lift force sits off the fingertips, and without those contacts a reference grasp need not oppose.
-``transfer_weight`` pulls each pressing pad or link onto the surface point the human presses.
+Opt-in (``segment_weight``, ``transfer_weight``; 0, the default, is the paper's pads-only refinement):
+where the glove says the human presses with the palm or a proximal segment (the links of
+:data:`~.kinematics.SEGMENT_LINKS`, found by :func:`~.grasp.human_contacts`), steps (a)-(c) attract that
+Inspire link to the surface as they do a pressing pad, since most of the human's lift force sits off the
+fingertips; ``transfer_weight`` pulls each pressing pad or link onto the surface point the human presses.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ import torch
 from ..sim import geometry as G
 from .geometry import ObjectSDF
 from .kinematics import SEGMENT_LINKS, HandKinematics, keypoint_targets, matrix_to_rot6d, padded_index, rot6d_to_matrix
-from .surface import CULL, FAR, _NearSet, near_set, object_frame, penetration, surface_distances  # noqa: F401
+from .surface import near_set, object_frame, penetration, surface_distances
 
 log = logging.getLogger(__name__)
 

@@ -260,6 +260,11 @@ MIDDLE_PAD_RIGHT = _mm_box(-8.9, -1.0, -4.0, 12.0, -13.8, 3.8)
 PALM_PAD_RIGHT = _mm_box(-25.75, -4.85, -139.6, -27.9, -43.2, 43.2)
 
 
+# The real hand's force per finger at the largest FORCE_SET command (raw 1000), from the fact sheet's
+# force calibration: fingers about 6.5-7 N, the thumb's bend about 13 N.
+FORCE_LIMIT_N = {"thumb": 13.0, "finger": 7.0}
+
+
 PADS = (
     "thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip",
     "thumb_middle", "index_middle", "middle_middle", "ring_middle", "pinky_middle",
