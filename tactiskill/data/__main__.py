@@ -61,10 +61,12 @@ def _cmd_process(args) -> int:
     ds = TactiDexDataset(args.root)
     extra = {k: getattr(args, k) for k in ("segment_weight", "transfer_weight") if getattr(args, k) is not None}
     cfg = RetargetConfig(refine=args.refine, keypoint_scale=args.keypoint_scale, **extra)
-    rows, grasps = [], []
+    rows, grasps, unreported = [], [], []
     for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences, workers=args.workers or default_workers()):
         rows += [(demo.sequence_id, side, q) for side, q in demo.quality.items()]
         grasps += [(demo.sequence_id, name, g) for name, g in demo.grasp.items() if g["after"]["lift_frames"]]
+        if not demo.grasp:
+            unreported.append(demo.sequence_id)
     print(f"{'sequence':<22}{'hand':<6}{'tip err mean/max (cm)':>24}{'max pen. (mm)':>16}{'contact consist.':>18}")
     for sid, side, q in rows:
         b, a = q["before"], q["after"]
@@ -86,6 +88,9 @@ def _cmd_process(args) -> int:
                   f"{g['before']['feasible_share']:>33.2f} -> {g['after']['feasible_share']:.2f}")
         good = sum(g["after"]["feasible_share"] >= 0.9 for _, _, g in grasps)
         print(f"grasps that hold in >= 90% of their lift frames: {good}/{len(grasps)}")
+    if unreported:
+        print(f"no grasp report for {', '.join(unreported)} (cached before the report existed, or the sparse collision "
+              "model; delete the cache entry to recompute)")
     return 0
 
 
