@@ -114,6 +114,12 @@ def test_generation_is_deterministic_and_resumes(tmp_path, synth_root):
         assert (root / f"sequences/{sid}.h5").stat().st_mtime_ns == st  # not redone
     with pytest.raises(ValueError, match="seed 3"):
         generate_synthetic(root, 5, seed=4, workers=1, quiet=True)
+    # indices=[i]: exactly sequence i of the seed, the same bytes as in the full run
+    one = tmp_path / "one"
+    sid = ref[1]["id"]
+    stats = generate_synthetic(one, 0, seed=3, workers=1, quiet=True, indices=[int(sid.rsplit("_", 1)[1])])
+    assert stats["accepted"] == 1 and [e["id"] for e in json.loads((one / "manifest.json").read_text())["sequences"]] == [sid]
+    assert (one / f"sequences/{sid}.h5").read_bytes() == (synth_root / f"sequences/{sid}.h5").read_bytes()
 
 
 @pytest.mark.slow

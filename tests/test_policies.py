@@ -170,6 +170,20 @@ def test_force_base_integrates_the_force_error_up_to_the_ceiling_and_releases():
     assert base.offset.abs().max().item() == 0.0
     with pytest.raises(ValueError, match="base.gain"):
         ForceBase(_bank_env(f_human), gain=0.0, ceiling=7.0, thumb_ceiling=13.0, tau=0.3, max_offset=0.5, release=0.1)
+    # min_offset < 0: a finger whose posture alone presses harder than the human opens, down to min_offset
+    base = ForceBase(_bank_env(f_human), gain=0.01, ceiling=7.0, thumb_ceiling=13.0, tau=0.3, max_offset=0.5,
+                     release=0.02, min_offset=-0.05)
+    f_sim = torch.zeros(1, 5)
+    f_sim[0, 0] = 8.0  # the thumb feels 8 N against the human's 5 N: -0.03 rad per step, then held at -0.05
+    base(demo, torch.zeros(1, dtype=torch.long), f_sim, init)
+    assert base.offset[0, 0, 0].item() == pytest.approx(-0.03)
+    base(demo, torch.ones(1, dtype=torch.long), f_sim, no)
+    assert base.offset[0, 0, 0].item() == pytest.approx(-0.05)
+    base(demo, torch.tensor([6]), f_sim, no)  # released: back toward 0 by 0.02 x 0.5 per step
+    assert base.offset[0, 0, 0].item() == pytest.approx(-0.04)
+    with pytest.raises(ValueError, match="base.min_offset"):
+        ForceBase(_bank_env(f_human), gain=0.01, ceiling=7.0, thumb_ceiling=13.0, tau=0.3, max_offset=0.5,
+                  release=0.1, min_offset=0.1)
 
 
 def _tactile_rollout(cfg, mutate, steps=40):

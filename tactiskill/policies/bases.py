@@ -38,21 +38,24 @@ class ForceBase(nn.Module):
     flexion joints get an offset o_i (rad) that integrates the force error while the human presses with
     that finger (F_human,i > ``tau``):
 
-        o_i <- clip(o_i + gain * (min(F_human,i, ceiling_i) - F_i), 0, max_offset)   while pressing
-        o_i <- max(o_i - release * max_offset, 0)                                      otherwise
+        o_i <- clip(o_i + gain * (min(F_human,i, ceiling_i) - F_i), min_offset, max_offset)   while pressing
+        o_i <- o_i moved toward 0 by release * max_offset                                       otherwise
 
     F_i is the finger's measured force (``f_sim``: the sum of its touch pads, what the real hand's
     FORCE_ACT reports per actuator) and F_human,i the reference of the next frame. The ceiling models the
     real hand's FORCE_SET (a position target that stops at a per-finger force): about 7 N per finger
-    and 13 N for the thumb (fact sheet §2.5). The offset restarts at every reset (``is_init``); it is
+    and 13 N for the thumb (fact sheet §2.5). A negative ``min_offset`` lets the loop open a finger whose
+reference posture alone presses harder than the human (pads a little inside the surface). The offset restarts at every reset (``is_init``); it is
     collection state, one row per world."""
 
     def __init__(self, env: HandObjectTrackingEnv, gain: float, ceiling: float, thumb_ceiling: float, tau: float,
-                 max_offset: float, release: float):
+                 max_offset: float, release: float, min_offset: float = 0.0):
         super().__init__()
         for name, v in (("gain", gain), ("ceiling", ceiling), ("thumb_ceiling", thumb_ceiling), ("max_offset", max_offset)):
             if not float(v) > 0.0:
                 raise ValueError(f"base.{name} must be > 0, got {v}")
+        if not -float(max_offset) <= float(min_offset) <= 0.0:
+            raise ValueError(f"base.min_offset must be in [-max_offset, 0], got {min_offset}")
         if not 0.0 < float(release) <= 1.0:
             raise ValueError(f"base.release must be in (0, 1] (a fraction of max_offset per step), got {release}")
         self.replay = ReplayBase(env)
@@ -60,7 +63,8 @@ class ForceBase(nn.Module):
         self.f_human, self.h = b.f_human, env.num_hands
         self.joint_finger, self.flex_mask = env.joint_finger, env.flex_mask
         self.ceiling = torch.tensor([float(thumb_ceiling)] + [float(ceiling)] * 4)
-        self.gain, self.tau, self.max_offset = float(gain), float(tau), float(max_offset)
+        self.gain, self.tau = float(gain), float(tau)
+        self.min_offset, self.max_offset = float(min_offset), float(max_offset)
         self.release = float(release) * float(max_offset)
         self.offset: torch.Tensor | None = None
 
@@ -72,8 +76,8 @@ class ForceBase(nn.Module):
         f = f_sim.reshape(n, self.h, 5)
         o = restarted(self.offset, f, is_init.reshape(n, 1, 1))
         pressing = f_ref > self.tau
-        seek = (o + self.gain * (torch.minimum(f_ref, self.ceiling) - f)).clamp(0.0, self.max_offset)
-        self.offset = torch.where(pressing, seek, (o - self.release).clamp(min=0.0))
+        seek = (o + self.gain * (torch.minimum(f_ref, self.ceiling) - f)).clamp(self.min_offset, self.max_offset)
+        self.offset = torch.where(pressing, seek, o.sign() * (o.abs() - self.release).clamp(min=0.0))
         q = self.replay.q[demo_index, nxt] + self.offset[..., self.joint_finger] * self.flex_mask
         return replay_command(q, self.replay.lower, self.replay.upper)
 

@@ -8,4 +8,5 @@ ceiling: 7.0               # N, a finger's force limit (the real hand's fingers 
 thumb_ceiling: 13.0        # N, the thumb's (~13 N)
 tau: ${reward.tau}         # N, the human presses with a finger above this force
 max_offset: 0.5            # rad, the largest flexion past the reference
+min_offset: -0.05          # rad, the most a finger may open from the reference (where its posture alone presses harder than the human)
 release: 0.1               # of max_offset per step, how fast the offset goes when the human lets go

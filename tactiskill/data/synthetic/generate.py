@@ -188,9 +188,17 @@ def _progress(done, total, t0, accepted, rejected):
 
 
 def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, workers: int | None = None,
-                       max_attempts: int | None = None, quiet: bool = False) -> dict:
-    """Generate ``num_sequences`` accepted sequences into ``root``; returns the run statistics."""
+                       max_attempts: int | None = None, quiet: bool = False, indices=None) -> dict:
+    """Generate ``num_sequences`` accepted sequences into ``root``; returns the run statistics.
+
+    ``indices``: attempt only these indices (sequence ``<task>_<index>`` of the seed, byte for byte the
+    one a full run makes) and keep those accepted, e.g. a few chosen sequences of the default data."""
     root = Path(root)
+    if indices is not None:
+        indices = sorted({int(i) for i in indices})
+        if not indices or indices[0] < 0:
+            raise ValueError(f"generate: indices must be non-negative attempt indices, got {indices}")
+        num_sequences, max_attempts = len(indices), indices[-1] + 1
     root.mkdir(parents=True, exist_ok=True)
     for stale in root.rglob(".*.tmp"):  # left by a run killed mid-write; never a finished file
         stale.unlink()
@@ -207,7 +215,7 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
 
     def accepted():
         return sorted(i for i, o in outcomes.items() if o["entry"] is not None
-                      and (root / o["entry"]["file"]).exists())
+                      and (root / o["entry"]["file"]).exists() and (indices is None or i in indices))
 
     def save():
         from ...io import atomic_write_text
@@ -222,7 +230,7 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
             need = num_sequences - len(accepted())
             batch = []
             while len(batch) < max(need, workers) and next_index < max_attempts:
-                if next_index not in outcomes:
+                if next_index not in outcomes and (indices is None or next_index in indices):
                     batch.append(next_index)
                 next_index += 1
             if not batch:
