@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from .config import CONF_DIR
 from .io import atomic_write_text
 from .migrate import migrate_config
+from .provenance import write_provenance
 
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
@@ -53,6 +54,7 @@ def main(cfg: DictConfig) -> dict | None:
     else:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
         atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        write_provenance(run_dir, HydraConfig.get().overrides.task)
     if cfg.task == "demo":
         from .demo import run_demo
 

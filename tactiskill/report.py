@@ -1,6 +1,8 @@
 """The ablation table (paper Table 2) from evaluated runs (the library is :mod:`tactiskill.evaluation.report`).
 
-    python -m tactiskill.report runs=<run or multirun dir>[,<dir>...] [split=eval] [out=<report dir>]
+    python -m tactiskill.report [runs=[<run or multirun dir>,...]] [split=eval] [out=<report dir>]
+
+Without ``runs`` it reports the most recently modified multirun or sweep directory under ``outputs/``.
 """
 
 from __future__ import annotations
@@ -11,19 +13,24 @@ from pathlib import Path
 
 from .cli import arg, run
 
-from .evaluation.report import collect, find_runs, render
+from .evaluation.report import collect, find_runs, latest_sweep, render
 from .io import atomic_write_text
 
 
 @dataclass
 class ReportArgs:
-    runs: list[Path] = arg("run directories or multirun/sweep directories, e.g. runs=[a,b]")
+    runs: list[Path] | None = arg("run directories or multirun/sweep directories, e.g. runs=[a,b] (null: the latest "
+                                  "under outputs/multirun or outputs/sweeps)", None)
     split: str = arg("the evaluated split to tabulate", "eval")
     out: Path | None = arg("folder for report.md and report.tex (null: print only)", None)
 
 
 def _report(a: ReportArgs) -> int:
-    groups = collect(find_runs(a.runs), a.split)
+    runs = a.runs
+    if not runs:
+        runs = [latest_sweep()]
+        print(f"report: the latest sweep, {runs[0]}")
+    groups = collect(find_runs(runs), a.split)
     md, tex = render(groups, a.split)
     print(md)
     if a.out:

@@ -57,7 +57,7 @@ def test_run_dispatches_commands_and_prints_usage(capsys):
 @pytest.mark.parametrize("module,keys", [
     ("tactiskill.data", ["generate:", "root=<Path>", "num_sequences=<int>"]),
     ("tactiskill.evaluate", ["run=<Path | null>", "splits=<list[str] | null>"]),
-    ("tactiskill.report", ["runs=<list[Path]>", "split=<str>"]),
+    ("tactiskill.report", ["runs=<list[Path] | null>", "split=<str>"]),
     ("tactiskill.search", ["storage=<str>", "study=<str>"]),
     ("tactiskill.deploy", ["export:", "play:", "max_step=<int>"]),
 ])

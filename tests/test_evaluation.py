@@ -135,3 +135,60 @@ def test_evaluation_rollout_records_each_reward_term(synth_root):
         # the weighted terms are the env reward: their per-step means times the steps give the summed return
         assert sum(ep.terms.values()) * ep.steps == pytest.approx(ep.reward, rel=1e-4, abs=1e-4)
         assert ep.terms["object_pos"] > 0.0
+
+
+def _metrics(values: dict, split="eval") -> dict:
+    from tactiskill.evaluation.report import COLUMNS
+
+    return {split: {c: float(values.get(c, 0.5)) for c, *_ in COLUMNS}}
+
+
+def _fake_run(root, name, reward, seed, policy, base, overrides, provenance=True):
+    """An evaluated run directory as the training job leaves it (metrics.json + the launch overrides)."""
+    import json
+
+    run = root / name
+    (run / "eval").mkdir(parents=True)
+    m = {"policy": _metrics(policy), "base": _metrics(base), "reward": reward, "seed": seed, "base_kind": "replay"}
+    if provenance:
+        m["provenance"] = {"commit": "abc", "dirty": False, "overrides": overrides}
+    else:  # an older run: the overrides only in Hydra's .hydra/overrides.yaml
+        (run / ".hydra").mkdir()
+        (run / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
+    (run / "eval" / "metrics.json").write_text(json.dumps(m))
+    return run
+
+
+def test_report_rows_are_the_launch_overrides_minus_the_seed(tmp_path):
+    """Runs differing only in the seed (and bookkeeping: logger, video, Hydra dirs) share a row; any other
+    override makes its own; the base row counts distinct results; mean ± sample std (ddof 1); LaTeX
+    escapes; MPJPE with three decimals."""
+    from tactiskill.evaluation.report import collect, find_runs, latest_sweep, render
+
+    sweep = tmp_path / "outputs" / "multirun" / "2026-12-17" / "10-00-00"
+    base = {"success_kin": 0.125, "mpjpe": 0.2901}
+    for s, sr in enumerate((0.2, 0.3, 0.4)):
+        _fake_run(sweep, f"full{s}", "full", s, {"success_kin": sr, "mpjpe": 0.3 + 0.001 * s}, base,
+                  ["reward=full", f"seed={s}", "logger=csv", f"hydra.run.dir=/x/{s}", "experiment.video=false"])
+    for s in (0, 1):
+        _fake_run(sweep, f"smooth{s}", "full", s, {"success_kin": 0.9}, base,
+                  ["reward=full", "env.residual_smoothing=0.5", f"seed={s}"], provenance=False)
+    _fake_run(sweep, "nosafe0", "no_safety", 0, {"success_kin": 0.1}, {"success_kin": 0.5},
+              ["reward=no_safety", "seed=0", "env.object_friction=2"])
+    groups = collect(find_runs([sweep]), "eval")
+    assert sorted((k, len(v)) for k, v in groups.items()) == [
+        (("full", ()), 3), (("full", ("env.residual_smoothing=0.5",)), 2),
+        (("no_safety", ("env.object_friction=2",)), 1),
+        (("replay", ()), 1),  # three runs, one deterministic base result
+        (("replay", ("env.object_friction=2",)), 1),
+        (("replay", ("env.residual_smoothing=0.5",)), 1)]  # env overrides may change the base: their own row
+    md, tex = render(groups, "eval")
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in md.splitlines() if line.startswith("| ")}
+    full = rows["TactiSkill (Full)"].split(" | ")
+    assert full[1] == "3" and full[2] == "30.0 ± 10.0%"  # std of (20, 30, 40) with ddof 1 is 10
+    assert full[6] == "0.301 ± 0.001"  # MPJPE, three decimals
+    assert "TactiSkill (Full) [env.residual_smoothing=0.5]" in rows and "w/o safety [env.object_friction=2]" in rows
+    assert rows["PD replay (base)"].split(" | ")[1] == "1"
+    assert r"SR\_kin" in tex and r"env.residual\_smoothing=0.5" in tex and r"$\pm$" in tex
+    assert "SR_kin" not in tex.replace(r"SR\_kin", "")
+    assert latest_sweep(tmp_path / "outputs") == sweep

@@ -20,6 +20,7 @@ from omegaconf import DictConfig
 from .. import checkpoint as C
 from ..envs.factory import make_env
 from ..io import atomic_path, atomic_write_text
+from ..provenance import git_state, read_overrides
 from ..policies.factory import base_only, build_policy, load_imitator
 from ..policies.actor import actor_from_export
 from .metrics import aggregate, matched_metrics
@@ -72,11 +73,13 @@ def matched(policy_eps, base_eps, tau: float) -> dict:
     return {k: aggregate(v) for k, v in rows.items()} | {"frames": float(sum(frames)) / len(frames)}
 
 
-def write_results(res: dict, out_dir: Path, cfg: DictConfig) -> None:
+def write_results(res: dict, out_dir: Path, cfg: DictConfig, run_dir: Path | None = None) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     payload = {"policy": res["policy"], "base": res["base"], "matched": res.get("matched", {}),
                "reward": cfg.reward.name, "robot": cfg.robot.name,
-               "seed": int(cfg.seed), "stage": cfg.algo.stage, "base_kind": cfg.base.kind}
+               "seed": int(cfg.seed), "stage": cfg.algo.stage, "base_kind": cfg.base.kind,
+               # the code that evaluated (commit, uncommitted changes) and the run's launch overrides
+               "provenance": {**git_state(), "overrides": read_overrides(run_dir) if run_dir else None}}
     atomic_write_text(out_dir / "metrics.json", json.dumps(payload, indent=2))
     rows = res["rows"]
     if rows:
@@ -122,7 +125,7 @@ def evaluate_run(cfg: DictConfig, run_dir: Path, actor=None, splits=None, video:
     video = bool(cfg.experiment.video) if video is None else video
     res = evaluate_policy(cfg, actor, splits, with_base, keep_episodes=True)
     out_dir = out_dir or (run_dir / "eval")
-    write_results(res, out_dir, cfg)
+    write_results(res, out_dir, cfg, run_dir)
     from .plots import write_visuals
 
     res["visuals"] = write_visuals(cfg, res, out_dir, video=video)

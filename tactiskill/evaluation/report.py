@@ -1,9 +1,13 @@
 """The ablation table (paper Table 2) from evaluated runs, as Markdown and LaTeX (command line:
 :mod:`tactiskill.report`).
 
-Every ``eval/metrics.json`` under the given directories is one run; runs are grouped by reward
-option (the method) and averaged over seeds (mean ± std). The base alone (PD replay) is one more row,
-averaged over every run's base evaluation. The best value of each column is bold.
+Every ``eval/metrics.json`` under the given directories is one run. Runs are grouped by their method
+(the reward option) and by every other launch override except the seed and the bookkeeping ones
+(:data:`IGNORED`: logging, Hydra, video, resume, the sweep file), read from the run's
+``provenance.json`` or ``.hydra/overrides.yaml``; a group is one row, mean ± sample standard deviation
+over its runs (seeds). The base alone is one row per base kind and base-relevant overrides; its
+evaluation is deterministic, so identical results count once (n = distinct results). The best value of
+each column is bold.
 """
 
 from __future__ import annotations
@@ -13,16 +17,23 @@ from pathlib import Path
 
 import numpy as np
 
+from ..provenance import read_overrides
 
-METHOD_NAMES = {"replay": "PD replay (base)", "kinematic": "Kinematic Base", "no_bonus": "w/o bonus",
-                "no_align": "w/o align", "no_safety": "w/o safety", "full": "TactiSkill (Full)"}
-ORDER = ("replay", "kinematic", "no_bonus", "no_align", "no_safety", "full")
-# (metric key, header, percent, higher is better)
-COLUMNS = (("success_kin", "SR_kin", True, True), ("success_tac", "SR_tac", True, True),
-           ("ote_t", "OTE-t (cm)", False, False), ("ote_r", "OTE-r (deg)", False, False),
-           ("mpjpe", "MPJPE (cm)", False, False), ("tip_err", "TipErr (cm)", False, False),
-           ("mtfe", "MTFE (N)", False, False), ("contact_f1", "Contact F1", False, True),
-           ("peak_safe", "PeakSafe@3N", True, True), ("safe_tac", "SafeTac@3N", True, True))
+METHOD_NAMES = {"replay": "PD replay (base)", "force": "Force-seeking replay (base)", "imitator": "Imitator (base)",
+                "kinematic": "Kinematic Base", "no_bonus": "w/o bonus", "no_align": "w/o align",
+                "no_safety": "w/o safety", "full": "TactiSkill (Full)"}
+ORDER = ("replay", "force", "imitator", "kinematic", "no_bonus", "no_align", "no_safety", "full")
+# (metric key, header, percent, higher is better, decimals)
+COLUMNS = (("success_kin", "SR_kin", True, True, 1), ("success_tac", "SR_tac", True, True, 1),
+           ("ote_t", "OTE-t (cm)", False, False, 2), ("ote_r", "OTE-r (deg)", False, False, 2),
+           ("mpjpe", "MPJPE (cm)", False, False, 3), ("tip_err", "TipErr (cm)", False, False, 3),
+           ("mtfe", "MTFE (N)", False, False, 2), ("contact_f1", "Contact F1", False, True, 3),
+           ("peak_safe", "PeakSafe@3N", True, True, 1), ("safe_tac", "SafeTac@3N", True, True, 1))
+# launch overrides that do not change what a run learns or how it is scored (keys; a trailing "." is a prefix)
+IGNORED = ("seed", "hydra.", "logger", "logger.", "experiment.video", "experiment.checkpoint_every", "resume",
+           "sweep", "task")
+# overrides that change the policy but not the base alone
+POLICY_ONLY = ("reward", "reward.", "algo", "algo.", "obs", "obs.", "experiment.")
 
 
 def find_runs(paths) -> list[Path]:
@@ -37,57 +48,111 @@ def find_runs(paths) -> list[Path]:
     return out
 
 
-def collect(files, split: str) -> dict[str, list[dict]]:
-    groups: dict[str, list[dict]] = {}
-    for f in files:
-        m = json.loads(Path(f).read_text())
+def latest_sweep(root: Path = Path("outputs")) -> Path:
+    """The most recently modified multirun or sweep directory under ``root`` that holds evaluated runs."""
+    cands = [d for pattern in ("multirun/*/*", "sweeps/*") for d in root.glob(pattern)
+             if d.is_dir() and next(d.rglob("eval/metrics.json"), None) is not None]
+    if not cands:
+        raise FileNotFoundError(f"report: no evaluated multirun or sweep under {root}/multirun or {root}/sweeps; "
+                                "name the runs: runs=[<dir>,...]")
+    return max(cands, key=lambda d: d.stat().st_mtime)
+
+
+def _key(override: str) -> str:
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def _matches(key: str, patterns) -> bool:
+    return any(key == p or (p.endswith(".") and key.startswith(p)) for p in patterns)
+
+
+def condition(overrides, drop=()) -> tuple[str, ...]:
+    """The overrides that define a run's row: all but the ignored ones and those matching ``drop``."""
+    return tuple(sorted(o for o in overrides if not _matches(_key(o), IGNORED) and not _matches(_key(o), drop)))
+
+
+def collect(files, split: str) -> dict[tuple[str, tuple[str, ...]], list[dict]]:
+    """Rows keyed by (method, condition): each policy's metrics under its reward option and its launch
+    overrides (minus the seed and the reward option itself), each distinct base result under its kind."""
+    groups: dict[tuple[str, tuple[str, ...]], list[dict]] = {}
+    seen_base: dict[tuple, set] = {}
+    for f in map(Path, files):
+        m = json.loads(f.read_text())
         if split not in m.get("policy", {}):
             raise KeyError(f"report: {f} has no {split!r} split (has {sorted(m.get('policy', {}))})")
-        groups.setdefault(m["reward"], []).append(m["policy"][split])
+        overrides = (m.get("provenance") or {}).get("overrides")
+        if overrides is None:
+            overrides = read_overrides(f.parent.parent) or []
+        groups.setdefault((m["reward"], condition(overrides, ("reward",))), []).append(m["policy"][split])
         if split in m.get("base", {}):
-            groups.setdefault("replay", []).append(m["base"][split])
+            key = (m.get("base_kind", "replay"), condition(overrides, POLICY_ONLY + ("base",)))
+            result = json.dumps(m["base"][split], sort_keys=True)
+            if result not in seen_base.setdefault(key, set()):
+                seen_base[key].add(result)
+                groups.setdefault(key, []).append(m["base"][split])
     return groups
 
 
-def table(groups: dict[str, list[dict]]) -> tuple[list[str], list[list[tuple[float, float]]]]:
-    names = [k for k in ORDER if k in groups] + sorted(k for k in groups if k not in ORDER)
+def _order(key):
+    method, cond = key
+    return (ORDER.index(method) if method in ORDER else len(ORDER), method, cond)
+
+
+def table(groups) -> tuple[list, list[list[tuple[float, float]]]]:
+    """Row keys in table order and per row, per column, (mean, sample std; nan for one run)."""
+    keys = sorted(groups, key=_order)
     cells = []
-    for k in names:
+    for k in keys:
         rows = groups[k]
-        cells.append([(float(np.mean([r[c] for r in rows])), float(np.std([r[c] for r in rows]))) for c, *_ in COLUMNS])
-    return names, cells
+        cells.append([(float(np.mean([r[c] for r in rows])),
+                       float(np.std([r[c] for r in rows], ddof=1)) if len(rows) > 1 else float("nan"))
+                      for c, *_ in COLUMNS])
+    return keys, cells
 
 
-def _fmt(mean, std, pct, n):
-    s = f"{100 * mean:.1f}" if pct else f"{mean:.2f}"
+def label(key) -> str:
+    method, cond = key
+    name = METHOD_NAMES.get(method, method)
+    return f"{name} [{', '.join(cond)}]" if cond else name
+
+
+def _fmt(mean, std, pct, decimals, n):
+    scale, unit = (100.0, "%") if pct else (1.0, "")
+    s = f"{scale * mean:.{decimals}f}"
     if n > 1:
-        s += f" ± {100 * std:.1f}" if pct else f" ± {std:.2f}"
-    return s + ("%" if pct else "")
+        s += f" ± {scale * std:.{decimals}f}"
+    return s + unit
+
+
+def _tex(s: str) -> str:
+    """Text-mode LaTeX: the special characters escaped, ± as math."""
+    s = s.replace("\\", r"\textbackslash{}")
+    for ch in "&%$#_":
+        s = s.replace(ch, "\\" + ch)
+    return s.replace("±", r"$\pm$")
 
 
 def render(groups, split: str) -> tuple[str, str]:
-    names, cells = table(groups)
+    keys, cells = table(groups)
     best = []
-    for j, (_, _, _, higher) in enumerate(COLUMNS):
-        vals = [cells[i][j][0] for i in range(len(names))]
-        best.append(max(vals) if higher else min(vals))
+    for j, col in enumerate(COLUMNS):
+        vals = [cells[i][j][0] for i in range(len(keys))]
+        best.append(max(vals) if col[3] else min(vals))
     md = ["| Method | n | " + " | ".join(c[1] for c in COLUMNS) + " |", "|---|---|" + "---|" * len(COLUMNS)]
     tex = [r"\begin{tabular}{l" + "c" * (len(COLUMNS) + 1) + "}", r"\toprule",
-           "Method & n & " + " & ".join(c[1].replace("@", r"@").replace("%", r"\%") for c in COLUMNS) + r" \\",
-           r"\midrule"]
-    for i, k in enumerate(names):
+           "Method & n & " + " & ".join(_tex(c[1]) for c in COLUMNS) + r" \\", r"\midrule"]
+    for i, k in enumerate(keys):
         n = len(groups[k])
         row_md, row_tex = [], []
-        for j, (_, _, pct, _) in enumerate(COLUMNS):
+        for j, (_, _, pct, _, dec) in enumerate(COLUMNS):
             mean, std = cells[i][j]
-            s = _fmt(mean, std, pct, n)
-            is_best = np.isclose(mean, best[j]) and len(names) > 1
+            s = _fmt(mean, std, pct, dec, n)
+            is_best = np.isclose(mean, best[j]) and len(keys) > 1
             row_md.append(f"**{s}**" if is_best else s)
-            t = s.replace("%", r"\%").replace("±", r"$\pm$")
-            row_tex.append(rf"\textbf{{{t}}}" if is_best else t)
-        label = METHOD_NAMES.get(k, k)
-        md.append(f"| {label} | {n} | " + " | ".join(row_md) + " |")
-        tex.append(f"{label} & {n} & " + " & ".join(row_tex) + r" \\")
+            row_tex.append(rf"\textbf{{{_tex(s)}}}" if is_best else _tex(s))
+        md.append(f"| {label(k)} | {n} | " + " | ".join(row_md) + " |")
+        tex.append(f"{_tex(label(k))} & {n} & " + " & ".join(row_tex) + r" \\")
     tex += [r"\bottomrule", r"\end{tabular}"]
-    head = f"Split `{split}`; mean ± std over runs (seeds); best in bold.\n\n"
+    head = (f"Split `{split}`; mean ± sample standard deviation (n - 1) over the runs (seeds) of a row; "
+            "a base row counts its distinct results; best in bold.\n\n")
     return head + "\n".join(md) + "\n", "\n".join(tex) + "\n"
