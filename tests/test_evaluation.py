@@ -82,7 +82,9 @@ def test_tactile_and_safety_criteria():
 def test_bimanual_needs_both_hands_and_failed_episode_fails():
     assert not M.episode_criteria([_row(), _row(ote_t=4.0)], True)["success_kin"]
     assert M.episode_criteria([_row(), _row()], True)["success_kin"]
-    assert not any(M.episode_criteria([_row()], False).values())  # terminated: fails everything
+    c = M.episode_criteria([_row()], False)  # terminated: fails the success rates and SafeTac
+    assert c == {"success_kin": False, "success_tac": False, "peak_safe": True, "safe_tac": False}
+    assert not M.episode_criteria([_row(max_err=3.5)], False)["peak_safe"]  # PeakSafe: MaxErr alone
 
 
 def test_episode_metrics_and_aggregate():

@@ -107,10 +107,11 @@ def episode_criteria(per_hand: list[dict[str, float]], completed: bool) -> dict[
     kinematic: OTE-r <= 30 deg, OTE-t <= 3 cm, MPJPE <= 8 cm, TipErr <= 6 cm;
     tactile: kinematic and MTFE <= 3 N and contact F1 >= 0.3;
     peak_safe: MaxErr < 3 N (PeakSafe@3N); safe_tac: tactile and MaxErr < 3 N (SafeTac@3N).
-    A terminated episode (``completed`` False) fails all four."""
+    A terminated episode (``completed`` False) fails the success rates (and so SafeTac); PeakSafe, as the
+    paper defines it, is MaxErr alone, over the frames the episode executed."""
     kin = completed and all(all(m[k] <= v for k, v in KIN_THRESH.items()) for m in per_hand)
     tac = kin and all(m["mtfe"] <= TAC_THRESH["mtfe"] and m["contact_f1"] >= TAC_THRESH["contact_f1"] for m in per_hand)
-    peak = completed and all(m["max_err"] < SAFE_N for m in per_hand)
+    peak = all(m["max_err"] < SAFE_N for m in per_hand)
     return {"success_kin": kin, "success_tac": tac, "peak_safe": peak, "safe_tac": tac and peak}
 
 
