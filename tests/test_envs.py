@@ -133,3 +133,33 @@ def test_gravity_and_friction_curricula(synth_root):
         mm, col = env.base_env.mj_model, env.base_env._obj_geoms
         assert len(col) > 0 and ((mm.geom_contype[col] != 0) | (mm.geom_conaffinity[col] != 0)).all()
         np.testing.assert_allclose(mm.geom_friction[col, 0], mu)
+
+
+def test_manifest_mass_and_friction_reach_the_simulator_without_new_retargeting(synth_root, tmp_path):
+    """Editing an object's mass or friction in the manifest changes the simulated object at the next env
+    build, from the same processed-demo cache entry; env.object_friction still overrides every object."""
+    import json
+    import shutil
+
+    from tactiskill.retarget.process import uncached
+    from tactiskill.envs.factory import _retarget, split_ids
+
+    root = tmp_path / "edited"
+    shutil.copytree(synth_root, root)
+    cfg = env_cfg(root, "inspire", "dataset.max_sequences=1")
+    env = make_env(cfg=cfg, num_envs=1, eval_mode=True)
+    be = env.base_env
+    name = be.bank.all_objects[0]
+    body, col = be._obj_body[name], be._obj_geoms
+    manifest = json.loads((root / "manifest.json").read_text())
+    old_mass = manifest["objects"][name]["mass"]
+    assert be.mj_model.body_mass[body] == pytest.approx(old_mass)
+    manifest["objects"][name].update(mass=2.5 * old_mass, friction=0.6)
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    ds, ids = split_ids(cfg)
+    assert not uncached(ds, ids, _retarget(cfg)[0])  # the edit needs no new retargeting
+    for extra, mu in (((), 0.6), (("env.object_friction=1.7",), 1.7)):
+        m = make_env(cfg=env_cfg(root, "inspire", "dataset.max_sequences=1", *extra), num_envs=1,
+                     eval_mode=True).base_env.mj_model
+        assert m.body_mass[body] == pytest.approx(2.5 * old_mass)
+        np.testing.assert_allclose(m.geom_friction[col, 0], mu)

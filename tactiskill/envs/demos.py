@@ -11,7 +11,7 @@ row (:meth:`DemoBank.field`) instead of gathering each field separately.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +52,7 @@ class DemoBank:
     demo_objects: list[dict]  # [D] name -> (pos [T, 3], quat [T, 4]) of every object in the demo
     obj_mass: dict
     obj_mesh: dict  # name -> absolute mesh path
+    obj_friction: dict = field(default_factory=dict)  # name -> the manifest's friction (None: not given)
     packed: torch.Tensor | None = None  # [D, T, H, F]: every PACKED_FIELDS field (they are views of it)
     layout: dict | None = None  # field -> (start, stop, per-hand shape)
 

@@ -91,6 +91,15 @@ def load_demos(cfg: DictConfig, split: str | None = None):
     return ds, demos
 
 
+def manifest_objects(bank, ds) -> None:
+    """Mass and friction of every object as the dataset's manifest says now (the processed-demo cache keeps
+    the geometry only: editing a mass or a friction needs no new retargeting)."""
+    for name in bank.all_objects:
+        entry = ds.objects[name]
+        bank.obj_mass[name] = float(entry["mass"])
+        bank.obj_friction[name] = None if entry.get("friction") is None else float(entry["friction"])
+
+
 def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None = None, split: str | None = None,
              eval_mode: bool = False, seed: int | None = None, per_demo: bool = False) -> TransformedEnv:
     """Build the transformed env from the composed config (``overrides`` are Hydra override strings).
@@ -100,6 +109,7 @@ def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None
     ds, demos = load_demos(cfg, split)
     sides = tuple(cfg.robot.hands)
     bank = build_bank(demos, sides, joint_names(), mesh_root=ds.root)
+    manifest_objects(bank, ds)
     reward = RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True))
     ecfg = env_config(cfg)
     if eval_mode:  # frame 0; missed contact is a training-shaping rule, not an evaluation failure

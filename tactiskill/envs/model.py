@@ -15,9 +15,17 @@ from ..sim.scene import HAND_PREFIX, SceneConfig, build_scene
 from .config import DISTAL
 
 
+def object_friction(cfg, bank, name: str) -> float:
+    """``env.object_friction`` where set, else the manifest's friction of the object, else 1.0."""
+    if cfg.object_friction is not None:
+        return float(cfg.object_friction)
+    f = bank.obj_friction.get(name)
+    return 1.0 if f is None else float(f)
+
+
 def build_model(env):
     cfg, bank = env.cfg, env.bank
-    objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=garage(env, k), friction=cfg.object_friction)
+    objs = [ObjectSpec(n, bank.obj_mesh[n], mass=bank.obj_mass[n], pos=garage(env, k), friction=object_friction(cfg, bank, n))
             for k, n in enumerate(bank.all_objects)]
     spec = build_scene(SceneConfig(hands=env.sides, actuation="independent", objects=objs, wrist=cfg.wrist))
     # what the env reads each step besides qpos/qvel comes from sensors (see physics.py): tracked
