@@ -314,3 +314,44 @@ def test_a_damaged_object_header_names_the_file(dataset_root):
     with pytest.raises(DataError, match="seq0.h5") as err:
         TactiDexDataset(dataset_root)["seq0"]
     assert "Traceback" not in str(err.value)
+
+
+def _set_box(root, scale, mm=False):
+    """The template's 5 cm box, its file in millimetres if ``mm``, and its manifest ``scale``."""
+    import trimesh
+
+    box = trimesh.creation.box([0.05, 0.05, 0.05])
+    if mm:
+        box.apply_scale(1000.0)
+    box.export(root / "objects" / "box.obj")
+    m = json.loads((root / "manifest.json").read_text())
+    m["objects"]["box"]["scale"] = scale
+    (root / "manifest.json").write_text(json.dumps(m))
+    return TactiDexDataset(root)
+
+
+def test_the_manifest_scale_is_what_retargeting_and_the_simulator_see(dataset_root):
+    """A mesh in millimetres with scale 0.001 is the same 5 cm box for the retargeting (same fingertip
+    distances, no 244 TiB SDF grid), the simulator's mass properties and the cache key's geometry;
+    per-axis scale stretches it; scale 1 is the file itself, so existing cache keys stay valid."""
+    import trimesh
+
+    from tactiskill.retarget.process import cache_key, process_sequence
+    from tactiskill.retarget.retarget import RetargetConfig
+    from tactiskill.sim.objects import ObjectSpec, prepare
+
+    cheap = RetargetConfig(iters=40, refine_iters=15, penetration_iters=10)
+    ds = _set_box(dataset_root, 1.0)
+    assert ds.object_mesh("box") == dataset_root / "objects" / "box.obj"
+    key_m, demo_m = cache_key(ds, "seq0", cheap), process_sequence(ds, "seq0", cheap)
+    ds = _set_box(dataset_root, [2.0, 1.0, 1.0])
+    np.testing.assert_allclose(trimesh.load(ds.object_mesh("box"), force="mesh").extents, [0.1, 0.05, 0.05], atol=1e-7)
+    assert cache_key(ds, "seq0", cheap) != key_m
+    ds = _set_box(dataset_root, 0.001, mm=True)
+    mesh = trimesh.load(ds.object_mesh("box"), force="mesh")
+    np.testing.assert_allclose(mesh.extents, [0.05] * 3, atol=1e-7)
+    prep = prepare(ObjectSpec("box", ds.object_mesh("box"), mass=0.1))
+    np.testing.assert_allclose(np.diag(prep.inertia), [0.1 * 0.05 ** 2 / 6] * 3, rtol=1e-4)
+    demo_mm = process_sequence(ds, "seq0", cheap)
+    d_m, d_mm = demo_m.hands["right"].tip_distance, demo_mm.hands["right"].tip_distance
+    assert np.abs(d_m).max() < 0.5 and np.abs(d_mm - d_m).max() < 1e-3  # metres: the same box

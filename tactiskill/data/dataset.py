@@ -7,6 +7,7 @@ import math
 from functools import cached_property
 from pathlib import Path
 
+from ..sim.objects import scaled_mesh_file
 from .align import CONTROL_RATE_HZ, AlignedSequence, align
 from .calibration import METHODS, Calibration, fit_calibration
 from .format import SUPPORTED_VERSIONS, DataError, Sequence, read_calibration_records, read_sequence
@@ -70,9 +71,12 @@ class TactiDexDataset:
         return self.manifest["objects"]
 
     def object_mesh(self, name: str) -> Path:
+        """The object's mesh at its manifest ``scale`` (the file itself at scale 1, else a scaled copy in the
+        cache: :func:`~tactiskill.sim.objects.scaled_mesh_file`)."""
         if name not in self.objects:
             raise DataError(f"{self.root / 'manifest.json'}: unknown object {name!r}")
-        return self.root / self.objects[name]["mesh"]
+        obj = self.objects[name]
+        return scaled_mesh_file(self.root / obj["mesh"], _object_numbers(name, obj), label=f"object {name!r}")
 
     def calibration(self, glove_id: str, method: str = "piezo") -> Calibration:
         """The fitted finger-wise calibration of one glove (cached per method)."""

@@ -92,10 +92,11 @@ def load_demos(cfg: DictConfig, split: str | None = None):
 
 
 def manifest_objects(bank, ds) -> None:
-    """Mass and friction of every object as the dataset's manifest says now (the processed-demo cache keeps
-    the geometry only: editing a mass or a friction needs no new retargeting)."""
+    """Mesh (at its manifest scale), mass and friction of every object as the dataset's manifest says now
+    (editing a mass or a friction needs no new retargeting; a new scale is a new mesh, hence a new cache key)."""
     for name in bank.all_objects:
         entry = ds.objects[name]
+        bank.obj_mesh[name] = str(ds.object_mesh(name))
         bank.obj_mass[name] = float(entry["mass"])
         bank.obj_friction[name] = None if entry.get("friction") is None else float(entry["friction"])
 

@@ -96,6 +96,24 @@ def load_mesh(src: str | Path | trimesh.Trimesh, scale=1.0, label: str | None = 
     return mesh
 
 
+def scaled_mesh_file(path: str | Path, scale, label: str | None = None) -> Path:
+    """``path`` itself at scale 1; otherwise a copy scaled by ``scale`` (one number or three) and welded as
+    :func:`load_mesh` does, written once to the cache (atomically, keyed by the file's bytes and the
+    scale), so that everything that loads a mesh by path (retargeting, SDF, simulator, plots) sees the
+    object at its manifest size."""
+    factors = np.broadcast_to(np.asarray(scale, dtype=float), (3,)) if np.ndim(scale) <= 1 else None
+    if factors is not None and np.all(factors == 1.0):
+        return Path(path)
+    mesh = load_mesh(path, scale, label)
+    h = hashlib.sha256(Path(path).read_bytes())
+    h.update(json.dumps([float(f) for f in factors]).encode())
+    out = cache_dir() / "meshes" / f"{h.hexdigest()[:24]}.obj"
+    if not out.is_file():
+        with atomic_path(out) as tmp:
+            mesh.export(tmp, file_type="obj")
+    return out
+
+
 def _defects(mesh: trimesh.Trimesh) -> str:
     """What keeps a mesh from being closed: edges used by one face (open), by more than two (non-manifold),
     and faces of zero area (degenerate)."""
