@@ -14,10 +14,12 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from . import checkpoint as C
 from .config import CONF_DIR
 from .io import atomic_write_text
 from .migrate import migrate_config
 from .provenance import write_provenance
+from .rundir import claim
 
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
@@ -32,14 +34,39 @@ def _on_resume(resume, fresh, resumed=None):
     return resume if resumed is None else resumed
 
 
+def _output_subdir(resume, run_dir) -> str:
+    """Hydra's record of this launch: ``.hydra`` for a new run, ``.hydra_resume`` for a resume, and
+    ``.hydra_refused`` for a new run into a directory that already holds one (refused in ``main``), so
+    that the refused launch cannot overwrite the run's own ``.hydra/``."""
+    if resume:
+        return ".hydra_resume"
+    held = any((Path(str(run_dir)) / p).is_file() for p in (C.CHECKPOINT, C.EXPORT))
+    return ".hydra_refused" if held else ".hydra"
+
+
 OmegaConf.register_new_resolver("tactiskill.run_dir", _on_resume, replace=True)
+OmegaConf.register_new_resolver("tactiskill.output_subdir", _output_subdir, replace=True)
 
 
-def _resume_config(run_dir: Path) -> DictConfig:
+def _resume_config(run_dir: Path, overrides=()) -> DictConfig:
+    """The run's saved config with the command line's value overrides on top (``experiment.total_frames=...``
+    to train longer); a config-group choice (``reward=...``) cannot change under a resumed run."""
     saved = run_dir / "config.yaml"
     if not saved.is_file():
         raise FileNotFoundError(f"resume: {saved} does not exist (is {run_dir} a tactiskill run directory?)")
     cfg = OmegaConf.create(migrate_config(OmegaConf.to_container(OmegaConf.load(saved))))
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    groups = set(HydraConfig.get().runtime.choices) if HydraConfig.initialized() else set()
+    for ov in OverridesParser.create().parse_overrides([o for o in overrides if not o.startswith("resume=")]):
+        key = ov.key_or_group
+        if key in groups or key.startswith("hydra"):
+            raise ValueError(f"resume: {ov.input_line!r} chooses a config group; a resumed run keeps its own "
+                             f"({key}={OmegaConf.select(cfg, key + '.name', default='?')}); start a new run instead")
+        if OmegaConf.select(cfg, key, default="__missing__") == "__missing__":
+            raise KeyError(f"resume: {ov.input_line!r}: the run's config has no key {key!r}")
+        OmegaConf.update(cfg, key, ov.value(), merge=False)
+        log.info("resume: %s", ov.input_line)
     cfg.resume = str(run_dir)
     return cfg
 
@@ -48,13 +75,17 @@ def _resume_config(run_dir: Path) -> DictConfig:
 def main(cfg: DictConfig) -> dict | None:
     if cfg.task not in TASKS:
         raise ValueError(f"unknown task={cfg.task!r}; choose one of {TASKS}")
+    overrides = list(HydraConfig.get().overrides.task)
     if cfg.resume:
         run_dir = Path(cfg.resume)
-        cfg = _resume_config(run_dir)
+        cfg = _resume_config(run_dir, overrides)
+        claim(run_dir, resume=True)
+        atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     else:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
+        claim(run_dir, resume=False)
         atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-        write_provenance(run_dir, HydraConfig.get().overrides.task)
+        write_provenance(run_dir, overrides)
     if cfg.task == "demo":
         from .demo import run_demo
 

@@ -29,3 +29,20 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
             tmp.write_text("half")
             raise RuntimeError("killed mid-write")
     assert target.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["ckpt.txt"]
+
+
+def test_a_run_directory_held_by_a_live_process_is_refused(tmp_path):
+    import socket
+    import subprocess
+
+    from tactiskill.rundir import LOCK, RunDirError, claim
+
+    other = subprocess.Popen(["sleep", "30"])
+    try:
+        (tmp_path / LOCK).write_text(f"{socket.gethostname()} {other.pid}")
+        with pytest.raises(RunDirError, match=f"process {other.pid} is writing"):
+            claim(tmp_path, resume=True)
+    finally:
+        other.kill()
+        other.wait()
+    assert claim(tmp_path, resume=True).read_text().endswith(f" {os.getpid()}")  # a dead holder's lock is taken over

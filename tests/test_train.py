@@ -110,15 +110,23 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     killed = C.load(ckpt_path)  # the checkpoint survived the kill intact
     logged = max(s for s, _ in _csv(run, "reward/total"))
     assert logged - killed["frames"] <= 128  # lost at most one checkpoint interval (one iteration)
-    res = _run([f"resume={run}"], timeout=900)
+    stale = run / "checkpoints" / ".latest.pt.abc.tmp"  # what a kill during a checkpoint write leaves
+    stale.write_bytes(b"partial")
+    new = _run([f"dataset.root={synth_root}", "logger=csv", *TINY, f"hydra.run.dir={run}"])  # a new run, same dir
+    assert new.returncode != 0 and "already holds a run" in new.stderr, new.stderr[-2000:]
+    group = _run([f"resume={run}", "reward=no_safety"])
+    assert group.returncode != 0 and "chooses a config group" in group.stderr, group.stderr[-2000:]
+    res = _run([f"resume={run}", "experiment.total_frames=5376"], timeout=900)  # resume, two iterations longer
     assert res.returncode == 0, res.stderr[-3000:]
+    assert not stale.exists() and not (run / ".lock").exists()
     # Hydra logged the resume into the run itself, keeping the run's own .hydra/ record
     assert "logger=wandb" in (run / ".hydra" / "overrides.yaml").read_text()
     assert f"resume={run}" in (run / ".hydra_resume" / "overrides.yaml").read_text()
     final = C.load(ckpt_path)
-    assert final["frames"] == 5120 and final["run_id"] == killed["run_id"]
+    assert final["frames"] == 5376 and final["run_id"] == killed["run_id"]
     steps = [s for s, _ in _csv(run, "reward/total")]
-    assert steps[-1] == 5120 and min(steps) == 128  # one log, both processes
+    assert steps[-1] == 5376 and min(steps) == 128  # one log, both processes
+    assert len(steps) == len(set(steps))  # the steps logged after the checkpoint were cut, not logged twice
     resumed = [s for s in steps if s > killed["frames"]]
     assert resumed[0] == killed["frames"] + 128
     offline = list((run / "logs" / "wandb").glob(f"offline-run-*-{killed['run_id']}"))

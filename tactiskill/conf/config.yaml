@@ -23,11 +23,11 @@ demo:
 
 hydra:
   run:
-    dir: ${tactiskill.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task}}  # resume=<dir>: that dir
+    dir: ${tactiskill.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${task}}  # resume=<dir>: that dir
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
-  output_subdir: ${tactiskill.run_dir:${resume},.hydra,.hydra_resume}  # a resume keeps the run's own .hydra/
+  output_subdir: ${tactiskill.output_subdir:${resume},${hydra.run.dir}}  # a resume or a refused launch keeps the run's own .hydra/
   job:
     name: tactiskill       # the help header and <run>/tactiskill.log
     chdir: false
