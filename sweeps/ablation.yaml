@@ -1,10 +1,11 @@
 # @package _global_
-# The paper's ablation (Table 2): five reward variants x three seeds with Hydra's basic sweeper.
+# The paper's ablation (Table 2): five reward variants x three seeds with Hydra's basic sweeper, into a
+# directory of its own per launch (a run directory holds one run: a launch never mixes into an old one).
 #   python -m tactiskill -m +sweep=ablation
-#   python -m tactiskill.report outputs/sweeps/ablation --out outputs/sweeps/ablation
+#   python -m tactiskill.report                 (the latest sweep; or runs=[outputs/sweeps/ablation-<time>])
 hydra:
   sweep:
-    dir: outputs/sweeps/ablation
+    dir: outputs/sweeps/ablation-${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.override_dirname}
   sweeper:
     params:
