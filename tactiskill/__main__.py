@@ -14,12 +14,11 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from . import checkpoint as C
 from .config import CONF_DIR
 from .io import atomic_write_text
 from .migrate import migrate_config
 from .provenance import write_provenance
-from .rundir import claim
+from .rundir import claim, held
 
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
@@ -40,8 +39,7 @@ def _output_subdir(resume, run_dir) -> str:
     that the refused launch cannot overwrite the run's own ``.hydra/``."""
     if resume:
         return ".hydra_resume"
-    held = any((Path(str(run_dir)) / p).is_file() for p in (C.CHECKPOINT, C.EXPORT))
-    return ".hydra_refused" if held else ".hydra"
+    return ".hydra_refused" if held(Path(str(run_dir))) else ".hydra"
 
 
 OmegaConf.register_new_resolver("tactiskill.run_dir", _on_resume, replace=True)

@@ -30,6 +30,13 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def held(run_dir: Path) -> list[Path]:
+    """What in ``run_dir`` makes it a run's: its checkpoint, its policy, its logged curves."""
+    run_dir = Path(run_dir)
+    found = [p for p in (CHECKPOINT, EXPORT) if (run_dir / p).is_file()]
+    return found + ([Path("logs")] if any((run_dir / "logs").glob("**/*.csv")) else [])
+
+
 def claim(run_dir: Path, resume: bool) -> Path:
     """Lock ``run_dir`` for this process (released at exit). Refuses a directory another live process on
     this host holds, and a new run (not ``resume``) into a directory that already holds a checkpoint, a
@@ -58,11 +65,10 @@ def claim(run_dir: Path, resume: bool) -> Path:
         break
     atexit.register(lambda: lock.unlink(missing_ok=True) if lock.is_file() and lock.read_text() == me else None)
     if not resume:
-        held = [p for p in (CHECKPOINT, EXPORT) if (run_dir / p).is_file()]
-        held += [Path("logs")] if any((run_dir / "logs").glob("**/*.csv")) else []
-        if held:
+        found = held(run_dir)
+        if found:
             lock.unlink(missing_ok=True)
-            raise RunDirError(f"{run_dir} already holds a run ({', '.join(map(str, held))}); continue it with "
+            raise RunDirError(f"{run_dir} already holds a run ({', '.join(map(str, found))}); continue it with "
                               f"resume={run_dir}, or give the new run another hydra.run.dir")
     for tmp in run_dir.rglob(".*.tmp"):  # an interrupted atomic write (io.atomic_path), never a finished file
         tmp.unlink(missing_ok=True)

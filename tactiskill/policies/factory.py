@@ -15,7 +15,6 @@ from .bases import make_base
 from .compose import GATES, ComposeAction, ContactGate, ResidualLowPass
 
 
-
 def base_kind(cfg: DictConfig) -> str:
     return "zero" if cfg.algo.stage == "imitator" else str(cfg.base.kind)
 

@@ -79,9 +79,7 @@ def load_mesh(src: str | Path | trimesh.Trimesh, scale=1.0, label: str | None = 
             raise MeshError(f"{where}: file holds no triangles")
     if not np.all(np.isfinite(mesh.vertices)):
         raise MeshError(f"{where}: vertices contain NaN or inf")
-    factors = np.broadcast_to(np.asarray(scale, dtype=float), (3,)) if np.ndim(scale) <= 1 else None
-    if factors is None or not (np.all(np.isfinite(factors)) and np.all(factors > 0)):
-        raise MeshError(f"{where}: scale must be positive and finite (one number or three, per axis), got {scale}")
+    factors = _scale_factors(scale, where)
     if np.all(factors == factors[0]):
         mesh.apply_scale(float(factors[0]))
     else:
@@ -96,19 +94,29 @@ def load_mesh(src: str | Path | trimesh.Trimesh, scale=1.0, label: str | None = 
     return mesh
 
 
+def _scale_factors(scale, where: str) -> np.ndarray:
+    """[3] positive finite per-axis factors from one number or three."""
+    factors = np.broadcast_to(np.asarray(scale, dtype=float), (3,)) if np.ndim(scale) <= 1 else None
+    if factors is None or not (np.all(np.isfinite(factors)) and np.all(factors > 0)):
+        raise MeshError(f"{where}: scale must be positive and finite (one number or three, per axis), got {scale}")
+    return factors
+
+
 def scaled_mesh_file(path: str | Path, scale, label: str | None = None) -> Path:
     """``path`` itself at scale 1; otherwise a copy scaled by ``scale`` (one number or three) and welded as
     :func:`load_mesh` does, written once to the cache (atomically, keyed by the file's bytes and the
     scale), so that everything that loads a mesh by path (retargeting, SDF, simulator, plots) sees the
     object at its manifest size."""
-    factors = np.broadcast_to(np.asarray(scale, dtype=float), (3,)) if np.ndim(scale) <= 1 else None
-    if factors is not None and np.all(factors == 1.0):
+    factors = _scale_factors(scale, label or str(path))
+    if np.all(factors == 1.0):
         return Path(path)
-    mesh = load_mesh(path, scale, label)
+    if not Path(path).is_file():
+        load_mesh(path, scale, label)  # raises the MeshError that names the missing file
     h = hashlib.sha256(Path(path).read_bytes())
     h.update(json.dumps([float(f) for f in factors]).encode())
     out = cache_dir() / "meshes" / f"{h.hexdigest()[:24]}.obj"
     if not out.is_file():
+        mesh = load_mesh(path, scale, label)
         with atomic_path(out) as tmp:
             mesh.export(tmp, file_type="obj")
     return out
