@@ -26,8 +26,8 @@ WRIST_ANGVEL = "wrist_angvel"  # [3 H] rad/s
 # simulated state used by rewards and privileged observations
 WRIST_POS = "wrist_pos"  # [3 H] m (world; never an actor input)
 TIP_POS = "tip_pos"  # [H, 5, 3]
-BODY_POS = "body_pos"  # [H, 15, 3]
-BODY_VEL = "body_vel"  # [H, 15, 3] m/s (finite difference over the last control step)
+BODY_POS = "body_pos"  # [H, 17, 3] the HAND_BODIES (retarget/kinematics.py), the 15 tracked first
+BODY_VEL = "body_vel"  # [H, 17, 3] m/s (finite difference over the last control step)
 OBJ_POS = "obj_pos"  # [3 H]
 OBJ_QUAT = "obj_quat"  # [4 H]
 OBJ_LINVEL = "obj_linvel"  # [3 H]

@@ -26,11 +26,12 @@ def test_every_option_composes(group, option):
 
 def test_ablations_change_only_what_they_remove():
     full = OmegaConf.to_container(compose_config(["reward=full"]).reward, resolve=True)
-    for name, removed in (("no_bonus", "guidance"), ("no_align", "alignment"), ("no_safety", "safety")):
+    for name, removed in (("no_bonus", ("guidance",)), ("no_align", ("alignment",)),
+                          ("no_safety", ("safety", "safety_penalty"))):  # both safety forms
         r = OmegaConf.to_container(compose_config([f"reward={name}"]).reward, resolve=True)
-        assert r["terms"][removed] is None
-        assert {k: v for k, v in r["terms"].items() if k != removed} == \
-               {k: v for k, v in full["terms"].items() if k != removed}
+        assert all(r["terms"][t] is None for t in removed)
+        assert {k: v for k, v in r["terms"].items() if k not in removed} == \
+               {k: v for k, v in full["terms"].items() if k not in removed}
 
 
 def test_tactile_weights_are_top_level_overrides():

@@ -80,14 +80,18 @@ def test_replay_follows_the_reference_hand(synth_root):
                  num_envs=2, eval_mode=True)
     base = e.base_env
     td = e.reset()
-    tip_err = []
+    tip_err, body_err = [], []
     for _ in range(40):
         td["action"] = base.base_action()
         td = e.step(td)
         nxt = td["next"]
         tip_err.append(torch.linalg.norm(nxt[K.TIP_POS] - base.ref("tips"), dim=-1).mean())
+        body_err.append(torch.linalg.norm(nxt[K.BODY_POS] - base.ref("bodies"), dim=-1).mean((0, 1)))
         td = e.step_mdp(td)
     assert torch.stack(tip_err).mean() < 0.02  # the replayed hand stays within 2 cm of the reference
+    # every one of the 17 bodies, the two thumb-base links whose reference comes from forward kinematics
+    # at bank build included, follows its reference within 1.5 cm on average
+    assert torch.stack(body_err).mean(0).max() < 0.015 and nxt[K.BODY_POS].shape[-2] == 17
 
 
 def test_unknown_env_option_is_named(synth_root):

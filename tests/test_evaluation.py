@@ -35,6 +35,28 @@ def test_mpjpe_and_tip_err():
         M.mpjpe(np.zeros((2, 3)), np.zeros((2, 3)))
 
 
+def test_mpjpe_and_tip_err_are_against_the_human_hand_and_the_reference_errors_are_extra_columns():
+    t = 4
+    sim = np.zeros((t, 17, 3))
+    human = sim.copy()
+    human[:, 0, 2] = 0.034  # one body 3.4 cm from its human keypoint: MPJPE 3.4 / 17 = 0.2 cm
+    human_tips = np.zeros((t, 5, 3))
+    human_tips[:2, :, 0] = 0.02  # every fingertip 2 cm off in half the frames: TipErr 1 cm
+    ref_tips = np.zeros((t, 5, 3))
+    ref_tips[0, 4, 1] = 0.01  # the robot reference: one pinky-frame 1 cm off -> 1 / 20 cm
+    q = np.tile([1.0, 0, 0, 0], (t, 1))
+    tr = M.HandTrace(obj_pos=np.zeros((t, 3)), obj_pos_ref=np.zeros((t, 3)), obj_quat=q, obj_quat_ref=q,
+                     joint_pos=sim, joint_pos_ref=sim.copy(), tip_pos=np.zeros((t, 5, 3)), tip_pos_ref=ref_tips,
+                     f_sim=np.zeros((t, 5)), f_gt=np.zeros((t, 5)), joint_pos_human=human, tip_pos_human=human_tips)
+    m = M.hand_metrics(tr)
+    assert m["mpjpe"] == pytest.approx(0.2) and m["tip_err"] == pytest.approx(1.0)
+    assert m["mpjpe_ref"] == 0.0 and m["tip_err_ref"] == pytest.approx(0.05)
+    # SR_kin's 8 cm / 6 cm limits bind on the human errors: a robot exactly on its reference can fail
+    human_tips[:] = 0.07
+    assert M.hand_metrics(tr)["tip_err"] > 6.0
+    assert not M.episode_criteria([M.hand_metrics(tr)], True)["success_kin"]
+
+
 def test_force_errors():
     gt = np.array([[1.0, 0, 0, 0, 0], [2.0, 0, 0, 0, 0]])
     sim = np.array([[0.0, 0, 0, 0, 0], [2.0, 0, 0, 0, 5.0]])
@@ -92,7 +114,8 @@ def test_episode_metrics_and_aggregate():
     tr = M.HandTrace(obj_pos=np.zeros((t, 3)), obj_pos_ref=np.zeros((t, 3)), obj_quat=np.tile([1.0, 0, 0, 0], (t, 1)),
                      obj_quat_ref=np.tile([1.0, 0, 0, 0], (t, 1)), joint_pos=np.zeros((t, 15, 3)),
                      joint_pos_ref=np.zeros((t, 15, 3)), tip_pos=np.zeros((t, 5, 3)), tip_pos_ref=np.zeros((t, 5, 3)),
-                     f_sim=np.ones((t, 5)), f_gt=np.ones((t, 5)))
+                     f_sim=np.ones((t, 5)), f_gt=np.ones((t, 5)), joint_pos_human=np.zeros((t, 15, 3)),
+                     tip_pos_human=np.zeros((t, 5, 3)))
     ok = M.episode_metrics([tr], True)
     bad = M.episode_metrics([tr], False)
     agg = M.aggregate([ok, bad])
@@ -109,7 +132,8 @@ def _trace(obj_err_cm: list[float]) -> M.HandTrace:
     q = np.tile([1.0, 0, 0, 0], (t, 1))
     return M.HandTrace(obj_pos=pos, obj_pos_ref=np.zeros((t, 3)), obj_quat=q, obj_quat_ref=q,
                        joint_pos=np.zeros((t, 15, 3)), joint_pos_ref=np.zeros((t, 15, 3)), tip_pos=np.zeros((t, 5, 3)),
-                       tip_pos_ref=np.zeros((t, 5, 3)), f_sim=np.ones((t, 5)), f_gt=np.ones((t, 5)))
+                       tip_pos_ref=np.zeros((t, 5, 3)), f_sim=np.ones((t, 5)), f_gt=np.ones((t, 5)),
+                       joint_pos_human=np.zeros((t, 15, 3)), tip_pos_human=np.zeros((t, 5, 3)))
 
 
 def test_matched_metrics_compare_two_rollouts_on_the_frames_both_executed():
@@ -137,6 +161,21 @@ def test_evaluation_rollout_records_each_reward_term(synth_root):
         # the weighted terms are the env reward: their per-step means times the steps give the summed return
         assert sum(ep.terms.values()) * ep.steps == pytest.approx(ep.reward, rel=1e-4, abs=1e-4)
         assert ep.terms["object_pos"] > 0.0
+    # the human keypoints the metrics compare with: each body's keypoint (HAND_BODIES -> HUMAN_KEYPOINT)
+    from tactiskill.retarget.kinematics import HAND_BODIES, HUMAN_KEYPOINT
+    bank = e.base_env.bank
+    for w, ep in enumerate(episodes):
+        d = int(e.base_env.demo_idx[w])
+        tr = ep.hands[0]
+        assert tr.joint_pos.shape == tr.joint_pos_human.shape == (ep.steps, len(HAND_BODIES), 3)
+        kp = bank.human_bodies[d, 1:ep.steps + 1, 0].numpy()  # the frames after each step
+        np.testing.assert_allclose(tr.joint_pos_human, kp, atol=1e-6)
+        thumb_cmc = [HAND_BODIES.index(b) for b in ("thumb_proximal_base", "thumb_proximal")]
+        np.testing.assert_allclose(tr.joint_pos_human[:, thumb_cmc[0]], tr.joint_pos_human[:, thumb_cmc[1]])
+        assert HUMAN_KEYPOINT["thumb_proximal"] == HUMAN_KEYPOINT["thumb_proximal_base"] == 1
+        # the human hand is a different hand: its keypoints are centimetres from the robot's bodies
+        assert 0.2 < M.mpjpe(tr.joint_pos, tr.joint_pos_human) < 8.0
+        assert M.mpjpe(tr.joint_pos, tr.joint_pos_ref) < M.mpjpe(tr.joint_pos, tr.joint_pos_human)
 
 
 def _metrics(values: dict, split="eval") -> dict:
@@ -185,7 +224,13 @@ def test_report_rows_are_the_launch_overrides_minus_the_seed(tmp_path):
         (("replay", ("env.object_friction=2",)), 1),
         (("replay", ("env.residual_smoothing=0.5",)), 1)]  # env overrides may change the base: their own row
     md, tex = render(groups, "eval")
-    rows = {line.split(" | ")[0].lstrip("| "): line for line in md.splitlines() if line.startswith("| ")}
+    main, ci = md.split("95 % confidence interval")
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in main.splitlines() if line.startswith("| ")}
+    ci_rows = {line.split(" | ")[0].lstrip("| "): line for line in ci.splitlines() if line.startswith("| ")}
+    # Student t: 30 % ± t(0.975, 2) · 10 % / √3 = 30 ± 24.84 %; one-run rows get no interval
+    assert ci_rows["TactiSkill (Full)"].split(" | ")[2] == "[5.2, 54.8]%"
+    assert "w/o safety [env.object_friction=2]" not in ci_rows
+    assert "unequal numbers of runs (1, 2, 3)" in main
     full = rows["TactiSkill (Full)"].split(" | ")
     assert full[1] == "3" and full[2] == "30.0 ± 10.0%"  # std of (20, 30, 40) with ddof 1 is 10
     assert full[6] == "0.301 ± 0.001"  # MPJPE, three decimals

@@ -243,7 +243,9 @@ def test_the_kinematic_baseline_reads_no_tactile_signal(synth_root, reward):
 
         for extra, name in ((["obs=default"], "obs.actor has tactile_target"),
                             (["algo.residual.gate=contact"], "algo.residual.gate=contact"),
-                            (["algo.residual_l2_gate=free"], "residual_l2_gate=free"), (["base=force"], "base=force")):
+                            (["algo.residual_l2_gate=free"], "residual_l2_gate=free"), (["base=force"], "base=force"),
+                            (["+reward.terms.over={kernel:safety_penalty,weight:0.1,delta:1.0,f_max:40.0}"],
+                             "reward.terms.over reads F_human")):
             bad = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "reward=kinematic", *CHEAP, *extra])
             with pytest.raises(ValueError, match=name):
                 build_policy(bad, make_env(cfg=bad, num_envs=2, seed=0))

@@ -142,6 +142,20 @@ def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
         P.ProcessedDemo.load(P.cache_path(key)).save(P.cache_path(key))
     assert P.cache_path(key).read_bytes() == before
     assert not [p for p in P.cache_path(key).parent.iterdir() if p.name.startswith(".")]
+    monkeypatch.undo()
+    monkeypatch.setenv("TACTISKILL_CACHE", str(tmp_path / "cache"))
+    # an entry written before the human keypoints were stored gets them from the aligned sequence
+    ds = TactiDexDataset(root)
+    demo = P.ProcessedDemo.load(P.cache_path(key))
+    kp = demo.hands["right"].human_keypoints
+    assert kp.shape == (demo.num_frames, 21, 3)
+    np.testing.assert_allclose(kp[:, [4, 8, 12, 16, 20]], demo.hands["right"].human_tips)
+    demo.hands["right"].human_keypoints = None
+    demo.save(P.cache_path(key))
+    assert P.ProcessedDemo.load(P.cache_path(key)).hands["right"].human_keypoints is None
+    again, hit = P.load_or_process(ds, sid, cheap)
+    assert hit and np.array_equal(again.hands["right"].human_keypoints, kp)
+    assert P.ProcessedDemo.load(P.cache_path(key)).hands["right"].human_keypoints is not None  # written back
 
 
 @pytest.mark.slow

@@ -32,6 +32,19 @@ def test_safety_penalises_only_excess_over_the_dynamic_limit():
     assert tactile.safety(over, f_h, 1.0, 0.5, 40.0).item() == pytest.approx(math.exp(-0.5 * (4 + 1)))
 
 
+def test_safety_penalty_is_minus_the_squared_excess_in_newtons():
+    ctx = _ctx(n=1, h=2)
+    ctx["f_human"][0, 0] = torch.tensor([1.0, 1.0, 39.5, 0.0, 0.0])
+    ctx["f_sim"][0, 0] = torch.tensor([4.0, 0.0, 41.0, 1.0, 0.0])  # 2 N over on finger 0, 1 N on 2 (f_max)
+    ctx["f_sim"][0, 1] = torch.tensor([0.0, 0.0, 0.0, 1.5, 0.0])  # left hand: 0.5 N over the 1 N margin
+    pen = kernels.safety_penalty(ctx, delta=1.0, f_max=40.0)
+    assert pen.item() == pytest.approx(-(4.0 + 1.0 + 0.25))
+    assert kernels.safety(ctx, delta=1.0, lam=0.5, f_max=40.0).item() == pytest.approx(
+        math.exp(-0.5 * 5.0) + math.exp(-0.5 * 0.25))
+    ctx["f_sim"].zero_()
+    assert kernels.safety_penalty(ctx, delta=1.0, f_max=40.0).item() == 0.0
+
+
 def test_tactile_functions_keep_leading_dims():
     x = torch.rand(3, 2, 5)
     assert tactile.alignment(x, x, 1.0).shape == (3, 2)
@@ -42,7 +55,8 @@ def _ctx(n=2, h=1):
     q = torch.zeros(n, h, 4)
     q[..., 0] = 1
     return TensorDict({
-        "tip_pos": z(5, 3), "ref_tip_pos": z(5, 3), "body_pos": z(15, 3), "ref_body_pos": z(15, 3),
+        "tip_pos": z(5, 3), "ref_tip_pos": z(5, 3), "body_pos": z(17, 3), "ref_body_pos": z(17, 3),
+        "body_vel": z(17, 3), "ref_body_vel": z(17, 3),
         "wrist_pos": z(3), "ref_wrist_pos": z(3), "wrist_quat": q.clone(), "ref_wrist_quat": q.clone(),
         "wrist_linvel": z(3), "ref_wrist_linvel": z(3), "wrist_angvel": z(3), "ref_wrist_angvel": z(3),
         "joint_vel": z(12), "joint_torque": z(12), "wrist_wrench": z(6), "obj_pos": z(3), "ref_obj_pos": z(3),
@@ -64,6 +78,27 @@ def test_kinematic_kernels_on_hand_computed_cases():
     assert kernels.object_rot(ctx, k=3.0)[0].item() == pytest.approx(math.exp(-1.5), rel=1e-5)
     ctx["joint_torque"][0, 0, 0], ctx["joint_vel"][0, 0, 0] = 0.5, -2.0
     assert kernels.finger_power(ctx, k=10.0)[0].item() == pytest.approx(math.exp(-10.0))
+
+
+def test_level_and_joint_velocity_kernels_on_hand_computed_cases():
+    from tactiskill.retarget.kinematics import HAND_BODIES, LEVEL1, LEVEL2, TIPS
+    # the kinematic baseline's split of the 17 non-wrist bodies: 3 level-1, 9 level-2, 5 tips
+    assert LEVEL1 == ("index_proximal", "middle_proximal", "thumb_proximal")
+    assert len(HAND_BODIES) == 17 and len(LEVEL2) == 9 and len(TIPS) == 5
+    assert set(LEVEL1) | set(LEVEL2) | set(TIPS) == set(HAND_BODIES)
+    ctx = _ctx()
+    thumb_prox, thumb_inter = HAND_BODIES.index("thumb_proximal"), HAND_BODIES.index("thumb_intermediate")
+    ctx["body_pos"][0, 0, thumb_prox, 1] = 0.03  # 3 cm off: level-1 mean error 1 cm
+    assert kernels.joints_level1(ctx, k=50.0)[0].item() == pytest.approx(math.exp(-0.5))
+    assert kernels.joints_level2(ctx, k=40.0)[0].item() == pytest.approx(1.0)
+    ctx["body_pos"][1, 0, thumb_inter, 0] = 0.09  # level 2: 9 cm / 9 bodies = 1 cm
+    assert kernels.joints_level2(ctx, k=40.0)[1].item() == pytest.approx(math.exp(-0.4))
+    assert kernels.joints_level1(ctx, k=50.0)[1].item() == pytest.approx(1.0)
+    # joint velocities: MAE over 17 bodies x 3 axes; 5.1 m/s on one axis of one body -> 0.1 m/s
+    ctx["body_vel"][0, 0, 4, 2] = 5.1
+    ctx["ref_body_vel"][1, 0, :, :] = 0.2  # every body and axis 0.2 m/s off
+    v = kernels.joints_vel(ctx, k=1.0)
+    assert v[0].item() == pytest.approx(math.exp(-0.1)) and v[1].item() == pytest.approx(math.exp(-0.2))
 
 
 def test_contact_kernel_rewards_force_only_near_the_reference_object():
@@ -135,6 +170,6 @@ def test_batched_exponential_terms_equal_the_kernels_called_one_by_one():
         expect[name] = w * fn(ctx, **kw)
         torch.testing.assert_close(out[name], expect[name], rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(total, sum(expect.values()), rtol=1e-5, atol=1e-5)
-    assert len(comp._exp) == 17 and total.min() > 0
+    assert len(comp._exp) == 18 and total.min() > 0
     with pytest.raises(KeyError, match="needs 'k'"):
         RewardComposer({"p": {"kernel": "object_pos", "weight": 1.0}})

@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..retarget.kinematics import KEYPOINT_FRAMES, TRACKED_KEYPOINTS
+from ..retarget.kinematics import HAND_BODIES, HUMAN_KEYPOINT, KEYPOINT_FRAMES, hand_kinematics
 from ..retarget.process import ProcessedDemo
+from ..sim import geometry as G
 
 # the packed float fields, in table order
 PACKED_FIELDS = ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel", "q", "dq", "tips", "bodies", "body_vel",
@@ -37,8 +38,8 @@ class DemoBank:
     q: torch.Tensor  # [D, T, H, 12]
     dq: torch.Tensor
     tips: torch.Tensor  # [D, T, H, 5, 3]
-    bodies: torch.Tensor  # [D, T, H, 15, 3]
-    body_vel: torch.Tensor  # [D, T, H, 15, 3]
+    bodies: torch.Tensor  # [D, T, H, 17, 3] the robot reference's HAND_BODIES
+    body_vel: torch.Tensor  # [D, T, H, 17, 3]
     tip_distance: torch.Tensor  # [D, T, H, 5]
     f_human: torch.Tensor  # [D, T, H, 5]
     contact: torch.Tensor  # [D, T, H, 5] bool
@@ -53,6 +54,8 @@ class DemoBank:
     obj_mass: dict
     obj_mesh: dict  # name -> absolute mesh path
     obj_friction: dict = field(default_factory=dict)  # name -> the manifest's friction (None: not given)
+    human_bodies: torch.Tensor | None = None  # [D, T, H, 17, 3] the human keypoint of each HAND_BODIES body
+    human_tips: torch.Tensor | None = None  # [D, T, H, 5, 3] the human fingertips
     packed: torch.Tensor | None = None  # [D, T, H, F]: every PACKED_FIELDS field (they are views of it)
     layout: dict | None = None  # field -> (start, stop, per-hand shape)
 
@@ -105,9 +108,9 @@ def build_bank(demos: list[ProcessedDemo], sides: tuple[str, ...], joint_order: 
     t_max = max(d.num_frames for d in demos)
     fields = {k: [] for k in ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel", "q", "dq", "tips",
                               "bodies", "body_vel", "tip_distance", "f_human", "contact", "obj_pos", "obj_quat",
-                              "obj_linvel", "obj_angvel")}
+                              "obj_linvel", "obj_angvel", "human_bodies", "human_tips")}
     bps, names, demo_objects, mass, mesh = [], [], [], {}, {}
-    tracked_idx = [sorted(KEYPOINT_FRAMES).index(k) for k in TRACKED_KEYPOINTS]
+    human_idx = [HUMAN_KEYPOINT[b] for b in HAND_BODIES]
     for d in demos:
         hand_sides = sides
         missing = [s for s in sides if s not in d.hands]
@@ -119,12 +122,15 @@ def build_bank(demos: list[ProcessedDemo], sides: tuple[str, ...], joint_order: 
         for s in hand_sides:
             h = d.hands[s]
             o = d.objects[h.object]
-            bodies = h.bodies[:, tracked_idx]
+            if h.human_keypoints is None:
+                raise ValueError(f"build_bank: demo {d.sequence_id} ({s} hand) carries no human keypoints")
+            bodies = hand_bodies(d, s)
             vals = {"wrist_pos": h.wrist_pos, "wrist_quat": h.wrist_quat, "wrist_linvel": h.wrist_linvel,
                     "wrist_angvel": h.wrist_angvel, "q": h.q[:, perm], "dq": h.dq[:, perm], "tips": h.tips,
                     "bodies": bodies, "body_vel": np.gradient(bodies, 1.0 / d.rate_hz, axis=0),
                     "tip_distance": h.tip_distance, "f_human": h.f_human, "contact": h.contact,
-                    "obj_pos": o.pos, "obj_quat": o.quat, "obj_linvel": o.linvel, "obj_angvel": o.angvel}
+                    "obj_pos": o.pos, "obj_quat": o.quat, "obj_linvel": o.linvel, "obj_angvel": o.angvel,
+                    "human_bodies": h.human_keypoints[:, human_idx], "human_tips": h.human_tips}
             for k, v in vals.items():
                 per[k].append(_pad(np.asarray(v), t_max))
             b.append(o.bps)
@@ -143,3 +149,20 @@ def build_bank(demos: list[ProcessedDemo], sides: tuple[str, ...], joint_order: 
                     torch.tensor([d.num_frames for d in demos]), bps=torch.as_tensor(np.stack(bps)),
                     obj_names=names, all_objects=all_objects, demo_objects=demo_objects, obj_mass=mass,
                     obj_mesh=mesh, **tens)
+
+
+def hand_bodies(d: ProcessedDemo, side: str) -> np.ndarray:
+    """The reference's :data:`HAND_BODIES` positions [T, 17, 3]: the keypoint-mapped frames retargeting
+    stored, and forward kinematics of its joints for the others."""
+    h = d.hands[side]
+    cached = [KEYPOINT_FRAMES[k] for k in sorted(KEYPOINT_FRAMES)]
+    missing = [b for b in HAND_BODIES if b not in cached]
+    kin = hand_kinematics(side)
+    if list(kin.joint_names) != list(d.joint_names):
+        raise ValueError(f"demo {d.sequence_id}: joint order {d.joint_names} is not the kinematic chain's")
+    f64 = lambda a: torch.as_tensor(np.asarray(a), dtype=kin.dtype)
+    with torch.no_grad():
+        extra = kin.frame_positions(f64(h.q), f64(h.wrist_pos), f64(G.to_matrix(h.wrist_quat)), missing).double().numpy()
+    have = {b: h.bodies[:, cached.index(b)] for b in HAND_BODIES if b in cached}
+    have.update({b: extra[:, i] for i, b in enumerate(missing)})
+    return np.stack([have[b] for b in HAND_BODIES], 1)

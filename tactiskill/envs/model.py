@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..retarget.kinematics import TRACKED_FRAMES
+from ..retarget.kinematics import HAND_BODIES
 from ..sim.inspire import FINGERS
 from ..sim.objects import ObjectSpec
 from ..sim.physics import add_actuator_force_sensor, add_frame_pos_sensor, add_net_contact_sensor, sensor_adr
@@ -32,7 +32,7 @@ def build_model(env):
     # frame and fingertip positions, finger and wrist actuator forces, net contact force per distal link
     for s in env.sides:
         p = HAND_PREFIX[s]
-        for name in dict.fromkeys([*TRACKED_FRAMES, *(f"{f}_tip" for f in FINGERS)]):
+        for name in dict.fromkeys([*HAND_BODIES, *(f"{f}_tip" for f in FINGERS)]):
             add_frame_pos_sensor(spec, p + name)
         for a in spec.actuators:
             if a.name.startswith(p):
@@ -75,7 +75,7 @@ def build_model(env):
     t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long)
     pre = [HAND_PREFIX[s] for s in env.sides]
     xyz = np.arange(3)
-    env._i_points = t(sensor_adr(m, [[f"pos_{p}{f}" for f in TRACKED_FRAMES] for p in pre])[..., None] + xyz)
+    env._i_points = t(sensor_adr(m, [[f"pos_{p}{f}" for f in HAND_BODIES] for p in pre])[..., None] + xyz)
     env._i_tips = t(sensor_adr(m, [[f"pos_{p}{f}_tip" for f in FINGERS] for p in pre])[..., None] + xyz)
     env._i_tau = t(sensor_adr(m, [[f"frc_{m.actuator(a).name}" for a in row] for row in env._finger_act]))
     env._i_wrench = t(sensor_adr(m, [[f"frc_{m.actuator(a).name}" for a in row] for row in env._wrist_act]))

@@ -23,7 +23,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from .. import keys as K
-from ..retarget.kinematics import TRACKED_FRAMES
+from ..retarget.kinematics import HAND_BODIES
 from ..rewards.composer import RewardComposer
 from ..rewards.kernels import RewardContext
 from ..sim.geometry import quat_from_rotvec, quat_mul, quat_rotate, world_to_body
@@ -73,8 +73,8 @@ class HandObjectTrackingEnv(EnvBase):
         u = lambda *shape: Unbounded(shape=(n, *shape), dtype=torch.float32)
         self.observation_spec = Composite(
             {K.JOINT_POS: u(12 * h), K.JOINT_VEL: u(12 * h), K.WRIST_QUAT: u(4 * h), K.WRIST_LINVEL: u(3 * h),
-             K.WRIST_ANGVEL: u(3 * h), K.WRIST_POS: u(3 * h), K.TIP_POS: u(h, 5, 3), K.BODY_POS: u(h, len(TRACKED_FRAMES), 3),
-             K.BODY_VEL: u(h, len(TRACKED_FRAMES), 3),
+             K.WRIST_ANGVEL: u(3 * h), K.WRIST_POS: u(3 * h), K.TIP_POS: u(h, 5, 3), K.BODY_POS: u(h, len(HAND_BODIES), 3),
+             K.BODY_VEL: u(h, len(HAND_BODIES), 3),
              K.OBJ_POS: u(3 * h), K.OBJ_QUAT: u(4 * h), K.OBJ_LINVEL: u(3 * h), K.OBJ_ANGVEL: u(3 * h),
              K.OBJ_COM: u(3 * h), K.OBJ_WEIGHT: u(h), K.F_SIM: u(5 * h), K.TIP_FORCE: u(h, 5, 3),
              K.DEMO_INDEX: Unbounded(shape=(n,), dtype=torch.int64), K.FRAME: Unbounded(shape=(n,), dtype=torch.int64),
@@ -214,7 +214,7 @@ class HandObjectTrackingEnv(EnvBase):
         self._sens = sens  # float32 sensordata of this step, also read by _reward_context
         wq, wv = qpos[:, self._i_wq], qvel[:, self._i_wv]  # [n, h, 4], [n, h, 3]
         ww = quat_rotate(wq, qvel[:, self._i_ww])  # the free joint's angular velocity is in the body frame
-        body = sens[:, self._i_points]  # [n, h, 15, 3]
+        body = sens[:, self._i_points]  # [n, h, 17, 3]
         if self._prev_body is None or reset is not None:
             prev = body.clone() if self._prev_body is None else self._prev_body.clone()
             if reset is not None:
@@ -257,6 +257,7 @@ class HandObjectTrackingEnv(EnvBase):
         return RewardContext({
             "tip_pos": td[K.TIP_POS], "ref_tip_pos": self.ref("tips"),
             "body_pos": td[K.BODY_POS], "ref_body_pos": self.ref("bodies"),
+            "body_vel": td[K.BODY_VEL], "ref_body_vel": self.ref("body_vel"),
             "wrist_pos": td[K.WRIST_POS].reshape(n, h, 3), "ref_wrist_pos": self.ref("wrist_pos"),
             "wrist_quat": td[K.WRIST_QUAT].reshape(n, h, 4), "ref_wrist_quat": self.ref("wrist_quat"),
             "wrist_linvel": td[K.WRIST_LINVEL].reshape(n, h, 3), "ref_wrist_linvel": self.ref("wrist_linvel"),

@@ -16,7 +16,7 @@ from ..retarget.kinematics import TRACKED_FRAMES
 from .demos import DemoBank
 from ..sim.geometry import quat_conj, quat_mul
 
-NB = len(TRACKED_FRAMES)
+NB = len(TRACKED_FRAMES)  # the observation's bodies: the first NB of the HAND_BODIES
 FUTURE_DIM = 23 + 9 * NB + 23 + (NB + 1)  # 197 per future frame and hand
 PRIVILEGED_DIM = 14 + 20 + 15
 
@@ -110,7 +110,8 @@ def _pose_block(p, q, v, w, rp, rq, rv, rw):
 
 class FutureReference(_BankFeature):
     """future_ref: for each of the next ``horizon`` reference frames and each hand, the wrist block (23),
-    tracked-body deltas/velocities (15 x 9), the object block (23) and object-to-body distances (16)."""
+    tracked-body deltas/velocities (15 x 9), the object block (23) and object-to-body distances (16).
+    The tracked bodies are the first :data:`NB` of the env's (and the bank's) body arrays."""
 
     def __init__(self, bank: DemoBank, horizon: int = 1):
         super().__init__(bank, [K.WRIST_POS, K.WRIST_QUAT, K.WRIST_LINVEL, K.WRIST_ANGVEL, K.BODY_POS, K.BODY_VEL,
@@ -126,7 +127,7 @@ class FutureReference(_BankFeature):
         v, w = _hands(td[K.WRIST_LINVEL], h), _hands(td[K.WRIST_ANGVEL], h)
         op, oq = _hands(td[K.OBJ_POS], h), _hands(td[K.OBJ_QUAT], h)
         ov, ow = _hands(td[K.OBJ_LINVEL], h), _hands(td[K.OBJ_ANGVEL], h)
-        bp, bv = td[K.BODY_POS], td[K.BODY_VEL]
+        bp, bv = td[K.BODY_POS][..., :NB, :], td[K.BODY_VEL][..., :NB, :]
         out = []
         for k in range(1, self.horizon + 1):
             rows = self.rows(td, k)
@@ -134,7 +135,8 @@ class FutureReference(_BankFeature):
                                                        "bodies", "body_vel", "obj_pos", "obj_quat", "obj_linvel",
                                                        "obj_angvel")}
             wrist = _pose_block(p, q, v, w, r["wrist_pos"], r["wrist_quat"], r["wrist_linvel"], r["wrist_angvel"])
-            bodies = torch.cat([r["bodies"] - bp, r["body_vel"], r["body_vel"] - bv], -1).flatten(-2)
+            rb, rbv = r["bodies"][..., :NB, :], r["body_vel"][..., :NB, :]
+            bodies = torch.cat([rb - bp, rbv, rbv - bv], -1).flatten(-2)
             obj = _pose_block(op, oq, ov, ow, r["obj_pos"], r["obj_quat"], r["obj_linvel"], r["obj_angvel"])
             pts = torch.cat([bp, p[..., None, :]], -2)
             o2j = torch.linalg.norm(r["obj_pos"][..., None, :] - pts, dim=-1)

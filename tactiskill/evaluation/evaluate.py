@@ -28,7 +28,7 @@ from .rollout import rollout, score
 
 log = logging.getLogger(__name__)
 COLUMNS = ("success_kin", "success_tac", "ote_t", "ote_r", "mpjpe", "tip_err", "mtfe", "contact_f1", "peak_safe",
-           "safe_tac", "completed")
+           "safe_tac", "completed", "mpjpe_ref", "tip_err_ref")
 
 
 def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep_episodes: bool = False) -> dict:
@@ -92,17 +92,18 @@ def write_results(res: dict, out_dir: Path, cfg: DictConfig, run_dir: Path | Non
 
 
 def summary_table(res: dict) -> str:
-    """The closing tables (markdown). MPJPE and TipErr get three decimals: they are ~0.3 cm here, and
-    policy and base can differ by a tenth of a millimetre."""
+    """The closing tables (markdown). MPJPE and TipErr (against the human hand) and their ``_ref`` twins
+    (against the retargeted robot reference, ~0.3 cm) get three decimals: policy and base can differ by a
+    tenth of a millimetre."""
     head = ["method", "split", "SR_kin", "SR_tac", "OTE-t cm", "OTE-r deg", "MPJPE cm", "TipErr cm", "MTFE N",
-            "F1", "PeakSafe", "SafeTac", "completed"]
+            "F1", "PeakSafe", "SafeTac", "completed", "MPJPE_ref cm", "TipErr_ref cm"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for method in ("policy", "base"):
         for split, m in res[method].items():
             vals = [f"{100 * m['success_kin']:.1f}%", f"{100 * m['success_tac']:.1f}%", f"{m['ote_t']:.2f}",
                     f"{m['ote_r']:.1f}", f"{m['mpjpe']:.3f}", f"{m['tip_err']:.3f}", f"{m['mtfe']:.2f}",
                     f"{m['contact_f1']:.3f}", f"{100 * m['peak_safe']:.1f}%", f"{100 * m['safe_tac']:.1f}%",
-                    f"{100 * m['completed']:.1f}%"]
+                    f"{100 * m['completed']:.1f}%", f"{m['mpjpe_ref']:.3f}", f"{m['tip_err_ref']:.3f}"]
             lines.append("| " + " | ".join([method, split, *vals]) + " |")
     if res.get("matched"):
         lines += ["", "Over the frames both executed (per sequence, the shorter rollout's length):", "",

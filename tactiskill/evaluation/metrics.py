@@ -86,17 +86,21 @@ class HandTrace:
     obj_pos_ref: np.ndarray
     obj_quat: np.ndarray
     obj_quat_ref: np.ndarray
-    joint_pos: np.ndarray  # [T, J, 3] tracked bodies
-    joint_pos_ref: np.ndarray
+    joint_pos: np.ndarray  # [T, J, 3] the hand's bodies (HAND_BODIES: every link but the wrist)
+    joint_pos_ref: np.ndarray  # the robot reference's (retargeted) bodies
     tip_pos: np.ndarray  # [T, 5, 3]
     tip_pos_ref: np.ndarray
     f_sim: np.ndarray  # [T, 5]
     f_gt: np.ndarray  # [T, 5]
+    joint_pos_human: np.ndarray  # [T, J, 3] the human keypoint each body stands for (HUMAN_KEYPOINT)
+    tip_pos_human: np.ndarray  # [T, 5, 3] the human fingertips
 
 
 def hand_metrics(tr: HandTrace, tau_c: float = 0.3) -> dict[str, float]:
+    """MPJPE and TipErr against the human hand (the paper's), ``*_ref`` against the robot reference."""
     return {"ote_t": ote_t(tr.obj_pos, tr.obj_pos_ref), "ote_r": ote_r(tr.obj_quat, tr.obj_quat_ref),
-            "mpjpe": mpjpe(tr.joint_pos, tr.joint_pos_ref), "tip_err": tip_err(tr.tip_pos, tr.tip_pos_ref),
+            "mpjpe": mpjpe(tr.joint_pos, tr.joint_pos_human), "tip_err": tip_err(tr.tip_pos, tr.tip_pos_human),
+            "mpjpe_ref": mpjpe(tr.joint_pos, tr.joint_pos_ref), "tip_err_ref": tip_err(tr.tip_pos, tr.tip_pos_ref),
             "mtfe": mtfe(tr.f_sim, tr.f_gt), "max_err": max_err(tr.f_sim, tr.f_gt),
             "contact_f1": contact_f1(tr.f_sim, tr.f_gt, tau_c)}
 
@@ -129,7 +133,7 @@ def episode_metrics(traces: list[HandTrace], completed: bool, tau_c: float = 0.3
     return row
 
 
-MATCHED = ("ote_t", "ote_r", "mpjpe", "tip_err", "mtfe", "contact_f1")  # the per-frame means
+MATCHED = ("ote_t", "ote_r", "mpjpe", "tip_err", "mpjpe_ref", "tip_err_ref", "mtfe", "contact_f1")  # per-frame means
 
 
 def truncated(tr: HandTrace, frames: int) -> HandTrace:

@@ -22,13 +22,16 @@ from ..provenance import read_overrides
 METHOD_NAMES = {"replay": "PD replay (base)", "force": "Force-seeking replay (base)", "imitator": "Imitator (base)",
                 "kinematic": "Kinematic Base", "no_bonus": "w/o bonus", "no_align": "w/o align",
                 "no_safety": "w/o safety", "full": "TactiSkill (Full)"}
+BASES = ("replay", "force", "imitator")  # the base kinds (rows of the base alone)
 ORDER = ("replay", "force", "imitator", "kinematic", "no_bonus", "no_align", "no_safety", "full")
 # (metric key, header, percent, higher is better, decimals)
 COLUMNS = (("success_kin", "SR_kin", True, True, 1), ("success_tac", "SR_tac", True, True, 1),
            ("ote_t", "OTE-t (cm)", False, False, 2), ("ote_r", "OTE-r (deg)", False, False, 2),
            ("mpjpe", "MPJPE (cm)", False, False, 3), ("tip_err", "TipErr (cm)", False, False, 3),
            ("mtfe", "MTFE (N)", False, False, 2), ("contact_f1", "Contact F1", False, True, 3),
-           ("peak_safe", "PeakSafe@3N", True, True, 1), ("safe_tac", "SafeTac@3N", True, True, 1))
+           ("peak_safe", "PeakSafe@3N", True, True, 1), ("safe_tac", "SafeTac@3N", True, True, 1),
+           ("completed", "Completed", True, True, 1), ("mpjpe_ref", "MPJPE_ref (cm)", False, False, 3),
+           ("tip_err_ref", "TipErr_ref (cm)", False, False, 3))
 # launch overrides that do not change what a run learns or how it is scored (keys; a trailing "." is a prefix)
 IGNORED = ("seed", "hydra.", "logger", "logger.", "experiment.video", "experiment.checkpoint_every", "resume",
            "sweep", "task")
@@ -104,9 +107,8 @@ def table(groups) -> tuple[list, list[list[tuple[float, float]]]]:
     cells = []
     for k in keys:
         rows = groups[k]
-        cells.append([(float(np.mean([r[c] for r in rows])),
-                       float(np.std([r[c] for r in rows], ddof=1)) if len(rows) > 1 else float("nan"))
-                      for c, *_ in COLUMNS])
+        vals = [[r.get(c, float("nan")) for r in rows] for c, *_ in COLUMNS]  # older runs lack newer columns
+        cells.append([(float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")) for v in vals])
     return keys, cells
 
 
@@ -155,4 +157,36 @@ def render(groups, split: str) -> tuple[str, str]:
     tex += [r"\bottomrule", r"\end{tabular}"]
     head = (f"Split `{split}`; mean ± sample standard deviation (n - 1) over the runs (seeds) of a row; "
             "a base row counts its distinct results; best in bold.\n\n")
-    return head + "\n".join(md) + "\n", "\n".join(tex) + "\n"
+    sizes = {len(groups[k]) for k in keys if k[0] not in BASES}
+    if len(sizes) > 1:
+        head += (f"**Warning: the policy rows have unequal numbers of runs ({', '.join(map(str, sorted(sizes)))});** "
+                 "compare rows over the same seeds.\n\n")
+    return head + "\n".join(md) + "\n" + intervals(keys, groups), "\n".join(tex) + "\n"
+
+
+INTERVAL_COLUMNS = ("success_kin", "success_tac", "mtfe", "contact_f1", "peak_safe", "safe_tac")
+
+
+def intervals(keys, groups) -> str:
+    """95 % confidence intervals of the row means (Student t, n - 1 degrees of freedom) for the rows of
+    two or more runs, as a Markdown table; empty when no row has two."""
+    from scipy import stats
+
+    cols = [c for c in COLUMNS if c[0] in INTERVAL_COLUMNS]
+    lines = []
+    for k in keys:
+        rows = groups[k]
+        if len(rows) < 2:
+            continue
+        cells = []
+        for c, _, pct, _, dec in cols:
+            v = np.array([r.get(c, float("nan")) for r in rows], dtype=float)
+            half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v))
+            scale, unit = (100.0, "%") if pct else (1.0, "")
+            cells.append(f"[{scale * (v.mean() - half):.{dec}f}, {scale * (v.mean() + half):.{dec}f}]{unit}")
+        lines.append(f"| {label(k)} | {len(rows)} | " + " | ".join(cells) + " |")
+    if not lines:
+        return ""
+    head = ["", "95 % confidence interval of each mean (Student t, n - 1 degrees of freedom):", "",
+            "| Method | n | " + " | ".join(c[1] for c in cols) + " |", "|---|---|" + "---|" * len(cols)]
+    return "\n".join(head + lines) + "\n"

@@ -44,7 +44,7 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
         raise ValueError(f"rollout: the eval env needs one world per sequence ({bank.num_demos}), has {n}")
     horizon = int(bank.length.max()) - 1 if max_steps is None else int(max_steps)
     rec = {k: [] for k in ("obj_pos", "obj_quat", "body_pos", "tip_pos", "f_sim", "ref_obj_pos", "ref_obj_quat",
-                           "ref_bodies", "ref_tips", "f_human", "qpos", "ref_qpos")}
+                           "ref_bodies", "ref_tips", "f_human", "qpos", "ref_qpos", "human_bodies", "human_tips")}
     alive = torch.ones(n, dtype=torch.bool)
     steps = torch.zeros(n, dtype=torch.long)
     completed = torch.zeros(n, dtype=torch.bool)
@@ -78,7 +78,9 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
                            obj_quat=data["obj_quat"][w, :t, hi], obj_quat_ref=data["ref_obj_quat"][w, :t, hi],
                            joint_pos=data["body_pos"][w, :t, hi], joint_pos_ref=data["ref_bodies"][w, :t, hi],
                            tip_pos=data["tip_pos"][w, :t, hi], tip_pos_ref=data["ref_tips"][w, :t, hi],
-                           f_sim=data["f_sim"][w, :t, hi], f_gt=data["f_human"][w, :t, hi]) for hi in range(h)]
+                           f_sim=data["f_sim"][w, :t, hi], f_gt=data["f_human"][w, :t, hi],
+                           joint_pos_human=data["human_bodies"][w, :t, hi], tip_pos_human=data["human_tips"][w, :t, hi])
+                 for hi in range(h)]
         d = int(be.demo_idx[w])
         out.append(Episode(bank.ids[d], t, bool(completed[w]), FAILURE_CAUSES[int(cause[w])], hands, data["qpos"][w, :t],
                            data["ref_qpos"][w, :t], float(total[w]), list(bank.obj_names[d]),
@@ -103,6 +105,8 @@ def _record(rec: dict, nxt: TensorDictBase, be, h: int) -> None:
     rec["ref_bodies"].append(be.ref("bodies").numpy())
     rec["ref_tips"].append(be.ref("tips").numpy())
     rec["f_human"].append(be.ref("f_human").numpy())
+    rec["human_bodies"].append(be.bank.at("human_bodies", be.demo_idx, be.frame).numpy())
+    rec["human_tips"].append(be.bank.at("human_tips", be.demo_idx, be.frame).numpy())
     rec["qpos"].append(np.asarray(be.backend.qpos, dtype=np.float32).copy())
     rec["ref_qpos"].append(be.reference_qpos().astype(np.float32))
 

@@ -10,6 +10,7 @@ from torchrl.modules import ProbabilisticActor
 
 from .. import checkpoint as C
 from .. import keys as K
+from ..rewards.kernels import TACTILE_KERNELS
 from .actor import is_gated, make_actor
 from .bases import make_base
 from .compose import GATES, ComposeAction, ContactGate, ResidualLowPass
@@ -54,6 +55,9 @@ def tactile_paths(cfg: DictConfig) -> list[str]:
         found.append("algo.residual_l2_gate=free (picks fingers by F_human)")
     if base_kind(cfg) == "force":
         found.append("base=force (tracks F_human)")
+    for name, spec in (cfg.reward.get("terms") or {}).items():
+        if spec is not None and spec.get("kernel", name) in TACTILE_KERNELS and float(spec.get("weight", 0)) != 0.0:
+            found.append(f"reward.terms.{name} reads F_human")
     return found
 
 

@@ -35,9 +35,13 @@ DISTAL_LINKS = {f: "thumb_distal" if f == "thumb" else f"{f}_intermediate" for f
 # the 15 tracked bodies (keypoint-mapped frames without thumb_proximal_base), in KEYPOINT_FRAMES order
 TRACKED_KEYPOINTS = tuple(k for k in sorted(KEYPOINT_FRAMES) if KEYPOINT_FRAMES[k] != "thumb_proximal_base")
 TRACKED_FRAMES = tuple(KEYPOINT_FRAMES[k] for k in TRACKED_KEYPOINTS)
-LEVEL1 = ("index_proximal", "middle_proximal", "thumb_intermediate")
-TIPS = tuple(f for f in TRACKED_FRAMES if f.endswith("_tip"))
-LEVEL2 = tuple(f for f in TRACKED_FRAMES if f not in LEVEL1 and f not in TIPS)
+# The kinematic baseline's bodies: every Inspire link but the wrist (17), the tracked ones first (the
+# observation reads those 15); the thumb's two base links both stand for the human thumb CMC (keypoint 1).
+HAND_BODIES = (*TRACKED_FRAMES, "thumb_proximal_base", "thumb_proximal")
+HUMAN_KEYPOINT = {**{f: k for k, f in KEYPOINT_FRAMES.items()}, "thumb_proximal": 1}  # body -> human keypoint
+LEVEL1 = ("index_proximal", "middle_proximal", "thumb_proximal")
+TIPS = tuple(f for f in HAND_BODIES if f.endswith("_tip"))
+LEVEL2 = tuple(f for f in HAND_BODIES if f not in LEVEL1 and f not in TIPS)
 # The links besides the pads that the refinement attracts where the human presses with the matching glove
 # region (the glove-to-Inspire region map of the fact sheet): link group, glove regions, and the human
 # keypoints whose mean is that segment's position (MANO order). A finger's middle segment is already its pad
@@ -163,6 +167,12 @@ class HandKinematics:
         """Transforms (base frame) of every frame the points need, {name: [B, 4, 4]}."""
         fk = self.chain.forward_kinematics(q, frame_indices=self._frame_indices)
         return {f: fk[f].get_matrix() for f in self._frames}
+
+    def frame_positions(self, q, wrist_pos, wrist_rot, frames) -> torch.Tensor:
+        """World positions [B, len(frames), 3] of chain frames ``frames`` (their origins)."""
+        fk = self.chain.forward_kinematics(q, frame_indices=self.chain.get_frame_indices(*frames))
+        local = torch.stack([fk[f].get_matrix()[:, :3, 3] for f in frames], 1)
+        return wrist_pos[:, None] + torch.einsum("bij,bkj->bki", wrist_rot, local)
 
     def world_points(self, q, wrist_pos, wrist_rot):
         """Keypoint-mapped frames [B, K, 3], tips [B, 5, 3] and surface samples [B, S, 3] in world."""

@@ -62,6 +62,7 @@ class ProcessedHand:
     tip_distance: np.ndarray
     f_human: np.ndarray
     contact: np.ndarray
+    human_keypoints: np.ndarray | None = None  # [T, 21, 3] the human's keypoints as fitted (scaled about the wrist)
 
 
 @dataclass
@@ -100,7 +101,7 @@ class ProcessedDemo:
         for s, h in self.hands.items():
             meta["hands"][s] = {"object": h.object}
             for k, v in h.__dict__.items():
-                if k != "object":
+                if k != "object" and v is not None:
                     arrays[f"hand/{s}/{k}"] = v
         for n, o in self.objects.items():
             meta["objects"][n] = {"mass": o.mass, "mesh": o.mesh}
@@ -176,12 +177,25 @@ def load_or_process(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None
     path = cache_path(cache_key(ds, seq_id, cfg, seq))
     if path.is_file():
         try:
-            return ProcessedDemo.load(path), True
+            demo = ProcessedDemo.load(path)
         except Exception:  # a damaged entry is recomputed (and atomically replaced)
             log.warning("cache entry %s unreadable; recomputing", path)
+        else:
+            if any(h.human_keypoints is None for h in demo.hands.values()):
+                add_human_keypoints(ds, demo, seq, cfg)  # an entry from before they were stored
+                demo.save(path)
+            return demo, True
     demo = process_sequence(ds, seq_id, cfg, seq)
     demo.save(path)
     return demo, False
+
+
+def add_human_keypoints(ds: TactiDexDataset, demo: ProcessedDemo, seq: Sequence, cfg: RetargetConfig) -> None:
+    """Fill in each hand's ``human_keypoints`` from the aligned sequence (what retargeting fitted)."""
+    al = ds.align_sequence(seq, tau=cfg.force_threshold)
+    for side, h in demo.hands.items():
+        a = al.hands[side]
+        h.human_keypoints = scaled_keypoints(a.keypoints, a.wrist_pos, cfg.keypoint_scale)
 
 
 def _hand_quality(sol: HandSolution, human_tips, active, sdf, o_pos, o_rot, kin, cfg) -> dict:
@@ -215,7 +229,8 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
     for side, h in al.hands.items():
         kin = hand_kinematics(side, cfg.collision_model)
         joint_names = list(kin.joint_names)
-        human_tips = scaled_keypoints(h.keypoints, h.wrist_pos, cfg.keypoint_scale)[:, list(TIP_KEYPOINTS)]
+        human_kp = scaled_keypoints(h.keypoints, h.wrist_pos, cfg.keypoint_scale)
+        human_tips = human_kp[:, list(TIP_KEYPOINTS)]
         # the object this hand works with: the nearest to its fingertips while it presses
         dists = {}
         for name, track in al.objects.items():
@@ -243,7 +258,7 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
         lin, ang = velocities(sol.wrist_pos, sol.wrist_quat, dt)
         dq = gaussian_filter1d(np.gradient(sol.q, dt, axis=0), SMOOTH_SIGMA, axis=0, mode="nearest")
         hands[side] = ProcessedHand(obj, sol.wrist_pos, sol.wrist_quat, lin, ang, sol.q, dq, sol.tips, sol.bodies,
-                                    human_tips, tip_d.astype(np.float64), h.f_human, active)
+                                    human_tips, tip_d.astype(np.float64), h.f_human, active, human_kp)
     # can the reference grasp (every hand on the object together) balance 1.2x its weight off the table?
     grasp = {}
     for name, sols in solved.items():

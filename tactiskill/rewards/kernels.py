@@ -16,11 +16,12 @@ from collections.abc import Callable
 
 import torch
 
-from ..retarget.kinematics import LEVEL1, LEVEL2, TRACKED_FRAMES
+from ..retarget.kinematics import HAND_BODIES, LEVEL1, LEVEL2
 from ..sim.inspire import FINGERS
 from . import tactile
 
 KERNELS: dict[str, Callable] = {}
+TACTILE_KERNELS = ("guidance", "alignment", "safety", "safety_penalty")  # the kernels that read F_human
 FINGER_INDEX = {f: i for i, f in enumerate(FINGERS)}
 
 
@@ -96,8 +97,8 @@ def fingertip(ctx, finger: str):
     return error(ctx, "tip_pos")[:, :, FINGER_INDEX[finger]]
 
 
-LEVEL_INDEX = {"level1": torch.tensor([TRACKED_FRAMES.index(n) for n in LEVEL1]),
-               "level2": torch.tensor([TRACKED_FRAMES.index(n) for n in LEVEL2])}
+LEVEL_INDEX = {"level1": torch.tensor([HAND_BODIES.index(n) for n in LEVEL1]),
+               "level2": torch.tensor([HAND_BODIES.index(n) for n in LEVEL2])}
 
 
 def level_error(ctx, level: str) -> torch.Tensor:
@@ -107,14 +108,20 @@ def level_error(ctx, level: str) -> torch.Tensor:
 
 @exp_kernel("joints_level1")
 def joints_level1(ctx):
-    """exp(-k·mean error of the level-1 bodies: index/middle proximal, thumb intermediate)."""
+    """exp(-k·mean error of the level-1 bodies: index/middle proximal, thumb proximal)."""
     return level_error(ctx, "level1")
 
 
 @exp_kernel("joints_level2")
 def joints_level2(ctx):
-    """exp(-k·mean error of the remaining (level-2) tracked bodies, tips excluded)."""
+    """exp(-k·mean error of the remaining (level-2) bodies, tips excluded)."""
     return level_error(ctx, "level2")
+
+
+@exp_kernel("joints_vel")
+def joints_vel(ctx):
+    """exp(-k·MAE of the 17 hand bodies' linear velocities, m/s, over bodies and axes)."""
+    return (ctx["body_vel"] - ctx["ref_body_vel"]).abs().mean((-2, -1))
 
 
 @exp_kernel("wrist_linvel")
@@ -189,5 +196,12 @@ def alignment(ctx, sigma: float):
 
 @register("safety")
 def safety(ctx, delta: float, lam: float, f_max: float):
-    """Contact safety: exp(-lam·Σ_i max(0, F_sim_i - min(F_human_i + delta, f_max))²)."""
+    """Contact safety (the paper's form): exp(-lam·Σ_i max(0, F_sim_i - min(F_human_i + delta, f_max))²)."""
     return _hsum(tactile.safety(ctx["f_sim"], ctx["f_human"], delta, lam, f_max))
+
+
+@register("safety_penalty")
+def safety_penalty(ctx, delta: float, f_max: float):
+    """Contact safety as a penalty: -Σ_i max(0, F_sim_i - min(F_human_i + delta, f_max))², in N² (≤ 0,
+    unbounded below: 3 N over the limit costs 9 weight units, where the paper's form can lose at most 1)."""
+    return -_hsum(tactile.excess(ctx["f_sim"], ctx["f_human"], delta, f_max))

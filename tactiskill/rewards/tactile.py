@@ -19,8 +19,11 @@ def alignment(f_sim: torch.Tensor, f_human: torch.Tensor, sigma: float) -> torch
     return (1.0 - torch.tanh((f_sim - f_human).abs() / sigma)).mean(-1)
 
 
+def excess(f_sim: torch.Tensor, f_human: torch.Tensor, delta: float, f_max: float) -> torch.Tensor:
+    """Σ_i max(0, f_sim_i - L_i)², L_i = min(f_human_i + delta, f_max), in N²: the force above the safety limit."""
+    return (torch.relu(f_sim - torch.clamp(f_human + delta, max=f_max)) ** 2).sum(-1)
+
+
 def safety(f_sim: torch.Tensor, f_human: torch.Tensor, delta: float, lam: float, f_max: float) -> torch.Tensor:
     """Contact safety: exp(-lam · Σ_i max(0, f_sim_i - L_i)²), L_i = min(f_human_i + delta, f_max). Range (0, 1]."""
-    limit = torch.clamp(f_human + delta, max=f_max)
-    excess = torch.relu(f_sim - limit)
-    return torch.exp(-lam * (excess**2).sum(-1))
+    return torch.exp(-lam * excess(f_sim, f_human, delta, f_max))

@@ -3,7 +3,8 @@
 name: full
 w_g: 0.6        # tactile guidance weight
 w_a: 1.4        # human-like alignment weight
-w_s: 0.01       # contact safety weight
+w_s: 0.01       # contact safety weight (the paper's bounded form, r_safe in (0, 1])
+w_p: 0.0        # 1/N², weight of the squared-excess safety penalty -Σ max(0, F_sim - F_limit)² (0: off)
 tau: 0.3        # N, contact threshold
 f_max: 40.0     # N, safety force ceiling
 sigma: 5.0      # N, alignment scale (the paper gives none): |ΔF| = 2 N gives 1 - tanh(0.4) = 0.62, 8 N
@@ -22,6 +23,7 @@ terms:
   joints_level2: {weight: 0.3, k: 40.0}
   wrist_linvel: {weight: 0.1, k: 1.0}
   wrist_angvel: {weight: 0.05, k: 1.0}
+  joints_vel: {weight: 0.1, k: 1.0}
   finger_power: {weight: 0.5, k: 10.0}
   wrist_power: {weight: 0.5, k: 2.0}
   object_pos: {weight: 5.0, k: 80.0}
@@ -32,3 +34,4 @@ terms:
   guidance: {weight: "${reward.w_g}", tau: "${reward.tau}"}
   alignment: {weight: "${reward.w_a}", sigma: "${reward.sigma}"}
   safety: {weight: "${reward.w_s}", delta: "${reward.delta}", lam: "${reward.lam}", f_max: "${reward.f_max}"}
+  safety_penalty: {weight: "${reward.w_p}", delta: "${reward.delta}", f_max: "${reward.f_max}"}

@@ -9,3 +9,4 @@ terms:
   guidance: null
   alignment: null
   safety: null
+  safety_penalty: null

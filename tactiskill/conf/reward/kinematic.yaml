@@ -15,3 +15,4 @@ terms:
   guidance: null
   alignment: null
   safety: null
+  safety_penalty: null

@@ -3,3 +3,4 @@ defaults: [full]
 name: no_safety
 terms:
   safety: null
+  safety_penalty: null
