@@ -71,9 +71,21 @@ def _resume_config(run_dir: Path, overrides=()) -> DictConfig:
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> dict | None:
+    try:
+        return _job(cfg)
+    except Exception:  # the job's own log keeps the traceback (a sweep's launcher only passes the exception on)
+        log.exception("the job failed")
+        raise
+
+
+def _job(cfg: DictConfig) -> dict | None:
     if cfg.task not in TASKS:
         raise ValueError(f"unknown task={cfg.task!r}; choose one of {TASKS}")
     overrides = list(HydraConfig.get().overrides.task)
+    if cfg.task == "train" and not cfg.resume:
+        from .checks import check_config
+
+        check_config(cfg)  # before the run directory is claimed and any data prepared
     if cfg.resume:
         run_dir = Path(cfg.resume)
         cfg = _resume_config(run_dir, overrides)

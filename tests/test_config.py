@@ -1,6 +1,7 @@
 """Every option of every config group composes, and reward ablations inherit from `full`."""
 
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -86,3 +87,24 @@ def test_the_parity_check_names_a_drifted_default_and_a_missing_field():
     yaml = {"kp_pos": 2000.0}
     assert _parity_problems(Drifted, yaml, set()) == ["dataclass-only extra_gain", "kp_pos: YAML 2000.0, Drifted 1.0"]
     assert _parity_problems(Drifted, {"kp_pos": 1.0, "extra_gain": 2.0}, set()) == []
+
+
+@pytest.mark.parametrize("override,message", [
+    ("reward.w_s=-1", "reward.w_s=-1: must be a number >= 0.0"),
+    ("reward.w_g=abc", "reward.w_g='abc': must be a number >= 0.0"),
+    ("seed=-5", "seed=-5: must be an integer >= 0"),
+    ("reward.sigma=0", "reward.sigma=0: must be a number > 0.0"),
+    ("env.num_envs=0", "env.num_envs=0: must be an integer >= 1"),
+    ("algo.gamma=1.5", "algo.gamma=1.5: must be a number > 0.0 and <= 1.0"),
+    ("algo.residual.smoothing=1.0", "algo.residual.smoothing=1.0: must be a number >= 0.0 and < 1.0"),
+    ("reward.terms.wrist_pos.weight=x", "reward.terms.wrist_pos.weight='x': must be a number"),
+    ("base=imitator", "base=imitator needs base.checkpoint"),
+    ("algo.minibatches=5000", "algo.minibatches=5000: must be at most the batch's frames"),
+    ("+env.bogus=1", "env: unknown option"),
+])
+def test_config_values_are_checked_before_any_data_is_prepared(override, message):
+    from tactiskill.checks import check_config
+
+    check_config(compose_config([]))  # the default holds
+    with pytest.raises((ValueError, KeyError), match=re.escape(message)):
+        check_config(compose_config([override]))

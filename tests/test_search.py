@@ -139,3 +139,31 @@ def test_pruner_stops_a_weak_trial(tmp_path, synth_root):
     study = _study(tmp_path)
     assert [t.state.name for t in study.trials] == ["COMPLETE", "PRUNED"]
     assert study.trials[1].last_step is not None  # it reported before it was stopped
+
+
+def test_a_config_error_fails_the_sweep_before_any_trial(tmp_path, synth_root):
+    t = time.time()
+    res = subprocess.run(_sweep_cmd(tmp_path, synth_root, "reward.w_s=-1"), cwd=ROOT, capture_output=True, text=True,
+                         env=_env(), timeout=300)
+    assert res.returncode != 0 and "reward.w_s=-1: must be a number >= 0.0" in res.stderr, res.stderr[-3000:]
+    assert time.time() - t < 120
+    assert not (tmp_path / "study.journal").exists()  # no study, no trial
+
+
+def test_failing_trials_stop_the_sweep_with_the_first_traceback(tmp_path, synth_root):
+    """A job that fails for a reason the pre-flight check cannot see (here a dataset root that does not
+    exist) fails its trial; after hydra.sweeper.max_failures of them the sweep exits non-zero printing the
+    first failure's traceback, and each failed job's own log holds its traceback."""
+    missing = tmp_path / "no_such_dataset"
+    cmd = _sweep_cmd(tmp_path, synth_root, f"dataset.root={missing}", "hydra.sweeper.max_failures=2",
+                     "hydra.sweeper.n_trials=3")
+    t = time.time()
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=300)
+    assert res.returncode != 0, res.stderr[-3000:]
+    assert time.time() - t < 120
+    out = res.stdout + res.stderr  # Hydra's log goes to stdout, the final error to stderr
+    assert "2 failed trials (hydra.sweeper.max_failures=2); the first, trial 0" in out
+    assert "Traceback" in res.stderr and f"{missing}/manifest.json: dataset manifest does not exist" in res.stderr
+    assert _states(_study(tmp_path)) == {"FAIL": 2}
+    logs = sorted((tmp_path / "sweep").glob("*/tactiskill.log"))
+    assert len(logs) == 2 and all("Traceback" in p.read_text() and str(missing) in p.read_text() for p in logs)

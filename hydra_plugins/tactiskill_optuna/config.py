@@ -19,6 +19,7 @@ class OptunaSweeperConf:
     sampler: dict = field(default_factory=lambda: {"name": "tpe", "seed": 0})
     pruner: dict = field(default_factory=lambda: {"name": "none"})
     params: dict = field(default_factory=dict)  # override key -> Hydra sweep syntax
+    max_failures: int = 3  # failed trials (of this process) after which the sweep stops, non-zero
 
 
 ConfigStore.instance().store(group="hydra/sweeper", name="optuna", node=OptunaSweeperConf, provider="tactiskill")

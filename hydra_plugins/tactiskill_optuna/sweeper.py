@@ -6,11 +6,18 @@ report intermediate eval metrics and be pruned), and told the mean of the return
 of a killed sweep loads the same study: trials that a dead worker left RUNNING are marked FAIL and
 their parameters enqueued again; the sweep stops when ``n_trials`` trials have finished
 (COMPLETE or PRUNED), counting every worker sharing the storage.
+
+Before the first trial the job config is composed at the extremes of the search space and checked
+(:func:`tactiskill.checks.check_config`): a config error fails the sweep at once. A trial whose job
+fails is told FAIL; after ``max_failures`` failed trials of this process the sweep stops with the first
+failure's traceback (a failing trial does not count toward ``n_trials``, so without the limit a broken
+config would run failing trials forever).
 """
 
 from __future__ import annotations
 
 import logging
+import traceback
 from pathlib import Path
 
 import optuna
@@ -25,8 +32,13 @@ DONE = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 
 
 class OptunaSweeper(Sweeper):
-    def __init__(self, study_name, storage, direction, metric, n_trials, n_jobs, seeds, sampler, pruner, params):
+    def __init__(self, study_name, storage, direction, metric, n_trials, n_jobs, seeds, sampler, pruner, params,
+                 max_failures=3):
         super().__init__()
+        self.max_failures = int(max_failures)
+        if self.max_failures < 1:
+            raise ValueError(f"hydra.sweeper.max_failures={max_failures}: must be an integer >= 1")
+        self.failures: list = []  # (trial number, exception) of the trials this process saw fail
         self.study_name, self.storage_url, self.direction, self.metric = study_name, storage, direction, metric
         self.n_trials, self.n_jobs = int(n_trials), max(int(n_jobs), 1)
         self.seeds = list(seeds or [0])
@@ -50,6 +62,7 @@ class OptunaSweeper(Sweeper):
         space, fixed = S.parse_space({**self.params, **cli_space})
         if not space:
             raise ValueError("optuna sweeper: no search space (hydra.sweeper.params or sweep overrides)")
+        self._preflight({**self.params, **cli_space})
         st, where = S.storage(self.storage_url, self.study_name)
         try:
             study = optuna.create_study(study_name=self.study_name, storage=st, direction=self.direction,
@@ -78,6 +91,14 @@ class OptunaSweeper(Sweeper):
             batch = [t for t in (self._ask_unique(study, space) for _ in range(todo)) if self._in_budget(study, t)]
             if batch:
                 self._run_batch(study, batch, fixed, where)
+                if len(self.failures) >= self.max_failures:
+                    number, exc = self.failures[0]
+                    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+                    log.error("%d failed trials (hydra.sweeper.max_failures=%d); the first, trial %d:\n%s",
+                              len(self.failures), self.max_failures, number, tb)
+                    raise RuntimeError(f"optuna sweeper: {len(self.failures)} trials failed "
+                                       f"(hydra.sweeper.max_failures={self.max_failures}); the first (trial {number}): "
+                                       f"{type(exc).__name__}: {exc}") from exc
         print(S.summary(study))
         for p in S.write_plots(study, sweep_dir / "optuna"):
             log.info("wrote %s", p)
@@ -88,6 +109,18 @@ class OptunaSweeper(Sweeper):
         except ValueError:
             pass
         return study
+
+    def _preflight(self, params: dict) -> None:
+        """Compose the job config at each extreme of the search space and check it (before any trial)."""
+        from tactiskill.checks import check_config
+
+        for point in S.extremes(params):
+            overrides = [f"{k}={_fmt(v)}" for k, v in point.items()] + [f"seed={self.seeds[0]}"]
+            try:
+                cfg = self.hydra_context.config_loader.load_sweep_config(self.config, overrides)
+                check_config(cfg)
+            except Exception as e:
+                raise ValueError(f"optuna sweeper: the job config does not hold at {' '.join(overrides)}: {e}") from e
 
     def _recover(self, study) -> None:
         import datetime
@@ -149,6 +182,7 @@ class OptunaSweeper(Sweeper):
             if any(r.status != JobStatus.COMPLETED for r in rets):
                 errors = [r._return_value for r in rets if r.status != JobStatus.COMPLETED]
                 log.warning("trial %d failed: %s", trial.number, errors)
+                self.failures.append((trial.number, errors[0]))
                 study.tell(trial, state=optuna.trial.TrialState.FAIL)
                 continue
             values = [r.return_value for r in rets]
