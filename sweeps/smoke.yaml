@@ -1,6 +1,6 @@
 # @package _global_
 # A seconds-per-trial Optuna sweep to check an install (and what the tests run):
-#   python -m tactiskill -m +sweep=smoke
+#   python -m tactiskill -m sweep=smoke
 defaults:
   - override /hydra/sweeper: optuna
   - override /experiment: smoke
@@ -18,11 +18,11 @@ experiment:
   eval_splits: [eval]
 hydra:
   sweep:
-    dir: outputs/sweeps/${hydra.sweeper.study_name}
+    dir: outputs/sweeps/${hydra.sweeper.study_name}-${now:%Y-%m-%d_%H-%M-%S}  # name one to resume its study
     subdir: ${hydra.job.num}
   sweeper:
     study_name: smoke
-    storage: null
+    storage: null                  # null: <hydra.sweep.dir>/<study_name>.journal
     direction: maximize
     metric: policy/eval/return     # the summed eval reward: it moves with reward.w_a, so pruning is visible
     n_trials: 4

@@ -1,5 +1,5 @@
 # @package _global_
-# Optuna search over the tactile reward: python -m tactiskill -m +sweep=tactile_weights
+# Optuna search over the tactile reward: python -m tactiskill -m sweep=tactile_weights
 # (hydra.sweeper.n_trials=..., hydra/launcher=joblib for parallel local trials, submitit for SLURM).
 defaults:
   - override /hydra/sweeper: optuna
@@ -8,11 +8,11 @@ experiment:
   eval_every: 50              # intermediate eval metrics reported to the pruner
 hydra:
   sweep:
-    dir: outputs/sweeps/${hydra.sweeper.study_name}
+    dir: outputs/sweeps/${hydra.sweeper.study_name}-${now:%Y-%m-%d_%H-%M-%S}  # name one to resume its study
     subdir: ${hydra.job.num}
   sweeper:
     study_name: tactile_weights
-    storage: null               # outputs/sweeps/tactile_weights.journal; or postgresql://... for many workers
+    storage: null               # <hydra.sweep.dir>/tactile_weights.journal; or postgresql://... for many workers
     direction: maximize
     metric: policy/eval/success_tac
     n_trials: 32

@@ -6,10 +6,10 @@ Search space: Hydra sweep syntax per parameter, as the official plugin reads it:
     range(a, b[, step])        -> IntDistribution(a, b - step, step)   (Hydra's stop is exclusive)
     choice(x, y, ...)          -> CategoricalDistribution
     a plain value              -> fixed for every trial
-Storage: a journal file (default ``outputs/sweeps/<study>.journal``; safe for several processes on one
+Storage: a journal file (default ``<sweep dir>/<study>.journal``; safe for several processes on one
 file system, NFS included) or any RDB URL (``postgresql://...``; ``sqlite:///`` for one process).
 Open a study in the dashboard with ``optuna-dashboard <storage>`` (journal files:
-``optuna-dashboard outputs/sweeps/<study>.journal``).
+``optuna-dashboard outputs/sweeps/<study>-<time>/<study>.journal``).
 """
 
 from __future__ import annotations
@@ -78,10 +78,13 @@ def extremes(params: dict) -> list[dict]:
     return out
 
 
-def storage(url: str | None, study_name: str, root: Path = Path("outputs/sweeps")):
-    """An Optuna storage: a journal file by default (or a path ending in .journal), else an RDB URL."""
+def storage(url: str | None, study_name: str, root: Path = Path("outputs/sweeps"), create: bool = True):
+    """An Optuna storage: a journal file by default (``<root>/<study>.journal``, or a path ending in
+    .journal), else an RDB URL. ``create=False``: a journal file must exist already."""
     if url is None or str(url).endswith(".journal"):
-        path = Path(url) if url else root / f"{study_name}.journal"
+        path = Path(url) if url else Path(root) / f"{study_name}.journal"
+        if not create and not path.is_file():
+            raise FileNotFoundError(f"storage={path}: no such journal file")
         path.parent.mkdir(parents=True, exist_ok=True)
         from optuna.storages.journal import JournalFileBackend, JournalStorage
 
@@ -144,8 +147,9 @@ def worker_alive(tag: str | None) -> bool:
 
 
 class TrialReporter:
-    """Used by a training run launched as a trial (``+optuna.*`` overrides): reports the intermediate
-    eval metric and asks the study's pruner whether to stop."""
+    """Used by a training run launched as a trial (``+optuna.*`` overrides): the trial's first seed reports
+    the intermediate eval metric and asks the study's pruner whether to stop; when it is pruned it marks
+    the trial (user attribute ``pruned_at``), and the trial's other seeds stop at their next iteration."""
 
     def __init__(self, spec):
         st, _ = storage(spec.storage, spec.study)
@@ -159,11 +163,21 @@ class TrialReporter:
         self.split, self.key = parts[1], parts[2]
 
     def report(self, value: float, step: int) -> bool:
-        """Report ``value`` at ``step``; True when the pruner says stop."""
+        """Report ``value`` at ``step`` (the reporting seed); True when the pruner says stop, or (another
+        seed) when the reporting seed was pruned."""
         if not self.report_enabled:
-            return False
+            return self.sibling_pruned()
         self.trial.report(float(value), int(step))
-        return self.trial.should_prune()
+        if self.trial.should_prune():
+            self.trial.set_user_attr("pruned_at", int(step))
+            return True
+        return False
+
+    def sibling_pruned(self) -> bool:
+        """Whether the trial's reporting seed was pruned (read from the storage; False for that seed)."""
+        if self.report_enabled:
+            return False
+        return "pruned_at" in self.study._storage.get_trial(self.trial._trial_id).user_attrs
 
 
 def write_plots(study: optuna.Study, out_dir: Path) -> list[Path]:
@@ -233,7 +247,10 @@ class SearchArgs:
 
 
 def _search(a: SearchArgs) -> int:
-    st, _ = storage(a.storage, a.study)
+    st, _ = storage(a.storage, a.study, create=False)
+    names = [s.study_name for s in optuna.get_all_study_summaries(st, include_best_trial=False)]
+    if a.study not in names:
+        raise KeyError(f"study={a.study!r}: not in {a.storage} (it holds {names or 'no study'})")
     study = optuna.load_study(study_name=a.study, storage=st)
     print(summary(study))
     for p in write_plots(study, a.out or Path(a.storage).parent / f"{a.study}_plots"):

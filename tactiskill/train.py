@@ -143,6 +143,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     t_last = time.perf_counter()
     stats: dict[str, float] = {}
     for data in batches if frames < total else ():
+        if reporter is not None and reporter.sibling_pruned():  # this trial's reporting seed was pruned
+            log.info("optuna: trial %s pruned (its first seed) at %d frames", cfg.optuna.trial, frames)
+            pruned = True
+            save_checkpoint()
+            break
         t_collect = time.perf_counter() - t_last
         t0 = time.perf_counter()
         torch.set_num_threads(update_threads)

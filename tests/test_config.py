@@ -19,7 +19,7 @@ GROUPS = {p.name: sorted(q.stem for q in p.glob("*.yaml")) for p in Path(CONF_DI
 
 @pytest.mark.parametrize("group,option", [(g, o) for g, opts in sorted(GROUPS.items()) for o in opts])
 def test_every_option_composes(group, option):
-    cfg = compose_config([f"{'+' if group == 'sweep' else ''}{group}={option}"])  # sweeps are opt-in
+    cfg = compose_config([f"{group}={option}"])
     OmegaConf.to_container(cfg, resolve=True)  # every interpolation resolves
     env_config(cfg)
     RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True))

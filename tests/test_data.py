@@ -355,3 +355,70 @@ def test_the_manifest_scale_is_what_retargeting_and_the_simulator_see(dataset_ro
     demo_mm = process_sequence(ds, "seq0", cheap)
     d_m, d_mm = demo_m.hands["right"].tip_distance, demo_mm.hands["right"].tip_distance
     assert np.abs(d_m).max() < 0.5 and np.abs(d_mm - d_m).max() < 1e-3  # metres: the same box
+
+
+def _textured_scan(path):
+    """A textured OBJ as scanners write it: every face its own vertices (UV seams), a material and image."""
+    import trimesh
+    from PIL import Image
+
+    box = trimesh.creation.box(extents=(0.06, 0.04, 0.03))
+    verts = box.vertices[box.faces].reshape(-1, 3)
+    mesh = trimesh.Trimesh(verts, np.arange(len(verts)).reshape(-1, 3), process=False)
+    uv = np.tile([[0.05, 0.05], [0.95, 0.05], [0.05, 0.95]], (len(box.faces), 1))
+    image = Image.fromarray((np.random.default_rng(0).random((16, 16, 3)) * 255).astype(np.uint8))
+    mesh.visual = trimesh.visual.TextureVisuals(uv=uv, image=image)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mesh.export(path)
+    assert not trimesh.load(path, force="mesh").is_watertight  # split at its seams as loaded
+    return path
+
+
+def test_add_object_checks_decomposes_drops_and_writes_the_manifest_entry(dataset_root, tmp_path):
+    import trimesh
+
+    from tactiskill.data.__main__ import main
+    from tactiskill.data.add_object import add_object
+
+    scan = _textured_scan(tmp_path / "scan" / "scan.obj")
+    rep = add_object(dataset_root, scan, "scan_box", mass=0.2)
+    assert rep["drop"]["settled"] and rep["entry"] == {"mesh": "objects/scan_box.obj", "mass": 0.2, "friction": 1.0,
+                                                       "scale": 1.0}
+    assert (dataset_root / "objects" / "scan_box_preview.png").stat().st_size > 10_000
+    # a ring in millimetres, scaled per axis: concave, so several convex parts; through the command line
+    trimesh.creation.annulus(r_min=20.0, r_max=30.0, height=10.0, sections=32).export(tmp_path / "ring_mm.stl")
+    assert main(["add-object", f"root={dataset_root}", f"mesh={tmp_path / 'ring_mm.stl'}", "name=ring",
+                 "scale=[0.001,0.0012,0.002]", "density=800", "friction=0.8"]) == 0
+    ds = TactiDexDataset(dataset_root)
+    ring = ds.objects["ring"]
+    assert ring["scale"] == [0.001, 0.0012, 0.002] and ring["friction"] == 0.8
+    sim = trimesh.load(ds.object_mesh("ring"), force="mesh")  # what retargeting and the simulator load
+    np.testing.assert_allclose(sim.extents, [0.06, 0.072, 0.02], atol=1e-4)
+    assert ring["mass"] == pytest.approx(800 * sim.volume, rel=1e-3)
+    assert trimesh.load(ds.object_mesh("scan_box"), force="mesh").is_watertight  # written welded
+    assert ds.validate() > 0
+    # bad meshes and names: a clear error, the dataset untouched
+    before = (dataset_root / "manifest.json").read_bytes()
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
+    box.update_faces(np.arange(len(box.faces))[2:])
+    box.export(tmp_path / "open.stl")
+    with pytest.raises(ValueError, match=r"open.stl: mesh is not watertight \(4 open edges"):
+        add_object(dataset_root, tmp_path / "open.stl", "open_box", mass=0.05)
+    with pytest.raises(DataError, match="object 'ring' exists already"):
+        add_object(dataset_root, tmp_path / "ring_mm.stl", "ring", scale=0.001, mass=0.05)
+    with pytest.raises(DataError, match="exactly one of mass"):
+        add_object(dataset_root, scan, "other", mass=0.1, density=500)
+    assert (dataset_root / "manifest.json").read_bytes() == before
+    assert not (dataset_root / "objects" / "open_box.obj").exists()
+
+
+def test_the_drop_test_says_when_an_object_has_not_come_to_rest():
+    import trimesh
+
+    from tactiskill.data.add_object import drop_test
+    from tactiskill.sim.objects import ObjectSpec
+
+    box = ObjectSpec("box", trimesh.creation.box(extents=(0.04, 0.04, 0.04)), mass=0.1)
+    assert drop_test(box).settled
+    falling = drop_test(box, seconds=0.1, height=0.3)  # still in the air after 0.1 s
+    assert not falling.settled and "above the table" in falling.why and "still moves" in falling.why

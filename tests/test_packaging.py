@@ -24,7 +24,7 @@ def test_the_wheel_carries_the_configs_and_they_compose_from_it(tmp_path):
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
     code = ("import tactiskill, tactiskill.config as c; from omegaconf import OmegaConf; "
-            "cfg = c.compose_config(['reward=no_safety', '+sweep=ablation']); OmegaConf.to_container(cfg, resolve=True); "
+            "cfg = c.compose_config(['reward=no_safety', 'sweep=ablation']); OmegaConf.to_container(cfg, resolve=True); "
             "print(tactiskill.__file__, c.CONF_DIR, cfg.reward.name)")
     out = subprocess.run([sys.executable, "-c", code], cwd=site, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

@@ -37,7 +37,7 @@ def test_sweep_file_composes_at_its_extremes(path):
     points = S.extremes(params) if optuna_sweep else _grid_extremes(params)
     assert len(points) == len(params) + 1
     for point in points:
-        cfg = compose_config([f"+sweep={path.stem}", *[f"{k}={v}" for k, v in point.items()]])
+        cfg = compose_config([f"sweep={path.stem}", *[f"{k}={v}" for k, v in point.items()]])
         OmegaConf.to_container(cfg, resolve=True)
         env_config(cfg)
         RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True))
@@ -60,7 +60,7 @@ def test_search_space_syntax():
 
 
 def _sweep_cmd(tmp, synth_root, *extra):
-    return [sys.executable, "-m", "tactiskill", "-m", "+sweep=smoke", f"dataset.root={synth_root}", "dataset.split=train",
+    return [sys.executable, "-m", "tactiskill", "-m", "sweep=smoke", f"dataset.root={synth_root}", "dataset.split=train",
             "dataset.max_sequences=1", f"hydra.sweeper.storage={tmp / 'study.journal'}", f"hydra.sweep.dir={tmp / 'sweep'}",
             *CHEAP, *extra]
 
@@ -109,6 +109,13 @@ def test_killed_sweep_resumes_to_exactly_n_trials(tmp_path, synth_root):
     assert len({tuple(sorted(t.params.items())) for t in complete}) == 4
     assert (tmp_path / "sweep" / "optuna" / "history.png").stat().st_size > 1000
     assert (tmp_path / "sweep" / "optuna" / "history.html").is_file()
+    # a rerun into the finished sweep's directory runs nothing and touches none of its run directories
+    runs = sorted(p for p in (tmp_path / "sweep").rglob("*") if p.is_file() and p.parent.name.isdigit())
+    stamp = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in runs}
+    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert len(_study(tmp_path).trials) == len(study.trials)
+    assert {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in runs} == stamp
 
 
 @pytest.mark.slow
@@ -128,17 +135,24 @@ def test_two_workers_share_one_journal(tmp_path, synth_root):
 
 
 @pytest.mark.slow
-def test_pruner_stops_a_weak_trial(tmp_path, synth_root):
-    # trial 0 with a large alignment weight sets the median; trial 1 without it earns a lower eval return
-    first = subprocess.run(_sweep_cmd(tmp_path, synth_root, "hydra.sweeper.n_trials=1", "reward.w_a=interval(5.0,5.0)"),
-                           cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+def test_pruner_stops_a_weak_trial_in_every_seed(tmp_path, synth_root):
+    # trial 0 with a large alignment weight sets the median; trial 1 without it earns a lower eval return.
+    # Two seeds per trial: seed 0 reports and is pruned; seed 1 (job 3) then stops before it trains.
+    seeds = "hydra.sweeper.seeds=[0,1]"
+    first = subprocess.run(_sweep_cmd(tmp_path, synth_root, "hydra.sweeper.n_trials=1", "reward.w_a=interval(5.0,5.0)",
+                                      seeds), cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
     assert first.returncode == 0, first.stderr[-3000:]
-    second = subprocess.run(_sweep_cmd(tmp_path, synth_root, "hydra.sweeper.n_trials=2", "reward.w_a=interval(0.0,0.0)"),
-                            cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
+    second = subprocess.run(_sweep_cmd(tmp_path, synth_root, "hydra.sweeper.n_trials=2", "reward.w_a=interval(0.0,0.0)",
+                                       seeds), cwd=ROOT, capture_output=True, text=True, env=_env(), timeout=600)
     assert second.returncode == 0, second.stderr[-3000:]
     study = _study(tmp_path)
     assert [t.state.name for t in study.trials] == ["COMPLETE", "PRUNED"]
     assert study.trials[1].last_step is not None  # it reported before it was stopped
+    assert study.trials[1].user_attrs["pruned_at"] == study.trials[1].last_step
+    sibling = (tmp_path / "sweep" / "3" / "tactiskill.log").read_text()
+    assert "optuna: trial 1 pruned (its first seed) at 0 frames" in sibling
+    assert not (tmp_path / "sweep" / "3" / "eval" / "metrics.json").exists()  # and was not evaluated
+    assert (tmp_path / "sweep" / "1" / "eval" / "metrics.json").exists()  # trial 0's second seed ran to the end
 
 
 def test_a_config_error_fails_the_sweep_before_any_trial(tmp_path, synth_root):
@@ -167,3 +181,26 @@ def test_failing_trials_stop_the_sweep_with_the_first_traceback(tmp_path, synth_
     assert _states(_study(tmp_path)) == {"FAIL": 2}
     logs = sorted((tmp_path / "sweep").glob("*/tactiskill.log"))
     assert len(logs) == 2 and all("Traceback" in p.read_text() and str(missing) in p.read_text() for p in logs)
+
+
+def test_search_names_a_missing_journal_or_study_and_creates_nothing(tmp_path):
+    from tactiskill.search import main
+
+    with pytest.raises(FileNotFoundError, match="no such journal file"):
+        main([f"storage={tmp_path / 'typo.journal'}", "study=smoke"])
+    assert not (tmp_path / "typo.journal").exists()
+    st, where = S.storage(str(tmp_path / "s.journal"), "smoke")
+    optuna.create_study(study_name="smoke", storage=st)
+    with pytest.raises(KeyError, match=r"study='smok': not in .* \(it holds \['smoke'\]\)"):
+        main([f"storage={where}", "study=smok"])
+
+
+def test_a_sweep_is_a_config_group_choice_with_a_fresh_directory_per_launch():
+    from hydra import compose, initialize_config_dir
+
+    from tactiskill.config import CONF_DIR
+
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["sweep=smoke"], return_hydra_config=True)
+    assert cfg.hydra.sweeper.study_name == "smoke" and cfg.experiment.name == "smoke"
+    assert str(cfg.hydra.sweep.dir).startswith("outputs/sweeps/smoke-20")  # timestamped: never an old sweep's

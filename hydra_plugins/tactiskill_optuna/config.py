@@ -10,7 +10,7 @@ from hydra.core.config_store import ConfigStore
 class OptunaSweeperConf:
     _target_: str = "hydra_plugins.tactiskill_optuna.sweeper.OptunaSweeper"
     study_name: str = "tactiskill"
-    storage: Any = None  # null: journal file outputs/sweeps/<study_name>.journal; or a .journal path / RDB URL
+    storage: Any = None  # null: journal file <hydra.sweep.dir>/<study_name>.journal; or a .journal path / RDB URL
     direction: str = "maximize"
     metric: str = "policy/eval/success_tac"  # a key of the dict the training run returns
     n_trials: int = 20

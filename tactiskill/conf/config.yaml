@@ -10,6 +10,7 @@ defaults:
   - logger: wandb
   - experiment: quickstart
   - _self_
+  - sweep: null            # sweep=ablation|tactile_weights|smoke (with -m): a sweep's grid or Optuna search
 
 config_version: 2   # the config schema (tactiskill/migrate.py upgrades saved configs of older runs)
 seed: 0

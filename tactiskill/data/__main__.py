@@ -94,6 +94,20 @@ def _cmd_process(args) -> int:
     return 0
 
 
+def _cmd_add_object(args) -> int:
+    from .add_object import add_object
+
+    scale = 1.0 if not args.scale else args.scale[0] if len(args.scale) == 1 else args.scale
+    rep = add_object(args.root, args.mesh, args.name, scale, args.mass, args.density, args.friction, args.preview)
+    ext, d = rep["extent_mm"], rep["drop"]
+    print(f"{rep['name']}: {ext[0]:.1f} x {ext[1]:.1f} x {ext[2]:.1f} mm, {rep['volume_cm3']:.2f} cm^3, "
+          f"{1000 * rep['mass_kg']:.1f} g, {rep['convex_parts']} convex parts")
+    print(f"drop test: settled after {d['seconds']:.1f} s ({100 * d['speed']:.2f} cm/s, {d['spin']:.3f} rad/s, "
+          f"{1000 * d['lowest']:+.1f} mm from the table top, tilted {d['tilt_deg']:.1f} deg)")
+    print(f"wrote {args.root / rep['entry']['mesh']}, the manifest entry {rep['entry']} and {rep['preview']}")
+    return 0
+
+
 def _cmd_layout(args) -> int:
     from .layout import draw_layout
 
@@ -139,6 +153,19 @@ class ProcessArgs:
 
 
 @dataclass
+class AddObjectArgs:
+    root: Path = arg("dataset root")
+    mesh: Path = arg("mesh file (OBJ, STL, PLY, GLB)")
+    name: str = arg("object name (letters, digits, '_', '-')")
+    scale: list[float] | None = arg("mesh units to metres: one number, or three (per axis), e.g. scale=0.001 (null: 1)",
+                                    None)
+    mass: float | None = arg("mass in kg (or density=)", None)
+    density: float | None = arg("density in kg/m^3 (or mass=)", None)
+    friction: float | None = arg("friction coefficient (null: 1.0)", None)
+    preview: Path | None = arg("PNG path (null: <root>/objects/<name>_preview.png)", None)
+
+
+@dataclass
 class LayoutArgs:
     out: Path = arg("PNG path", Path("docs/taxel_layout.png"))
 
@@ -149,6 +176,7 @@ COMMANDS = {
     "generate": (GenerateArgs, _cmd_generate, "generate a synthetic TactiDex dataset (resumable)"),
     "process": (ProcessArgs, _cmd_process, "retarget to the Inspire hand with tactile refinement (cached)"),
     "layout": (LayoutArgs, _cmd_layout, "draw the taxel -> region figure"),
+    "add-object": (AddObjectArgs, _cmd_add_object, "check, decompose, preview and drop-test a mesh; add it to a dataset"),
 }
 
 
