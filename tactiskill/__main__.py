@@ -7,6 +7,7 @@ continues that run from its last checkpoint with its saved config. task=demo: a 
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -46,13 +47,24 @@ OmegaConf.register_new_resolver("tactiskill.run_dir", _on_resume, replace=True)
 OmegaConf.register_new_resolver("tactiskill.output_subdir", _output_subdir, replace=True)
 
 
+def _save_config(run_dir: Path, cfg: DictConfig, prov: dict | None) -> None:
+    """``<run>/config.yaml``: the resolved config and, under ``provenance``, where the run came from (not
+    part of the config: a resume reads it back without it)."""
+    text = OmegaConf.to_yaml(cfg, resolve=True)
+    if prov is not None:
+        text += OmegaConf.to_yaml(OmegaConf.create({"provenance": prov}))
+    atomic_write_text(run_dir / "config.yaml", text)
+
+
 def _resume_config(run_dir: Path, overrides=()) -> DictConfig:
     """The run's saved config with the command line's value overrides on top (``experiment.total_frames=...``
     to train longer); a config-group choice (``reward=...``) cannot change under a resumed run."""
     saved = run_dir / "config.yaml"
     if not saved.is_file():
         raise FileNotFoundError(f"resume: {saved} does not exist (is {run_dir} a tactiskill run directory?)")
-    cfg = OmegaConf.create(migrate_config(OmegaConf.to_container(OmegaConf.load(saved))))
+    saved_cfg = OmegaConf.to_container(OmegaConf.load(saved))
+    saved_cfg.pop("provenance", None)
+    cfg = OmegaConf.create(migrate_config(saved_cfg))
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     groups = set(HydraConfig.get().runtime.choices) if HydraConfig.initialized() else set()
@@ -90,12 +102,12 @@ def _job(cfg: DictConfig) -> dict | None:
         run_dir = Path(cfg.resume)
         cfg = _resume_config(run_dir, overrides)
         claim(run_dir, resume=True)
-        atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        _save_config(run_dir, cfg, json.loads((run_dir / "provenance.json").read_text())
+                     if (run_dir / "provenance.json").is_file() else None)
     else:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
         claim(run_dir, resume=False)
-        atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-        write_provenance(run_dir, overrides)
+        _save_config(run_dir, cfg, write_provenance(run_dir, overrides))
     if cfg.task == "demo":
         from .demo import run_demo
 

@@ -16,6 +16,34 @@ log = logging.getLogger(__name__)
 BACKENDS = ("wandb", "csv")
 
 
+def run_name(cfg: DictConfig, overrides=None) -> str:
+    """A W&B run name from the launch overrides (default: Hydra's; bookkeeping ones left out) and the seed,
+    e.g. ``reward=no_safety,env.num_envs=32-s1``; ``<experiment>-<reward>-<robot>-s<seed>`` without any."""
+    if overrides is None:
+        from hydra.core.hydra_config import HydraConfig
+
+        overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+    skip = ("seed", "hydra", "logger", "resume", "optuna", "sweep")
+    kept = []
+    for o in overrides:
+        o = str(o).lstrip("+~")
+        key = o.split("=", 1)[0]
+        if key.split(".")[0] not in skip and key != "experiment.video":
+            kept.append(o)
+    base = ",".join(kept) if kept else f"{cfg.experiment.name}-{cfg.reward.name}-{cfg.robot.name}"
+    return f"{base[:100]}-s{cfg.seed}"
+
+
+def run_tags(cfg: DictConfig, group: str | None) -> list[str]:
+    """W&B tags: robot, reward, base, the sweep's group and the Optuna trial (where there is one)."""
+    tags = [f"robot={cfg.robot.name}", f"reward={cfg.reward.name}", f"base={cfg.base.kind}"]
+    if group:
+        tags.append(f"sweep={group}")
+    if cfg.get("optuna") is not None:
+        tags.append(f"trial={cfg.optuna.trial}")
+    return [t[:64] for t in tags]  # W&B's tag length limit
+
+
 def _sweep_group() -> str | None:
     """Jobs of one multirun/sweep share a W&B group: the sweep directory's name."""
     from hydra.core.hydra_config import HydraConfig
@@ -44,10 +72,10 @@ class RunLogger:
             from torchrl.record.loggers.wandb import WandbLogger
 
             logs.mkdir(parents=True, exist_ok=True)
-            name = f"{cfg.experiment.name}-{cfg.reward.name}-{cfg.robot.name}-s{cfg.seed}"
             group = lc.group or _sweep_group()
-            wb = WandbLogger(exp_name=name, offline=bool(lc.offline), save_dir=str(logs), project=lc.project,
-                             id=run_id, log_env_packages=False, group=group)
+            wb = WandbLogger(exp_name=run_name(cfg), offline=bool(lc.offline), save_dir=str(logs), project=lc.project,
+                             id=run_id, log_env_packages=False, group=group, tags=run_tags(cfg, group),
+                             job_type=str(cfg.algo.stage))
             self.run_id = wb.experiment.id
             self.loggers.append(wb)
         if not self.run_id:

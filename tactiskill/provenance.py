@@ -1,18 +1,23 @@
 """Where a run came from: the git commit of the code (and whether the working tree had uncommitted
-changes to tracked files) and the command-line overrides it was launched with. Written to
-``<run>/provenance.json`` when a run starts and copied into ``<run>/eval/metrics.json``; the report groups
-runs by these overrides."""
+changes to tracked files), the command-line overrides it was launched with, the host, Python and the
+versions of the packages that shape a result. Written to ``<run>/provenance.json`` when a run starts, to
+the ``provenance`` node of ``<run>/config.yaml`` and into ``<run>/eval/metrics.json``; the report groups
+runs by the overrides."""
 
 from __future__ import annotations
 
 import json
+import platform
+import socket
 import subprocess
+from importlib import metadata
 from pathlib import Path
 
 from .io import atomic_write_text
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 FILE = "provenance.json"
+PACKAGES = ("tactiskill", "torch", "torchrl", "tensordict", "mujoco", "numpy", "hydra-core", "optuna", "coacd", "trimesh")
 
 
 def git_state(path: Path = PACKAGE_DIR) -> dict:
@@ -31,8 +36,25 @@ def git_state(path: Path = PACKAGE_DIR) -> dict:
         return {"commit": None, "dirty": None}
 
 
+def environment() -> dict:
+    """Host, Python and the installed versions of :data:`PACKAGES` (None: not installed)."""
+    def version(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+
+    return {"host": socket.gethostname(), "python": platform.python_version(),
+            "packages": {p: version(p) for p in PACKAGES}}
+
+
+def provenance(overrides) -> dict:
+    """Everything this module records about a run started now with ``overrides``."""
+    return {**git_state(), "overrides": [str(o) for o in overrides], **environment()}
+
+
 def write_provenance(run_dir: Path, overrides) -> dict:
-    info = {**git_state(), "overrides": [str(o) for o in overrides]}
+    info = provenance(overrides)
     atomic_write_text(Path(run_dir) / FILE, json.dumps(info, indent=2))
     return info
 

@@ -68,6 +68,12 @@ def test_main_trains_evaluates_and_logs_every_term(tmp_path, synth_root, robot):
     assert list((run / "eval" / "plots").glob("forces_eval_*.png"))
     ckpt = C.load(run / C.CHECKPOINT)
     assert ckpt["frames"] == 256 and ckpt["iteration"] == 2
+    # provenance: commit, dirty flag, overrides, host and package versions in config.yaml and metrics.json
+    saved = OmegaConf.load(run / "config.yaml")
+    for prov in (saved.provenance, metrics["provenance"]):
+        assert {"commit", "dirty", "overrides", "host", "python", "packages"} <= set(prov)
+        assert prov["packages"]["torch"] and prov["packages"]["mujoco"]
+    assert f"robot={robot}" in saved.provenance.overrides and saved.seed == 0
 
 
 def test_export_has_no_critic_and_runs_on_actor_keys_only(tmp_path, synth_root):
@@ -163,3 +169,15 @@ def test_multiprocess_collection(tmp_path, synth_root):
 
 
 # joint -> finger layout of one hand's 12 finger joints (names only carry the finger)
+
+
+def test_wandb_runs_are_named_by_their_overrides_and_tagged():
+    from tactiskill.loggers import run_name, run_tags
+
+    cfg = compose_config(["reward=no_safety", "seed=2", "+optuna.trial=7"])
+    ovs = ["reward=no_safety", "env.num_envs=32", "seed=2", "logger=csv", "hydra.run.dir=/x", "+optuna.trial=7",
+           "experiment.video=false"]
+    assert run_name(cfg, ovs) == "reward=no_safety,env.num_envs=32-s2"
+    assert run_name(cfg, []) == "quickstart-no_safety-inspire-s2"
+    assert run_tags(cfg, "ablation-2026") == ["robot=inspire", "reward=no_safety", "base=replay", "sweep=ablation-2026",
+                                              "trial=7"]
