@@ -229,6 +229,7 @@ def test_report_rows_are_the_launch_overrides_minus_the_seed(tmp_path):
     ci_rows = {line.split(" | ")[0].lstrip("| "): line for line in ci.splitlines() if line.startswith("| ")}
     # Student t: 30 % ± t(0.975, 2) · 10 % / √3 = 30 ± 24.84 %; one-run rows get no interval
     assert ci_rows["TactiSkill (Full)"].split(" | ")[2] == "[5.2, 54.8]%"
+    assert ci_rows["TactiSkill (Full) [env.residual_smoothing=0.5]"].split(" | ")[2] == "[90.0, 90.0]%"
     assert "w/o safety [env.object_friction=2]" not in ci_rows
     assert "unequal numbers of runs (1, 2, 3)" in main
     full = rows["TactiSkill (Full)"].split(" | ")

@@ -160,9 +160,9 @@ def hand_bodies(d: ProcessedDemo, side: str) -> np.ndarray:
     kin = hand_kinematics(side)
     if list(kin.joint_names) != list(d.joint_names):
         raise ValueError(f"demo {d.sequence_id}: joint order {d.joint_names} is not the kinematic chain's")
-    f64 = lambda a: torch.as_tensor(np.asarray(a), dtype=kin.dtype)
+    t = lambda a: torch.as_tensor(np.asarray(a), dtype=kin.dtype)
     with torch.no_grad():
-        extra = kin.frame_positions(f64(h.q), f64(h.wrist_pos), f64(G.to_matrix(h.wrist_quat)), missing).double().numpy()
+        extra = kin.frame_positions(t(h.q), t(h.wrist_pos), t(G.to_matrix(h.wrist_quat)), missing).double().numpy()
     have = {b: h.bodies[:, cached.index(b)] for b in HAND_BODIES if b in cached}
     have.update({b: extra[:, i] for i, b in enumerate(missing)})
     return np.stack([have[b] for b in HAND_BODIES], 1)

@@ -168,8 +168,9 @@ INTERVAL_COLUMNS = ("success_kin", "success_tac", "mtfe", "contact_f1", "peak_sa
 
 
 def intervals(keys, groups) -> str:
-    """95 % confidence intervals of the row means (Student t, n - 1 degrees of freedom) for the rows of
-    two or more runs, as a Markdown table; empty when no row has two."""
+    """95 % confidence intervals of the row means (Student t, n - 1 degrees of freedom, clipped to the
+    metric's range: rates and F1 in [0, 1], MTFE >= 0) for the rows of two or more runs, as a Markdown
+    table; empty when no row has two."""
     from scipy import stats
 
     cols = [c for c in COLUMNS if c[0] in INTERVAL_COLUMNS]
@@ -182,11 +183,15 @@ def intervals(keys, groups) -> str:
         for c, _, pct, _, dec in cols:
             v = np.array([r.get(c, float("nan")) for r in rows], dtype=float)
             half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v))
+            lo, hi = max(v.mean() - half, 0.0), v.mean() + half  # clipped to the metric's range
+            if pct or c == "contact_f1":
+                hi = min(hi, 1.0)
             scale, unit = (100.0, "%") if pct else (1.0, "")
-            cells.append(f"[{scale * (v.mean() - half):.{dec}f}, {scale * (v.mean() + half):.{dec}f}]{unit}")
+            cells.append(f"[{scale * lo:.{dec}f}, {scale * hi:.{dec}f}]{unit}")
         lines.append(f"| {label(k)} | {len(rows)} | " + " | ".join(cells) + " |")
     if not lines:
         return ""
-    head = ["", "95 % confidence interval of each mean (Student t, n - 1 degrees of freedom):", "",
+    head = ["", "95 % confidence interval of each mean (Student t, n - 1 degrees of freedom; clipped to the metric's "
+            "range):", "",
             "| Method | n | " + " | ".join(c[1] for c in cols) + " |", "|---|---|" + "---|" * len(cols)]
     return "\n".join(head + lines) + "\n"
