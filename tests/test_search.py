@@ -155,6 +155,7 @@ def test_pruner_stops_a_weak_trial_in_every_seed(tmp_path, synth_root):
     assert (tmp_path / "sweep" / "1" / "eval" / "metrics.json").exists()  # trial 0's second seed ran to the end
 
 
+@pytest.mark.slow
 def test_a_config_error_fails_the_sweep_before_any_trial(tmp_path, synth_root):
     t = time.time()
     res = subprocess.run(_sweep_cmd(tmp_path, synth_root, "reward.w_s=-1"), cwd=ROOT, capture_output=True, text=True,
@@ -164,6 +165,7 @@ def test_a_config_error_fails_the_sweep_before_any_trial(tmp_path, synth_root):
     assert not (tmp_path / "study.journal").exists()  # no study, no trial
 
 
+@pytest.mark.slow
 def test_failing_trials_stop_the_sweep_with_the_first_traceback(tmp_path, synth_root):
     """A job that fails for a reason the pre-flight check cannot see (here a dataset root that does not
     exist) fails its trial; after hydra.sweeper.max_failures of them the sweep exits non-zero printing the
