@@ -19,7 +19,7 @@ import numpy as np
 import trimesh
 
 from ..io import atomic_path
-from ..sim.objects import ObjectSpec, _scale_factors, load_mesh, prepare
+from ..sim.objects import ObjectSpec, scale_factors, load_mesh, prepare
 from ..sim.scene import add_object as add_scene_object
 from ..sim.scene import make_world
 from .format import DataError, write_manifest
@@ -118,7 +118,7 @@ def add_object(root: Path, mesh: Path, name: str, scale=1.0, mass: float | None 
         raise DataError(f"{manifest_path}: object {name!r} exists already")
     if (mass is None) == (density is None):
         raise DataError("add-object: give exactly one of mass=<kg> or density=<kg/m^3>")
-    factors = _scale_factors(scale, str(mesh))
+    factors = scale_factors(scale, str(mesh))
     unit = load_mesh(mesh, 1.0, label=str(mesh))  # welded, checked, in the file's own units
     scaled = load_mesh(unit, factors, label=f"{mesh} at scale {scale}")
     kg = float(mass) if mass is not None else float(density) * float(scaled.volume)

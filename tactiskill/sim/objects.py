@@ -79,7 +79,7 @@ def load_mesh(src: str | Path | trimesh.Trimesh, scale=1.0, label: str | None = 
             raise MeshError(f"{where}: file holds no triangles")
     if not np.all(np.isfinite(mesh.vertices)):
         raise MeshError(f"{where}: vertices contain NaN or inf")
-    factors = _scale_factors(scale, where)
+    factors = scale_factors(scale, where)
     if np.all(factors == factors[0]):
         mesh.apply_scale(float(factors[0]))
     else:
@@ -94,7 +94,7 @@ def load_mesh(src: str | Path | trimesh.Trimesh, scale=1.0, label: str | None = 
     return mesh
 
 
-def _scale_factors(scale, where: str) -> np.ndarray:
+def scale_factors(scale, where: str) -> np.ndarray:
     """[3] positive finite per-axis factors from one number or three."""
     factors = np.broadcast_to(np.asarray(scale, dtype=float), (3,)) if np.ndim(scale) <= 1 else None
     if factors is None or not (np.all(np.isfinite(factors)) and np.all(factors > 0)):
@@ -107,7 +107,7 @@ def scaled_mesh_file(path: str | Path, scale, label: str | None = None) -> Path:
     :func:`load_mesh` does, written once to the cache (atomically, keyed by the file's bytes and the
     scale), so that everything that loads a mesh by path (retargeting, SDF, simulator, plots) sees the
     object at its manifest size."""
-    factors = _scale_factors(scale, label or str(path))
+    factors = scale_factors(scale, label or str(path))
     if np.all(factors == 1.0):
         return Path(path)
     if not Path(path).is_file():
