@@ -37,11 +37,15 @@ def lift_root(tmp_path_factory):
     return root
 
 
-def _env(root, side, base="force"):
+DEPTH = ("dataset.retarget.depth_gain=0.04",)  # the command reference of retarget/depth.py
+FORCE_SET = ("env.finger_force_limit=[13,7,7,7,7]",)
+
+
+def _env(root, side, base="force", extra=()):
     ids = list(SEQUENCES[side])
     cfg = compose_config([f"dataset.root={root}", "dataset.split=null", "robot=inspire", f"robot.hands=[{side}]",
                           f"base={base}", "env=stiff_wrist", "env.terminate_on_hand=false",
-                          "env.terminate_on_object=false", f"dataset.sequences=[{','.join(ids)}]"])
+                          "env.terminate_on_object=false", f"dataset.sequences=[{','.join(ids)}]", *extra])
     env = make_env(cfg=cfg, eval_mode=True, per_demo=True)
     assert env.base_env.bank.ids == ids
     return cfg, env, base_only(build_policy(cfg, env)[0])
@@ -86,11 +90,11 @@ def _rollout(env, policy, steps, each=None):
 PIN_DAMPING = 1e4  # N·s/m (N·m·s/rad) on the object's free joint, integrated implicitly by MuJoCo
 
 
-def _pinned_forces(root, side, base):
+def _pinned_forces(root, side, base, extra=()):
     """Finger forces over 0.5 s from a reset at each sequence's first lift frame + 0.2 s, the reference
     frozen there and the object pinned (floated against gravity, its free joint damped at PIN_DAMPING:
     10 N moves it 1 mm/s); the force targets (F_human, capped at the ceilings for base=force); the object's largest displacement."""
-    cfg, env, policy = _env(root, side, base)
+    cfg, env, policy = _env(root, side, base, extra)
     be, bank, m = env.base_env, env.base_env.bank, env.base_env.mj_model
     n = be.num_envs
     t0 = torch.tensor([_first_lift_frame(bank, w) + CONTROL_HZ // 5 for w in range(n)])
@@ -145,11 +149,35 @@ def test_force_base_reaches_the_human_force_on_a_pinned_object_within_0_3_s(lift
 
 
 @pytest.mark.parametrize("side", ["right", "left"])
-def test_force_base_lifts_the_cube_and_twice_the_bottle_and_the_can_10_cm_without_slipping(lift_root, side):
-    """From frame 0 the force base replays the reference up to its first lift frame; the reference then
-    stands still for 0.5 s and the wrist rises 10 cm in 1 s (the fingers held); the objects weigh their
-    dataset mass times SEQUENCES' factor. Rise of the object >= 8 cm, its drift in the hand frame < 1 cm."""
-    cfg, env, policy = _env(lift_root, side)
+def test_commanded_depth_presses_and_force_set_caps_every_finger_on_a_pinned_object(lift_root, side):
+    """The plain replay of the command reference (``depth_gain`` 0.04 rad/N) presses where the posture
+    alone does not (at least half the human's summed force of the pressing fingers); with the real hand's
+    FORCE_SET (13 N thumb, 7 N fingers) every finger's mean force from 0.3 s to 0.5 s is within 10 % of its
+    limit or below, its peak within 30 %, while without it some finger's mean is 30 % above its limit."""
+    limit = np.array([13.0, 7.0, 7.0, 7.0, 7.0])
+    free, target, ids, _ = _pinned_forces(lift_root, side, "replay", DEPTH)
+    capped = _pinned_forces(lift_root, side, "replay", DEPTH + FORCE_SET)[0]
+    settle = int(0.3 * CONTROL_HZ)
+    for w, sid in enumerate(ids):
+        pressing = target[w] > 1.0
+        print(sid, "human N", target[w].round(2), "depth replay", free[settle - 1, w].round(2),
+              "with FORCE_SET", capped[settle - 1, w].round(2))
+        if sid != "shake_00056":  # the bottle's thumb is unopposed at its lift (see above)
+            assert free[settle - 1, w][pressing].sum() >= 0.5 * target[w][pressing].sum(), sid
+        late = capped[settle - 1:, w]
+        assert (late.mean(0) <= 1.1 * limit).all() and (late.max(0) <= 1.3 * limit).all(), \
+            f"{sid}: a finger above its FORCE_SET limit: mean {late.mean(0).round(2)}, peak {late.max(0).round(2)} N"
+    assert (free[settle - 1:].mean(0) > 1.3 * limit).any(), "no finger presses above its limit without FORCE_SET"
+
+
+@pytest.mark.parametrize("base, extra", [("force", ()), ("replay", DEPTH + FORCE_SET)], ids=["force", "depth"])
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_the_bases_lift_the_cube_and_twice_the_bottle_and_the_can_10_cm_without_slipping(lift_root, side, base, extra):
+    """From frame 0 the base (the force base, or the plain replay of the command reference under FORCE_SET)
+    replays the reference up to its first lift frame; the reference then stands still for 0.5 s and the
+    wrist rises 10 cm in 1 s (the fingers held); the objects weigh their dataset mass times SEQUENCES'
+    factor. Rise of the object >= 8 cm, its drift in the hand frame < 1 cm."""
+    cfg, env, policy = _env(lift_root, side, base, extra)
     be, bank, m = env.base_env, env.base_env.bank, env.base_env.mj_model
     n, T = be.num_envs, bank.packed.shape[1]
     t0 = [_first_lift_frame(bank, w) for w in range(n)]

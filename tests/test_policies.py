@@ -131,7 +131,8 @@ def _bank_env(f_human):
 
     t = f_human.shape[0]
     jf = joint_finger()
-    bank = SimpleNamespace(q=torch.zeros(1, t, 1, 12), f_human=f_human.reshape(1, t, 1, 5), length=torch.tensor([t]))
+    q = torch.zeros(1, t, 1, 12)
+    bank = SimpleNamespace(q=q, q_cmd=q, f_human=f_human.reshape(1, t, 1, 5), length=torch.tensor([t]))
     flex = torch.tensor([0.0 if n == "thumb_yaw" else 1.0 for n in JOINTS])
     return SimpleNamespace(bank=bank, q_lower=torch.full((12,), -1.0), q_upper=torch.full((12,), 1.0), joint_finger=jf,
                            flex_mask=flex, num_hands=1)

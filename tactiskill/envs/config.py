@@ -44,5 +44,7 @@ class EnvConfig:
     gravity_curriculum_steps: float = 1920.0  # env steps of gravity 0 -> 1 in training (0: full gravity)
     friction_scale_start: float = 3.0  # object friction x this at the start of training, -> 1 ...
     friction_curriculum_steps: float = 1920.0  # ... linearly over these env steps (0: no relaxation)
+    finger_force_limit: tuple | None = None  # N per finger (thumb..pinky), the real hand's FORCE_SET; None: none
+    force_set_gain: float = 0.005 # rad of pull-back per N above the limit and step (FORCE_SET's loop)
     object_friction: float | None = None  # sliding friction of every object (None: each its manifest's, else 1.0)
     wrist: WristServo = field(default_factory=WristServo)

@@ -35,8 +35,9 @@ class DemoBank:
     wrist_quat: torch.Tensor  # [D, T, H, 4]
     wrist_linvel: torch.Tensor
     wrist_angvel: torch.Tensor
-    q: torch.Tensor  # [D, T, H, 12]
+    q: torch.Tensor  # [D, T, H, 12] the reference posture
     dq: torch.Tensor
+    q_cmd: torch.Tensor  # [D, T, H, 12] the command reference the replay bases send (retarget/depth.py)
     tips: torch.Tensor  # [D, T, H, 5, 3]
     bodies: torch.Tensor  # [D, T, H, 17, 3] the robot reference's HAND_BODIES
     body_vel: torch.Tensor  # [D, T, H, 17, 3]
@@ -108,7 +109,7 @@ def build_bank(demos: list[ProcessedDemo], sides: tuple[str, ...], joint_order: 
     t_max = max(d.num_frames for d in demos)
     fields = {k: [] for k in ("wrist_pos", "wrist_quat", "wrist_linvel", "wrist_angvel", "q", "dq", "tips",
                               "bodies", "body_vel", "tip_distance", "f_human", "contact", "obj_pos", "obj_quat",
-                              "obj_linvel", "obj_angvel", "human_bodies", "human_tips")}
+                              "obj_linvel", "obj_angvel", "human_bodies", "human_tips", "q_cmd")}
     bps, names, demo_objects, mass, mesh = [], [], [], {}, {}
     human_idx = [HUMAN_KEYPOINT[b] for b in HAND_BODIES]
     for d in demos:
@@ -130,7 +131,8 @@ def build_bank(demos: list[ProcessedDemo], sides: tuple[str, ...], joint_order: 
                     "bodies": bodies, "body_vel": np.gradient(bodies, 1.0 / d.rate_hz, axis=0),
                     "tip_distance": h.tip_distance, "f_human": h.f_human, "contact": h.contact,
                     "obj_pos": o.pos, "obj_quat": o.quat, "obj_linvel": o.linvel, "obj_angvel": o.angvel,
-                    "human_bodies": h.human_keypoints[:, human_idx], "human_tips": h.human_tips}
+                    "human_bodies": h.human_keypoints[:, human_idx], "human_tips": h.human_tips,
+                    "q_cmd": (h.q if h.q_cmd is None else h.q_cmd)[:, perm]}
             for k, v in vals.items():
                 per[k].append(_pad(np.asarray(v), t_max))
             b.append(o.bps)

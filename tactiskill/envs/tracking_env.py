@@ -64,6 +64,12 @@ class HandObjectTrackingEnv(EnvBase):
                                     and (m.geom_contype[g] or m.geom_conaffinity[g])], dtype=int)
         self._friction0 = self.mj_model.geom_friction[self._obj_geoms, 0].copy()
         self._physics_scales = None
+        lim = self.cfg.finger_force_limit
+        if lim is not None and (len(lim) != 5 or not all(float(v) > 0 for v in lim) or not self.cfg.force_set_gain > 0):
+            raise ValueError(f"env.finger_force_limit must be 5 forces > 0 (N; thumb..pinky) with env.force_set_gain > 0, "
+                             f"got {lim} and {self.cfg.force_set_gain}")
+        self._force_limit = None if lim is None else torch.tensor([float(v) for v in lim])
+        self._backoff = torch.zeros(num_envs, h, 5)  # FORCE_SET's pull-back of each finger (rad)
         self._apply_curricula()
         self._make_specs()
 
@@ -136,6 +142,7 @@ class HandObjectTrackingEnv(EnvBase):
         self._ref_rows.clear()
         self.steps[idx] = 0
         self.missed[idx] = 0
+        self._backoff[idx] = 0.0
         qpos = self.reference_qpos(idx)
         qvel = np.zeros((len(idx), m.nv))
         ctrl = np.zeros((len(idx), m.nu))
@@ -183,6 +190,8 @@ class HandObjectTrackingEnv(EnvBase):
         else:
             tgt_q = quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
         be = self.backend  # the inputs are written in place; the wrist servos' ctrl stays 0 (they track mocap)
+        if cfg.finger_force_limit is not None:
+            q_target = self._force_set(q_target)
         be.ctrl[:, self._finger_act] = q_target.numpy()
         be.mocap_pos[:, self._mocap] = tgt_p.numpy()
         be.mocap_quat[:, self._mocap] = tgt_q.numpy()
@@ -204,6 +213,20 @@ class HandObjectTrackingEnv(EnvBase):
         obs.update({K.SUCCESS: truncated, K.FAILURE_CAUSE: cause, K.TERMINATED: terminated, K.TRUNCATED: truncated,
                     K.DONE: terminated | truncated})
         return TensorDict(obs, batch_size=[n])
+
+    def _force_set(self, q_target: torch.Tensor) -> torch.Tensor:
+        """The real hand's FORCE_SET (``env.finger_force_limit``): each finger's flexion targets are pulled
+        back by b_i, which grows by ``force_set_gain`` rad per N its measured force F_i (the touch pads of
+        the last step) exceeds its limit and shrinks back to 0 below it,
+
+            b_i <- max(0, b_i + gain * (F_i - limit_i)),
+
+        so a command that would press harder stops the finger at its limit, and a weaker one is untouched.
+        b restarts at 0 with every episode."""
+        n, h = self.num_envs, self.num_hands
+        f = self._sens[:, self._i_pads].sum(-1).reshape(n, h, 5)
+        self._backoff = (self._backoff + self.cfg.force_set_gain * (f - self._force_limit)).clamp(min=0.0)
+        return q_target - self._backoff[..., self.joint_finger] * self.flex_mask
 
     # -- observation and reward context -----------------------------------------------------
     def _observe(self, reset: torch.Tensor | None = None) -> dict:

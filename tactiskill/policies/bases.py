@@ -18,13 +18,14 @@ BASE_KINDS = ("replay", "force", "imitator", "zero")
 
 
 class ReplayBase(nn.Module):
-    """PD replay of the retargeted reference (fingers = reference joints of the next frame, wrist 0),
-    computed from the ``demo_index`` and ``frame`` keys alone, so it runs in any process."""
+    """PD replay of the retargeted reference (fingers = the command reference of the next frame, wrist 0),
+    computed from the ``demo_index`` and ``frame`` keys alone, so it runs in any process. The command
+    reference is the posture plus the commanded depth (``dataset.retarget.depth_gain``; 0: the posture)."""
 
     def __init__(self, env: HandObjectTrackingEnv):
         super().__init__()
         b = env.bank
-        self.q, self.length = b.q, b.length  # plain attributes: not in the state dict
+        self.q, self.length = b.q_cmd, b.length  # plain attributes: not in the state dict
         self.lower, self.upper = env.q_lower, env.q_upper
 
     def forward(self, demo_index: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:

@@ -30,6 +30,7 @@ from ..io import atomic_path
 from ..sim.objects import cache_dir
 from ..workers import process_pool
 from .geometry import bps_code, object_sdf
+from .depth import command_reference
 from .grasp import Contacts, feasibility, human_contacts
 from .kinematics import TIP_KEYPOINTS, hand_kinematics
 from .retarget import (
@@ -63,6 +64,7 @@ class ProcessedHand:
     f_human: np.ndarray
     contact: np.ndarray
     human_keypoints: np.ndarray | None = None  # [T, 21, 3] the human's keypoints as fitted (scaled about the wrist)
+    q_cmd: np.ndarray | None = None  # [T, 12] the command reference (:mod:`.depth`); derived on load, not cached
 
 
 @dataclass
@@ -101,7 +103,7 @@ class ProcessedDemo:
         for s, h in self.hands.items():
             meta["hands"][s] = {"object": h.object}
             for k, v in h.__dict__.items():
-                if k != "object" and v is not None:
+                if k not in ("object", "q_cmd") and v is not None:
                     arrays[f"hand/{s}/{k}"] = v
         for n, o in self.objects.items():
             meta["objects"][n] = {"mass": o.mass, "mesh": o.mesh}
@@ -157,12 +159,14 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
 _FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight")
 # options added later still, hashed only when on (non-zero), so caches made before them stay valid
 _ZERO_IS_OFF = ("segment_weight", "transfer_weight")
+# options applied to a demo after it is loaded (the commanded depth): never hashed
+_POST_CACHE = ("depth_gain", "depth_max")
 
 
 def _key_config(cfg: RetargetConfig) -> dict:
     """The config as hashed: float options as floats (``1`` and ``1.0`` are one setting)."""
     d = {k: float(v) if isinstance(getattr(RetargetConfig, k, None), float) else v for k, v in cfg.to_dict().items()}
-    d = {k: v for k, v in d.items() if not (k in _ZERO_IS_OFF and v == 0)}
+    d = {k: v for k, v in d.items() if not (k in _ZERO_IS_OFF and v == 0) and k not in _POST_CACHE}
     return d if cfg.collision_model != "sparse" else {k: v for k, v in d.items() if k not in _FULL_MODEL_OPTIONS}
 
 
@@ -184,10 +188,17 @@ def load_or_process(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None
             if any(h.human_keypoints is None for h in demo.hands.values()):
                 add_human_keypoints(ds, demo, seq, cfg)  # an entry from before they were stored
                 demo.save(path)
-            return demo, True
+            return add_command(demo, cfg), True
     demo = process_sequence(ds, seq_id, cfg, seq)
     demo.save(path)
-    return demo, False
+    return add_command(demo, cfg), False
+
+
+def add_command(demo: ProcessedDemo, cfg: RetargetConfig) -> ProcessedDemo:
+    """Set each hand's command reference ``q_cmd`` (:func:`~.depth.command_reference`)."""
+    for h in demo.hands.values():
+        h.q_cmd = command_reference(h.q, demo.joint_names, h.f_human, cfg.depth_gain, cfg.depth_max, cfg.force_threshold)
+    return demo
 
 
 def add_human_keypoints(ds: TactiDexDataset, demo: ProcessedDemo, seq: Sequence, cfg: RetargetConfig) -> None:

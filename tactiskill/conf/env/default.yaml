@@ -30,6 +30,9 @@ hand_only: false             # stage 1 (algo=imitator): objects parked, hand tra
 gravity_curriculum_steps: 1920.0   # env steps of gravity 0 -> 1 in training (baseline; 0: always full)
 friction_scale_start: 3.0          # object friction x3 at the start of training ...
 friction_curriculum_steps: 1920.0  # ... -> x1 linearly over these env steps (0: no relaxation)
+finger_force_limit: null           # N per finger [thumb, index, middle, ring, pinky]: a finger stops flexing
+                                   # at it, as the real hand's FORCE_SET (null: the servos' torque limits only)
+force_set_gain: 0.005              # rad of pull-back per N above the limit and control step (FORCE_SET's loop)
 object_friction: null              # every object's sliding friction (null: each object's manifest friction, else 1.0; the hand's is 1.0, MuJoCo uses the max)
 wrist:                       # bounded Cartesian PD of the floating wrist toward its mocap target
   kp_pos: 2000.0             # N/m
