@@ -36,6 +36,9 @@ RANGES = {
     "algo.lmbda": (float, 0.0, 1.0, True, True),
     "algo.clip_epsilon": (float, 0.0, None, False, True),
     "algo.residual.smoothing": (float, 0.0, 1.0, True, False),
+    "dataset.retarget.depth_gain": (float, 0.0, None, True, True),
+    "dataset.retarget.depth_max": (float, 0.0, None, True, True),
+    "env.force_set_gain": (float, 0.0, None, False, True),
     "experiment.total_frames": (int, 1, None, True, True),
     "experiment.eval_every": (int, 0, None, True, True),
 }

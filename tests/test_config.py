@@ -101,6 +101,8 @@ def test_the_parity_check_names_a_drifted_default_and_a_missing_field():
     ("base=imitator", "base=imitator needs base.checkpoint"),
     ("algo.minibatches=5000", "algo.minibatches=5000: must be at most the batch's frames"),
     ("+env.bogus=1", "env: unknown option"),
+    ("dataset.retarget.depth_gain=-0.1", "dataset.retarget.depth_gain=-0.1: must be a number >= 0.0"),
+    ("env.finger_force_limit=[13,7,7]", "env.finger_force_limit must be 5 forces"),
 ])
 def test_config_values_are_checked_before_any_data_is_prepared(override, message):
     from tactiskill.checks import check_config

@@ -1,10 +1,12 @@
-"""A hand that holds (base=force, env=stiff_wrist) on three sequences of the default synthetic data: the cube
-of pick_place_00000 and the bottle of shake_00056 (right hand), the can of shake_00047 (left hand).
+"""A hand that holds, on three sequences of the default synthetic data: the cube of pick_place_00000 and the
+bottle of shake_00056 (right hand), the can of shake_00047 (left hand), with the default (stiff) wrist.
 
-(a) On an object pinned at a lift frame, each finger the human presses with reaches its force target
-    (F_human, capped at the real hand's per-finger limit) within 0.3 s and stays there; the plain PD
-    replay does not. (b) Lifting the wrist 10 cm from the lift, the cube holds its own mass, the bottle
-    and the can twice theirs, without slipping. The Σ touch = m·g check on the upturned hand is in
+(a) On an object pinned at a lift frame, each finger the human presses with reaches its force target under
+    the force base (F_human, capped at the real hand's per-finger limit) within 0.3 s and stays there; the
+    PD replay of the posture does not; the replay of the command reference (the default) presses, and
+    with FORCE_SET no finger stays above its limit. (b) Lifting the wrist 10 cm from the lift, the cube
+    holds its own mass, the bottle and the can twice theirs, without slipping, under the force base and
+    under the replay of the command reference. The Σ touch = m·g check on the upturned hand is in
     test_sim.py."""
 
 import numpy as np
@@ -37,14 +39,15 @@ def lift_root(tmp_path_factory):
     return root
 
 
-DEPTH = ("dataset.retarget.depth_gain=0.04",)  # the command reference of retarget/depth.py
+DEPTH = ("dataset.retarget.depth_gain=0.04",)  # the command reference of retarget/depth.py (the default)
+POSTURE = ("dataset.retarget.depth_gain=0",)  # the replay commands the posture alone
 FORCE_SET = ("env.finger_force_limit=[13,7,7,7,7]",)
 
 
 def _env(root, side, base="force", extra=()):
     ids = list(SEQUENCES[side])
     cfg = compose_config([f"dataset.root={root}", "dataset.split=null", "robot=inspire", f"robot.hands=[{side}]",
-                          f"base={base}", "env=stiff_wrist", "env.terminate_on_hand=false",
+                          f"base={base}", "env.terminate_on_hand=false",
                           "env.terminate_on_object=false", f"dataset.sequences=[{','.join(ids)}]", *extra])
     env = make_env(cfg=cfg, eval_mode=True, per_demo=True)
     assert env.base_env.bank.ids == ids
@@ -61,6 +64,7 @@ def _first_lift_frame(bank, w) -> int:
 def _freeze(bank, w, t0) -> None:
     """The reference of world ``w`` stands still from frame ``t0`` on (poses held, velocities zero)."""
     bank.packed[w, t0:] = bank.packed[w, t0].clone()
+    bank.q_cmd[w, t0:] = bank.q_cmd[w, t0].clone()  # the command reference is not in the packed table
     for name in ("wrist_linvel", "wrist_angvel", "dq", "body_vel", "obj_linvel", "obj_angvel"):
         getattr(bank, name)[w, t0:] = 0.0
 
@@ -139,7 +143,7 @@ def test_force_base_reaches_the_human_force_on_a_pinned_object_within_0_3_s(lift
         print(sid, "target N", target[w].round(2), "F_sim at 0.3 s", forces[settle - 1, w].round(2),
               "worst relative error 0.3-0.5 s", err[:, pressing].max(0).round(3))
         assert (err[:, pressing] <= 0.25).all(), f"{sid}: a pressing finger is off its force target by > 25 %"
-    replay = _pinned_forces(lift_root, side, "replay")[0]  # the reference posture alone carries no force
+    replay = _pinned_forces(lift_root, side, "replay", POSTURE)[0]  # the reference posture alone carries no force
     for w, sid in enumerate(ids):
         if sid == "shake_00056":
             continue
@@ -170,10 +174,10 @@ def test_commanded_depth_presses_and_force_set_caps_every_finger_on_a_pinned_obj
     assert (free[settle - 1:].mean(0) > 1.3 * limit).any(), "no finger presses above its limit without FORCE_SET"
 
 
-@pytest.mark.parametrize("base, extra", [("force", ()), ("replay", DEPTH + FORCE_SET)], ids=["force", "depth"])
+@pytest.mark.parametrize("base, extra", [("force", ()), ("replay", DEPTH)], ids=["force", "depth"])
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_the_bases_lift_the_cube_and_twice_the_bottle_and_the_can_10_cm_without_slipping(lift_root, side, base, extra):
-    """From frame 0 the base (the force base, or the plain replay of the command reference under FORCE_SET)
+    """From frame 0 the base (the force base, or the plain replay of the command reference, the default)
     replays the reference up to its first lift frame; the reference then stands still for 0.5 s and the
     wrist rises 10 cm in 1 s (the fingers held); the objects weigh their dataset mass times SEQUENCES'
     factor. Rise of the object >= 8 cm, its drift in the hand frame < 1 cm."""

@@ -105,6 +105,29 @@ def test_refinement_removes_penetration_and_restores_contact(synth_root):
     np.testing.assert_allclose(np.diff(demo.time), 1 / 60.0, atol=1e-9)
 
 
+def test_command_reference_flexes_each_pressing_finger_by_its_force():
+    """q_cmd = q + clip(gain * F_human, 0, depth_max) on every flexion joint of a finger the human presses
+    with (above the threshold); the thumb's yaw and the fingers that do not press keep the posture."""
+    from tactiskill.retarget.depth import command_reference
+    from tactiskill.sim.inspire import joint_names
+
+    names = joint_names("right")
+    q = np.full((2, 12), 0.1, dtype=np.float32)
+    f = np.array([[5.0, 10.0, 0.2, 0.0, 3.0], [0.0, 0.0, 0.0, 0.0, 0.0]])  # thumb 5 N, index 10 N, middle 0.2 N
+    cmd = command_reference(q, names, f, gain=0.04, depth_max=0.25, threshold=0.3)
+    want = q.copy()
+    want[0, names.index("thumb_proximal_pitch_joint")] += 0.2  # 0.04 x 5 N
+    want[0, names.index("thumb_intermediate_joint")] += 0.2
+    want[0, names.index("thumb_distal_joint")] += 0.2
+    want[0, [names.index("index_proximal_joint"), names.index("index_intermediate_joint")]] += 0.25  # 0.4 clipped
+    want[0, [names.index("pinky_proximal_joint"), names.index("pinky_intermediate_joint")]] += 0.12  # 0.04 x 3 N
+    np.testing.assert_allclose(cmd, want, atol=1e-6)  # middle (0.2 N < 0.3 N) and the thumb yaw unchanged
+    assert cmd.dtype == q.dtype
+    np.testing.assert_array_equal(command_reference(q, names, f, 0.0, 0.25, 0.3), q)  # gain 0: the posture
+    with pytest.raises(ValueError, match="depth_gain"):
+        command_reference(q, names, f, -0.1, 0.25, 0.3)
+
+
 def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
     import shutil
 
@@ -123,6 +146,14 @@ def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
     assert hit
     _, hit = P.load_or_process(ds, sid, RetargetConfig(iters=21, refine_iters=5, penetration_iters=5))
     assert not hit  # another config is another entry
+    # the commanded depth is applied on load: the same entry, another command reference, the same posture
+    plain, _ = P.load_or_process(ds, sid, cheap)
+    deep, hit = P.load_or_process(ds, sid, RetargetConfig(iters=20, refine_iters=5, penetration_iters=5, depth_gain=0.04))
+    assert hit
+    hp, hd = plain.hands["right"], deep.hands["right"]
+    np.testing.assert_array_equal(hp.q_cmd, hp.q)
+    np.testing.assert_array_equal(hd.q, hp.q)
+    assert (hd.q_cmd >= hd.q).all() and (hd.q_cmd > hd.q + 1e-3).any()
     # changing the input sequence invalidates it
     import h5py
 

@@ -45,6 +45,12 @@ class EnvConfig:
     friction_scale_start: float = 3.0  # object friction x this at the start of training, -> 1 ...
     friction_curriculum_steps: float = 1920.0  # ... linearly over these env steps (0: no relaxation)
     finger_force_limit: tuple | None = None  # N per finger (thumb..pinky), the real hand's FORCE_SET; None: none
-    force_set_gain: float = 0.005 # rad of pull-back per N above the limit and step (FORCE_SET's loop)
+    force_set_gain: float = 0.005  # rad of pull-back per N above the limit and step (FORCE_SET's loop)
     object_friction: float | None = None  # sliding friction of every object (None: each its manifest's, else 1.0)
     wrist: WristServo = field(default_factory=WristServo)
+
+    def __post_init__(self):
+        lim = self.finger_force_limit
+        if lim is not None and (len(lim) != 5 or not all(float(v) > 0 for v in lim) or not self.force_set_gain > 0):
+            raise ValueError(f"env.finger_force_limit must be 5 forces > 0 (N; thumb..pinky) with env.force_set_gain > 0, "
+                             f"got {lim} and {self.force_set_gain}")

@@ -65,9 +65,6 @@ class HandObjectTrackingEnv(EnvBase):
         self._friction0 = self.mj_model.geom_friction[self._obj_geoms, 0].copy()
         self._physics_scales = None
         lim = self.cfg.finger_force_limit
-        if lim is not None and (len(lim) != 5 or not all(float(v) > 0 for v in lim) or not self.cfg.force_set_gain > 0):
-            raise ValueError(f"env.finger_force_limit must be 5 forces > 0 (N; thumb..pinky) with env.force_set_gain > 0, "
-                             f"got {lim} and {self.cfg.force_set_gain}")
         self._force_limit = None if lim is None else torch.tensor([float(v) for v in lim])
         self._backoff = torch.zeros(num_envs, h, 5)  # FORCE_SET's pull-back of each finger (rad)
         self._apply_curricula()

@@ -32,9 +32,10 @@ COLUMNS = (("success_kin", "SR_kin", True, True, 1), ("success_tac", "SR_tac", T
            ("peak_safe", "PeakSafe@3N", True, True, 1), ("safe_tac", "SafeTac@3N", True, True, 1),
            ("completed", "Completed", True, True, 1), ("mpjpe_ref", "MPJPE_ref (cm)", False, False, 3),
            ("tip_err_ref", "TipErr_ref (cm)", False, False, 3))
-# launch overrides that do not change what a run learns or how it is scored (keys; a trailing "." is a prefix)
+# launch overrides that do not change what a run learns or how it is scored (keys; a trailing "." is a prefix);
+# the physics threads and the retargeting workers change the speed only (each world steps on its own)
 IGNORED = ("seed", "hydra.", "logger", "logger.", "experiment.video", "experiment.checkpoint_every", "resume",
-           "sweep", "task")
+           "sweep", "task", "env.num_threads", "dataset.workers")
 # overrides that change the policy but not the base alone
 POLICY_ONLY = ("reward", "reward.", "algo", "algo.", "obs", "obs.", "experiment.")
 

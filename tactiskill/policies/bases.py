@@ -61,6 +61,7 @@ reference posture alone presses harder than the human (pads a little inside the 
             raise ValueError(f"base.release must be in (0, 1] (a fraction of max_offset per step), got {release}")
         self.replay = ReplayBase(env)
         b = env.bank
+        self.q = b.q  # the posture, not the command reference: the loop supplies the force
         self.f_human, self.h = b.f_human, env.num_hands
         self.joint_finger, self.flex_mask = env.joint_finger, env.flex_mask
         self.ceiling = torch.tensor([float(thumb_ceiling)] + [float(ceiling)] * 4)
@@ -79,7 +80,7 @@ reference posture alone presses harder than the human (pads a little inside the 
         pressing = f_ref > self.tau
         seek = (o + self.gain * (torch.minimum(f_ref, self.ceiling) - f)).clamp(self.min_offset, self.max_offset)
         self.offset = torch.where(pressing, seek, o.sign() * (o.abs() - self.release).clamp(min=0.0))
-        q = self.replay.q[demo_index, nxt] + self.offset[..., self.joint_finger] * self.flex_mask
+        q = self.q[demo_index, nxt] + self.offset[..., self.joint_finger] * self.flex_mask
         return replay_command(q, self.replay.lower, self.replay.upper)
 
 

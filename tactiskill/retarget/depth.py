@@ -10,7 +10,9 @@ for every flexion joint j of finger f(j) (all but the thumb's yaw); elsewhere q_
 ``q`` stays the reference that rewards and metrics track; the replay bases command ``q_cmd``. It is part
 of the annotation, derived from the glove at retargeting time like the refined contact posture itself,
 so every policy row tracks the same reference and no tactile signal reaches a policy at run time.
-``depth_gain = 0`` (the default) is the paper's reference, q_cmd = q.
+``depth_gain = 0`` is the paper's reference, q_cmd = q; 0.04 rad/N (the default) lifts 8 of the 11
+single-hand lift sequences of the default data under plain PD replay, where the posture lifts 1
+(``benchmarks/lifts.py``, docs/experiments/lifts.md).
 """
 
 from __future__ import annotations

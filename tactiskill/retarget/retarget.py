@@ -68,7 +68,7 @@ class RetargetConfig:
     penetration_iters: int = 160  # the full model's smooth fix converges by ~160 (at 40 pads stay mm off)
     segment_weight: float = 0.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
     transfer_weight: float = 0.0  # pull of each pressing link onto the human's contact point, relative (0: none)
-    depth_gain: float = 0.0  # rad of flexion per N the human presses with, in the command reference (0: q_cmd = q)
+    depth_gain: float = 0.04  # rad of flexion per N the human presses with, in the command reference (0: q_cmd = q)
     depth_max: float = 0.25  # rad, the largest commanded depth
     consistency_distance: float = 0.005
     smooth_fix: float = 1.0  # full model: temporal smoothness of the penetration fix (joints, wrist x100, rotation)

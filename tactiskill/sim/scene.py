@@ -31,16 +31,18 @@ class WristServo:
     """Bounded Cartesian PD on the floating wrist (translation N/m, N·s/m, N; rotation per rad).
 
     Tuned for the 1/120 s step: tracking a 0.2 m/s sinusoid lags ~2.5 mm (4 mm peak); doubling
-    ``kp_pos`` and ``kp_rot`` goes unstable at this step size.
+    ``kp_pos`` goes unstable at this step size. The rotation is 100x stiffer than one finger joint
+    (1000 N·m/rad: a hand that squeezes does not turn away from the object), which is stable only with
+    the reflected inertia of an arm on the free joint (``armature``); without it 100 N·m/rad is the most.
     """
 
     kp_pos: float = 2000.0
     kv_pos: float = 40.0
     force_limit: float = 40.0
-    kp_rot: float = 10.0
-    kv_rot: float = 0.3
+    kp_rot: float = 1000.0
+    kv_rot: float = 20.0
     torque_limit: float = 3.0
-    armature: float = 0.0  # kg and kg·m² on the free joint's dofs: the reflected inertia of an arm holding the hand
+    armature: float = 0.1  # kg and kg·m² on the free joint's dofs: the reflected inertia of an arm holding the hand
 
 
 @dataclass

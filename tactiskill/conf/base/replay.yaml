@@ -1,3 +1,4 @@
-# PD replay of the retargeted reference (fingers = next reference frame, wrist on the reference).
+# PD replay of the command reference (fingers = the next frame's posture plus the commanded depth of
+# dataset.retarget.depth_gain; wrist on the reference). With depth_gain 0: the posture alone.
 kind: replay
 checkpoint: null

@@ -32,7 +32,7 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
                              # relative to the pads' (0: the pads alone, the paper's refinement)
   transfer_weight: 0.0       # pull of each pressing pad / link onto the surface point the human presses,
                              # relative to the pads' attraction (0: anywhere on the surface)
-  depth_gain: 0.0            # rad of flexion per N the human presses with, added to the command the replay
+  depth_gain: 0.04           # rad of flexion per N the human presses with, added to the command the replay
                              # bases send (q_cmd; the posture q stays the tracked reference; 0: q_cmd = q)
   depth_max: 0.25            # rad, the largest commanded depth
   consistency_distance: 0.005  # m: a finger counts as touching in the contact-consistency report

@@ -38,7 +38,8 @@ wrist:                       # bounded Cartesian PD of the floating wrist toward
   kp_pos: 2000.0             # N/m
   kv_pos: 40.0               # N·s/m
   force_limit: 40.0          # N
-  kp_rot: 10.0               # N·m/rad
-  kv_rot: 0.3                # N·m·s/rad
-  torque_limit: 3.0          # N·m
-  armature: 0.0              # kg, kg·m² on the wrist's free joint (an arm's reflected inertia)
+  kp_rot: 1000.0             # N·m/rad (100x a finger joint's: a squeezing hand does not turn away)
+  kv_rot: 20.0               # N·m·s/rad
+  torque_limit: 3.0          # N·m (bounded: objects are held through contact only)
+  armature: 0.1              # kg, kg·m² on the wrist's free joint (an arm's reflected inertia; keeps
+                             # kp_rot 1000 stable at the 1/120 s step)

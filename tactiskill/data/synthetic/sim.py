@@ -20,7 +20,8 @@ from .objects import CatalogObject
 
 PREFIX = {"right": "rh_", "left": "lh_"}
 FRAME_SUBSTEPS = 4  # 480 Hz physics, 120 Hz frames
-HUMAN_WRIST = WristServo(kp_pos=3000.0, kv_pos=60.0, force_limit=60.0, kp_rot=20.0, kv_rot=0.6, torque_limit=4.0)
+HUMAN_WRIST = WristServo(kp_pos=3000.0, kv_pos=60.0, force_limit=60.0, kp_rot=20.0, kv_rot=0.6, torque_limit=4.0,
+                         armature=0.0)
 
 # per digit (thumb, index, middle, ring, pinky): joint names and open/closed synergy postures
 DIGIT_JOINTS = {
