@@ -216,13 +216,14 @@ class HandObjectTrackingEnv(EnvBase):
         back by b_i, which grows by ``force_set_gain`` rad per N its measured force F_i (the touch pads of
         the last step) exceeds its limit and shrinks back to 0 below it,
 
-            b_i <- max(0, b_i + gain * (F_i - limit_i)),
+            b_i <- clip(b_i + gain * (F_i - limit_i), 0, FORCE_SET_MAX),
 
         so a command that would press harder stops the finger at its limit, and a weaker one is untouched.
-        b restarts at 0 with every episode."""
+        The cap keeps b from winding up where an external load holds F above the limit whatever the finger
+        does (unbounded, b reached 3 rad and the physics blew up). b restarts at 0 with every episode."""
         n, h = self.num_envs, self.num_hands
         f = self._sens[:, self._i_pads].sum(-1).reshape(n, h, 5)
-        self._backoff = (self._backoff + self.cfg.force_set_gain * (f - self._force_limit)).clamp(min=0.0)
+        self._backoff = (self._backoff + self.cfg.force_set_gain * (f - self._force_limit)).clamp(0.0, FORCE_SET_MAX)
         return q_target - self._backoff[..., self.joint_finger] * self.flex_mask
 
     # -- observation and reward context -----------------------------------------------------
@@ -290,6 +291,9 @@ class HandObjectTrackingEnv(EnvBase):
             "f_sim": td[K.F_SIM].reshape(n, h, 5), "f_human": self.ref("f_human"),
             "tip_force": td[K.TIP_FORCE], "ref_tip_distance": self.ref("tip_distance"),
         })
+
+
+FORCE_SET_MAX = 0.5  # rad, the most FORCE_SET opens a finger from its command (HandObjectTrackingEnv._force_set)
 
 
 def replay_command(q_next, q_lower, q_upper) -> torch.Tensor:
