@@ -63,8 +63,10 @@ def test_contact_gate_keeps_free_fingers_on_the_base(synth_root):
         base_cmd = base_only(policy)(td.clone())[K.ACTION]
     fingers = td[K.ACTION].reshape(4, 1, 18)[..., :12].reshape(4, 12)
     free = gate == 0
-    assert torch.equal(fingers[free], base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[free])
-    assert (fingers[~free] != base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)[~free]).all()
+    base_f = base_cmd.reshape(4, 1, 18)[..., :12].reshape(4, 12)
+    assert torch.equal(fingers[free], base_f[free])
+    on = ~free & (base_f < 1.0)  # a pressing finger's command can sit at its joint limit: no room to add
+    assert on.any() and (fingers[on] != base_f[on]).all()
     # the likelihood counts only the dims that reach the env: gated-off samples leave PPO's ratio alone
     from tactiskill.policies.actor import ResidualNormal
 

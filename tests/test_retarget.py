@@ -147,7 +147,7 @@ def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
     _, hit = P.load_or_process(ds, sid, RetargetConfig(iters=21, refine_iters=5, penetration_iters=5))
     assert not hit  # another config is another entry
     # the commanded depth is applied on load: the same entry, another command reference, the same posture
-    plain, _ = P.load_or_process(ds, sid, cheap)
+    plain, _ = P.load_or_process(ds, sid, RetargetConfig(iters=20, refine_iters=5, penetration_iters=5, depth_gain=0.0))
     deep, hit = P.load_or_process(ds, sid, RetargetConfig(iters=20, refine_iters=5, penetration_iters=5, depth_gain=0.04))
     assert hit
     hp, hd = plain.hands["right"], deep.hands["right"]

@@ -1,4 +1,4 @@
-"""Commanded depth: the human's finger force encoded in the reference command (issue 27, item 3).
+"""Commanded depth: the human's finger force encoded in the reference command.
 
 The refined reference posture stops at the object's surface, so a position servo replaying it squeezes
 with almost nothing (0-1 N where the human presses with 10-40 N). The command reference flexes each

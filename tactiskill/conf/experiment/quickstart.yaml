@@ -1,5 +1,5 @@
-# The default run: a residual over PD replay on the embedded synthetic data, single right hand
-# (about 6-18 minutes on 2 CPU cores for a fresh clone, install and data preparation included).
+# The default run: a residual over PD replay of the command reference on the embedded synthetic data,
+# single right hand (about 6-18 minutes on 2 CPU cores for a fresh clone, install and data preparation included).
 name: quickstart
 total_frames: 800_000
 checkpoint_every: 10       # iterations
