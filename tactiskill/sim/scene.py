@@ -33,7 +33,7 @@ class WristServo:
     Tuned for the 1/120 s step: tracking a 0.2 m/s sinusoid lags ~2.5 mm (4 mm peak); doubling
     ``kp_pos`` goes unstable at this step size. The rotation is 100x stiffer than one finger joint
     (1000 N·m/rad: a hand that squeezes does not turn away from the object), which is stable only with
-    the reflected inertia of an arm on the free joint (``armature``); without it 100 N·m/rad is the most.
+    the reflected inertia of an arm on the free joint (``armature``); without it, rollouts at 1000 blow up.
     """
 
     kp_pos: float = 2000.0
