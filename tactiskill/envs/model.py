@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..retarget.depth import joint_layout
 from ..retarget.kinematics import HAND_BODIES
 from ..sim.inspire import FINGERS
 from ..sim.objects import ObjectSpec
@@ -92,8 +93,8 @@ def build_model(env):
     env._tip_threshold = torch.tensor(cfg.tip_threshold, dtype=torch.float32)
     env._lead = (cfg.wrist.kv_pos / cfg.wrist.kp_pos, cfg.wrist.kv_rot / cfg.wrist.kp_rot)
     # which finger each of the 12 joints belongs to, and which joints flex (all but the thumb yaw)
-    env.joint_finger = torch.tensor([FINGERS.index(n.split("_")[0]) for n in env.finger_joints])
-    env.flex_mask = torch.tensor([0.0 if "yaw" in n else 1.0 for n in env.finger_joints])
+    finger, flex = joint_layout(env.finger_joints)
+    env.joint_finger, env.flex_mask = torch.from_numpy(finger), torch.from_numpy(flex).float()
 
 
 def garage(env, k):

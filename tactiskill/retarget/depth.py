@@ -22,13 +22,20 @@ import numpy as np
 from ..sim.inspire import FINGERS
 
 
+def joint_layout(joint_names: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Which finger (index into FINGERS) each joint belongs to, and which joints flex (all but the thumb's
+    yaw): ([J] int, [J] float 0/1)."""
+    finger = np.array([FINGERS.index(n.split("_")[0]) for n in joint_names])
+    flex = np.array([0.0 if "yaw" in n else 1.0 for n in joint_names])
+    return finger, flex
+
+
 def command_reference(q: np.ndarray, joint_names: list[str], f_human: np.ndarray, gain: float, depth_max: float,
                       threshold: float) -> np.ndarray:
     """``q`` [T, 12] (joints in ``joint_names`` order) plus the commanded depth of ``f_human`` [T, 5] (N)."""
     if gain < 0 or depth_max < 0:
         raise ValueError(f"dataset.retarget.depth_gain and depth_max must be >= 0, got {gain}, {depth_max}")
-    finger = np.array([FINGERS.index(n.split("_")[0]) for n in joint_names])
-    flex = np.array([0.0 if "yaw" in n else 1.0 for n in joint_names])
+    finger, flex = joint_layout(joint_names)
     f = np.asarray(f_human, dtype=np.float64)
     depth = np.where(f > threshold, np.clip(gain * f, 0.0, depth_max), 0.0)  # [T, 5]
     return (np.asarray(q) + depth[:, finger] * flex).astype(np.asarray(q).dtype)
