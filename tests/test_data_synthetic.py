@@ -149,6 +149,26 @@ def test_a_killed_generation_resumes_without_redoing_finished_sequences(tmp_path
 
 
 @pytest.mark.slow
+def test_a_sequence_written_before_the_state_update_is_adopted_not_redone(tmp_path):
+    """The kill can fall between a sequence's atomic write and the run state's update: the resumed run
+    reads that file back instead of regenerating it, and the manifest comes out the same."""
+    root = tmp_path / "between"
+    generate_synthetic(root, 1, seed=5, workers=1, quiet=True)
+    state_path = root / "generate_state.json"
+    state = json.loads(state_path.read_text())
+    before = json.loads((root / "manifest.json").read_text())["sequences"]
+    (seq,) = (root / "sequences").glob("*.h5")
+    mtime = seq.stat().st_mtime_ns
+    index = next(k for k, v in state["outcomes"].items() if v["entry"])
+    del state["outcomes"][index]
+    state_path.write_text(json.dumps(state))
+    stats = generate_synthetic(root, 1, seed=5, workers=1, quiet=True)
+    assert stats["accepted"] == 1 and seq.stat().st_mtime_ns == mtime
+    assert json.loads((root / "manifest.json").read_text())["sequences"] == before
+    assert index in json.loads(state_path.read_text())["outcomes"]
+
+
+@pytest.mark.slow
 def test_forked_workers_run_after_the_parent_ran_parallel_torch(tmp_path, synth_root):
     """A process that has run a parallel torch operation, then generates with two forked workers (a
     fresh cache, so the workers run CoACD's OpenMP decomposition): this hung forever while the

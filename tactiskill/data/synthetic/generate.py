@@ -30,6 +30,7 @@ from ..format import (
     ObjectTrack,
     Sequence,
     write_calibration_records,
+    read_sequence,
     write_manifest,
     write_sequence,
 )
@@ -91,10 +92,23 @@ def generate_one(root: Path, index: int, seed: int) -> Outcome:
         return Outcome(index, None, None, reason, time.perf_counter() - t0)
     seq = to_sequence(sim, plan, phases, seq_id, subject, scale, seed, rng)
     write_sequence(root / "sequences" / f"{seq_id}.h5", seq)
-    entry = {"id": seq_id, "file": f"sequences/{seq_id}.h5", "side": seq.annotations.side, "task": task,
-             "objects": list(seq.objects), "subject": f"s{subject:02d}", "num_frames": len(seq.time),
-             "duration_s": float(seq.time[-1] - seq.time[0])}
-    return Outcome(index, seq_id, entry, None, time.perf_counter() - t0)
+    return Outcome(index, seq_id, _entry(seq, task), None, time.perf_counter() - t0)
+
+
+def _entry(seq: Sequence, task: str) -> dict:
+    return {"id": seq.sequence_id, "file": f"sequences/{seq.sequence_id}.h5", "side": seq.annotations.side,
+            "task": task, "objects": list(seq.objects), "subject": seq.subject, "num_frames": len(seq.time),
+            "duration_s": float(seq.time[-1] - seq.time[0])}
+
+
+def _finished(root: Path, index: int) -> Outcome | None:
+    """The outcome of attempt ``index`` if its sequence is on disk but not in the run's state (killed
+    between the atomic write and the state update): read back, so a resumed run does not redo it."""
+    task, _ = task_for(index, np.random.default_rng([0]))
+    path = root / "sequences" / f"{task}_{index:05d}.h5"
+    if not path.exists():
+        return None
+    return Outcome(index, path.stem, _entry(read_sequence(path), task), None, 0.0)
 
 
 def _final_check(sim: DemoSim, plan: T.TaskPlan) -> str | None:
@@ -222,6 +236,12 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
 
         atomic_write_text(state_path, json.dumps({"seed": seed, "version": GENERATOR_VERSION,
                                                   "outcomes": {str(k): v for k, v in outcomes.items()}}))
+
+    for path in (root / "sequences").glob("*_[0-9][0-9][0-9][0-9][0-9].h5"):
+        index = int(path.stem[-5:])
+        if index not in outcomes and (out := _finished(root, index)) is not None:
+            outcomes[index] = {"entry": out.entry, "reason": None, "seconds": 0.0}
+            save()
 
     next_index = 0
     pool = process_pool(workers) if workers > 1 else None
