@@ -267,6 +267,12 @@ def _write(root, m):
     ("num_frames", r"sequence seq0: field 'num_frames' is 10 but .*seq0.h5 has 360"),
     ("side", r"sequence seq0: field 'side' is 'LH' but .*seq0.h5 has 'RH'"),
     ("id", r"sequence seq0: field 'id' is 'seq0' but .*seq0.h5 has 'seqX'"),
+    ("subject", r"sequence seq0: field 'subject' is 's99' but .*seq0.h5 has"),
+    ("task", r"sequence seq0: field 'task' is 'juggle' but .*seq0.h5 has"),
+    ("objects", r"sequence seq0: field 'objects' is \['ghost'\] but .*seq0.h5 has"),
+    ("duration_s", r"sequence seq0: field 'duration_s' is 99.0 but .*seq0.h5 has"),
+    ("mass and density", r"object 'box': give field 'mass' or field 'density', not both"),
+    ("density", r"object 'box': field 'density' must be finite and > 0, got -3"),
 ])
 def test_validate_checks_the_manifest_against_itself_and_the_files(dataset_root, case, pattern):
     m = _manifest(dataset_root)
@@ -281,7 +287,14 @@ def test_validate_checks_the_manifest_against_itself_and_the_files(dataset_root,
         e0["num_frames"] = 10
     elif case == "side":
         e0["side"] = "LH"
-    else:
+    elif case in ("subject", "task", "objects", "duration_s"):
+        e0[case] = {"subject": "s99", "task": "juggle", "objects": ["ghost"], "duration_s": 99.0}[case]
+    elif case == "mass and density":
+        box["density"] = 500.0
+    elif case == "density":
+        box.pop("mass")
+        box["density"] = -3
+    elif case == "id":
         _corrupt(dataset_root, lambda f: f.attrs.__setitem__("sequence_id", "seqX"))
     _write(dataset_root, m)
     with pytest.raises(DataError, match=pattern):

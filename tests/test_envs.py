@@ -167,3 +167,46 @@ def test_manifest_mass_and_friction_reach_the_simulator_without_new_retargeting(
                      eval_mode=True).base_env.mj_model
         assert m.body_mass[body] == pytest.approx(2.5 * old_mass)
         np.testing.assert_allclose(m.geom_friction[col, 0], mu)
+
+
+def test_each_manifest_field_of_an_object_changes_the_simulated_model(synth_root, tmp_path):
+    """Scale (uniform, per-axis), mass, density and friction, each edited alone in the manifest, reach
+    the compiled MuJoCo model: inertia as m·L² (mass kept), the body's mass (density x the scaled
+    mesh's volume), the geoms' friction."""
+    import json
+    import shutil
+
+    import trimesh
+
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.envs.factory import manifest_objects
+    from tactiskill.envs.model import build_model
+
+    root = tmp_path / "fields"
+    shutil.copytree(synth_root, root)
+    be = make_env(cfg=env_cfg(root, "inspire", "dataset.max_sequences=1"), num_envs=1, eval_mode=True).base_env
+    name = be.bank.all_objects[0]
+    body = be._obj_body[name]
+    original = json.loads((root / "manifest.json").read_text())
+    mass0, inertia0 = float(be.mj_model.body_mass[body]), np.sort(be.mj_model.body_inertia[body])
+    volume = trimesh.load(TactiDexDataset(root).object_mesh(name), force="mesh").volume
+
+    def rebuilt(**fields):
+        m = json.loads(json.dumps(original))
+        entry = m["objects"][name]
+        if "density" in fields:
+            entry.pop("mass")
+        entry.update(fields)
+        (root / "manifest.json").write_text(json.dumps(m))
+        manifest_objects(be.bank, TactiDexDataset(root))
+        build_model(be)
+        return be.mj_model
+
+    m = rebuilt(scale=1.5)
+    assert m.body_mass[body] == pytest.approx(mass0)
+    np.testing.assert_allclose(np.sort(m.body_inertia[body]), 1.5 ** 2 * inertia0, rtol=1e-3)
+    m = rebuilt(scale=[1.0, 1.0, 2.0])
+    assert not np.allclose(np.sort(m.body_inertia[body]), inertia0, rtol=1e-2)
+    assert rebuilt(mass=3 * mass0).body_mass[body] == pytest.approx(3 * mass0)
+    assert rebuilt(density=700.0).body_mass[body] == pytest.approx(700.0 * volume, rel=1e-4)
+    np.testing.assert_allclose(rebuilt(friction=0.35).geom_friction[be._obj_geoms, 0], 0.35)

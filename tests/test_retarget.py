@@ -377,6 +377,26 @@ def test_grasp_balance_needs_opposing_contacts_within_the_force_limits():
     assert balance(two, n4, ["0:index", "1:index", "0:thumb", "1:thumb"], com, 14.5)
 
 
+def test_grasp_capacity_is_the_largest_weight_held_and_the_share_follows_the_mass():
+    """The capacity a frame's contacts hold, by hand: a pinch 2 x 7 N x mu = 14 N (friction carries it,
+    one edge of each pyramid is vertical), the palm's support from below its 50 N limit, one side 0;
+    a report of capacities gives the share of frames that hold 1.2 m g for any mass."""
+    from tactiskill.retarget.grasp import GRAVITY, PALM_LIMIT, capacity, feasible_share
+
+    com = np.zeros(3)
+    side = np.array([[0.02, 0, 0], [-0.02, 0, 0]])
+    inward = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
+    assert capacity(side, inward, ["thumb", "index"], com) == pytest.approx(14.0, abs=1e-6)
+    assert capacity(np.array([[0, 0, -0.02]]), np.array([[0, 0, 1.0]]), ["palm"], com) == pytest.approx(PALM_LIMIT)
+    assert capacity(side[:1], inward[:1], ["thumb"], com) == 0.0
+    report = {"lift_frames": 3, "capacity_n": [1.0, 2.0, 3.0]}
+    assert feasible_share(report, 0.1) == pytest.approx(2 / 3)  # 1.2 x 0.1 kg x g = 1.18 N
+    assert feasible_share(report, 2.0 / (1.2 * GRAVITY)) == pytest.approx(2 / 3)  # exactly 2 N holds
+    assert feasible_share(report, 0.3) == 0.0
+    assert feasible_share({"lift_frames": 0, "capacity_n": []}, 0.1) is None
+    assert feasible_share({"lift_frames": 5, "feasible_share": 0.4}, 0.1) == 0.4  # an older cached report
+
+
 def test_human_contacts_find_the_pressing_segment_and_its_surface_point():
     """A thumb proximal segment pressing 1 cm off a box's +x face: that group alone presses, and its
     contact is the face point under it; far from the box, or under the force threshold, nothing does."""
@@ -406,7 +426,7 @@ def test_segment_attraction_brings_pressing_links_to_the_human_contact_points(sy
     nearer the surface points the human presses (their nearest sample, mean over the pressing links) than
     with the pads-only refinement; the grasp report covers the lift frames."""
     from tactiskill.data.dataset import TactiDexDataset
-    from tactiskill.retarget.grasp import human_contacts
+    from tactiskill.retarget.grasp import feasible_share, human_contacts
     from tactiskill.retarget.kinematics import SEGMENT_LINKS, padded_index
     from tactiskill.retarget.process import process_sequence
     from tactiskill.retarget.retarget import _t
@@ -434,7 +454,7 @@ def test_segment_attraction_brings_pressing_links_to_the_human_contact_points(sy
         gaps[w] = [round(float(d[press[:, g], g].mean()), 4) if press[:, g].any() else None for g in range(len(groups))]
         grasp = demo.grasp[name]["after"]
         assert grasp["lift_frames"] == int((obj.pos[:, 2] - obj.pos[0, 2] >= 0.01).sum()) > 0
-        assert 0.0 <= grasp["feasible_share"] <= 1.0
+        assert len(grasp["capacity_n"]) == grasp["lift_frames"] and 0.0 <= feasible_share(grasp, obj.mass) <= 1.0
     print("mean gap to the human contact per group (m), pads then links", gaps)
     links = [g for g in range(5, len(gaps[0.0])) if gaps[0.0][g] is not None]
     assert links

@@ -54,6 +54,7 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_process(args) -> int:
+    from ..retarget.grasp import feasible_share
     from ..retarget.process import default_workers, process_dataset
     from ..retarget.retarget import RetargetConfig
     from .dataset import TactiDexDataset
@@ -64,7 +65,8 @@ def _cmd_process(args) -> int:
     rows, grasps, unreported = [], [], []
     for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences, workers=args.workers or default_workers()):
         rows += [(demo.sequence_id, side, q) for side, q in demo.quality.items()]
-        grasps += [(demo.sequence_id, name, g) for name, g in demo.grasp.items() if g["after"]["lift_frames"]]
+        grasps += [(demo.sequence_id, name, {k: feasible_share(g[k], demo.objects[name].mass) for k in g}, g["after"]["lift_frames"])
+                   for name, g in demo.grasp.items() if g["after"]["lift_frames"]]
         if not demo.grasp:
             unreported.append(demo.sequence_id)
     print(f"{'sequence':<22}{'hand':<6}{'tip err mean/max (cm)':>24}{'max pen. (mm)':>16}{'contact consist.':>18}")
@@ -83,10 +85,9 @@ def _cmd_process(args) -> int:
                   f"mm (max {mx:.2f} mm), contact consistency {m['contact_consistency']:.3f}")
     if grasps:
         print(f"{'sequence':<22}{'object':<14}{'lift frames':>12}{'grasp holds 1.2 m g (share of lift frames)':>45}")
-        for sid, name, g in grasps:
-            print(f"{sid:<22}{name:<14}{g['after']['lift_frames']:>12}"
-                  f"{g['before']['feasible_share']:>33.2f} -> {g['after']['feasible_share']:.2f}")
-        good = sum(g["after"]["feasible_share"] >= 0.9 for _, _, g in grasps)
+        for sid, name, share, frames in grasps:
+            print(f"{sid:<22}{name:<14}{frames:>12}{share['before']:>33.2f} -> {share['after']:.2f}")
+        good = sum(share["after"] >= 0.9 for _, _, share, _ in grasps)
         print(f"grasps that hold in >= 90% of their lift frames: {good}/{len(grasps)}")
     if unreported:
         print(f"no grasp report for {', '.join(unreported)} (cached before the report existed, or the sparse collision "

@@ -78,6 +78,19 @@ class TactiDexDataset:
         obj = self.objects[name]
         return scaled_mesh_file(self.root / obj["mesh"], _object_numbers(name, obj), label=f"object {name!r}")
 
+    def object_mass(self, name: str) -> float:
+        """The object's mass (kg): the manifest's ``mass``, or its ``density`` (kg/m³) times the volume of
+        the mesh at its manifest scale."""
+        obj = self.objects.get(name)
+        if obj is None:
+            raise DataError(f"{self.root / 'manifest.json'}: unknown object {name!r}")
+        _object_numbers(name, obj)
+        if "mass" in obj:
+            return float(obj["mass"])
+        from ..sim.objects import load_mesh
+
+        return float(obj["density"]) * float(load_mesh(self.object_mesh(name), label=f"object {name!r}").volume)
+
     def calibration(self, glove_id: str, method: str = "piezo") -> Calibration:
         """The fitted finger-wise calibration of one glove (cached per method)."""
         if method not in METHODS:
@@ -124,8 +137,15 @@ class TactiDexDataset:
                 seq = read_sequence(self.root / e["file"], known_objects=self.objects)
                 if e.get("split") not in SPLITS:
                     raise DataError(f"{where}: sequence {e['id']}: field 'split' must be one of {SPLITS}")
-                for key, value in (("id", seq.sequence_id), ("num_frames", len(seq.time)), ("side", seq.annotations.side)):
-                    if key in e and e[key] != value:
+                for key, value in (("id", seq.sequence_id), ("num_frames", len(seq.time)), ("side", seq.annotations.side),
+                                   ("task", seq.annotations.task_id), ("subject", seq.subject),
+                                   ("objects", sorted(seq.objects)), ("duration_s", float(seq.time[-1] - seq.time[0]))):
+                    if key not in e:
+                        continue
+                    given = sorted(e[key]) if key == "objects" and isinstance(e[key], list) else e[key]
+                    same = (abs(float(given) - value) <= 1e-3 if key == "duration_s" and isinstance(given, int | float)
+                            else given == value)
+                    if not same:
                         raise DataError(f"{where}: sequence {e['id']}: field '{key}' is {e[key]!r} but "
                                         f"{self.root / e['file']} has {value!r}")
                 for side, h in seq.hands.items():
@@ -170,9 +190,14 @@ def _finite(name: str, key: str, value, low: float, inclusive: bool) -> float:
 
 
 def _object_numbers(name: str, obj: dict):
-    """A manifest object's mass (finite, > 0), friction (finite, >= 0, if given) and scale (finite, > 0: one
-    number, or three for per-axis); returns the scale."""
-    _finite(name, "mass", obj.get("mass"), 0.0, False)
+    """A manifest object's mass (finite, > 0) or density (kg/m³, finite, > 0; one of the two), friction
+    (finite, >= 0, if given) and scale (finite, > 0: one number, or three for per-axis); returns the scale."""
+    if "mass" in obj and "density" in obj:
+        raise DataError(f"object {name!r}: give field 'mass' or field 'density', not both")
+    if "density" in obj:
+        _finite(name, "density", obj["density"], 0.0, False)
+    else:
+        _finite(name, "mass", obj.get("mass"), 0.0, False)
     if "friction" in obj:
         _finite(name, "friction", obj["friction"], 0.0, True)
     scale = obj.get("scale", 1.0)

@@ -97,7 +97,7 @@ def manifest_objects(bank, ds) -> None:
     for name in bank.all_objects:
         entry = ds.objects[name]
         bank.obj_mesh[name] = str(ds.object_mesh(name))
-        bank.obj_mass[name] = float(entry["mass"])
+        bank.obj_mass[name] = ds.object_mass(name)
         bank.obj_friction[name] = None if entry.get("friction") is None else float(entry["friction"])
 
 

@@ -7,7 +7,9 @@ balance ``factor`` times the object's weight when non-negative edge forces exist
 ``factor·m·g`` upward and whose total torque about the object's centre of mass is zero, with the normal
 forces of each finger's links summing to no more than the real hand's limit for that finger
 (:data:`~tactiskill.sim.inspire.tables.FORCE_LIMIT_N`: 7 N, the thumb 13 N; the palm, pushed by the arm,
-:data:`PALM_LIMIT`). A linear programme (scipy's HiGHS) decides it.
+:data:`PALM_LIMIT`). A linear programme (scipy's HiGHS) finds the largest weight a frame's contacts can
+hold (its capacity); a report stores the capacities, so the share of frames that hold an object of any
+mass (:func:`feasible_share`) needs no new retargeting when the manifest's mass changes.
 
 The same module finds where the human presses (:func:`human_contacts`): per contact group of the
 Inspire hand, whether its glove region carries force near the object, and the surface point it presses.
@@ -116,12 +118,12 @@ class Contacts:
         return out
 
 
-def balance(points, normals, groups, com, weight: float, mu: float = MU, edges: int = EDGES) -> bool:
-    """Whether forces within the friction cones at the contacts (world frame), each limit group's normal
-    forces summed within :func:`group_limit` (a group name may carry a ``hand:`` prefix), can hold
-    ``weight`` (N) against gravity with no net torque about ``com``."""
+def capacity(points, normals, groups, com, mu: float = MU, edges: int = EDGES) -> float:
+    """The largest weight (N) that forces within the friction cones at the contacts (world frame), each
+    limit group's normal forces summed within :func:`group_limit` (a group name may carry a ``hand:``
+    prefix), can hold against gravity with no net torque about ``com``; 0 where they cannot hold any."""
     if len(points) == 0:
-        return weight <= 0
+        return 0.0
     n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     helper = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
     t1 = np.cross(n, helper)
@@ -132,15 +134,25 @@ def balance(points, normals, groups, com, weight: float, mu: float = MU, edges: 
     dirs = n[:, None] + mu * (np.cos(ang)[None, :, None] * t1[:, None] + np.sin(ang)[None, :, None] * t2[:, None])
     dirs = dirs.reshape(-1, 3)
     arms = np.repeat(points - com, edges, axis=0)
-    # forces (N) and torques (N·m) on a common scale: torques over a 5 cm lever
+    # unknowns: the edge forces, then the weight W (maximised); forces (N) and torques (N·m) on a common
+    # scale, torques over a 5 cm lever: total force (0, 0, W), total torque 0
     a_eq = np.concatenate([dirs.T, np.cross(arms, dirs).T / 0.05], 0)  # [6, C*E]
-    b_eq = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])
+    a_eq = np.concatenate([a_eq, -np.array([[0.0], [0.0], [1.0], [0.0], [0.0], [0.0]])], 1)
     groups = np.asarray(groups, dtype=object)
     names = sorted(set(groups))
-    a_ub = np.stack([np.repeat(groups == g, edges).astype(float) for g in names])
+    a_ub = np.stack([np.r_[np.repeat(groups == g, edges).astype(float), 0.0] for g in names])
     b_ub = np.array([group_limit(g.rsplit(":", 1)[-1]) for g in names])
-    res = linprog(np.zeros(len(dirs)), A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
-    return bool(res.status == 0)
+    cost = np.zeros(len(dirs) + 1)
+    cost[-1] = -1.0
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=np.zeros(6), bounds=(0, None), method="highs")
+    return float(res.x[-1]) if res.status == 0 else 0.0
+
+
+def balance(points, normals, groups, com, weight: float, mu: float = MU, edges: int = EDGES) -> bool:
+    """Whether the contacts can hold ``weight`` (N): :func:`capacity` at least ``weight`` (within 1e-6 N)."""
+    if weight <= 0:
+        return True
+    return capacity(points, normals, groups, com, mu, edges) >= weight - 1e-6
 
 
 def lift_frames(obj_pos: np.ndarray, rise: float = 0.01) -> np.ndarray:
@@ -148,19 +160,30 @@ def lift_frames(obj_pos: np.ndarray, rise: float = 0.01) -> np.ndarray:
     return obj_pos[:, 2] - obj_pos[0, 2] >= rise
 
 
-def feasibility(hands: list[tuple[Contacts, np.ndarray, np.ndarray, np.ndarray]], obj_pos, obj_quat, mass: float,
-                com_local: np.ndarray, factor: float = FACTOR) -> dict:
-    """The share of lift frames whose contacts (of every hand in ``hands``: (contacts, q, wrist_pos,
-    wrist_quat)) can balance ``factor`` times the object's weight: {"lift_frames", "feasible_share"}."""
+def feasibility(hands: list[tuple[Contacts, np.ndarray, np.ndarray, np.ndarray]], obj_pos, obj_quat,
+                com_local: np.ndarray) -> dict:
+    """The weight each lift frame's contacts (of every hand in ``hands``: (contacts, q, wrist_pos,
+    wrist_quat)) can hold, independent of the object's mass: {"lift_frames", "capacity_n": [per frame]}
+    (:func:`feasible_share` turns it into the share that holds a given mass)."""
     frames = np.flatnonzero(lift_frames(obj_pos))
     if not len(frames):
-        return {"lift_frames": 0, "feasible_share": None}
+        return {"lift_frames": 0, "capacity_n": []}
     per_hand = [c.at(q[frames], wp[frames], wq[frames], obj_pos[frames], obj_quat[frames]) for c, q, wp, wq in hands]
-    ok = 0
+    cap = []
     for i, t in enumerate(frames):
         pts = np.concatenate([h[i][0] for h in per_hand])
         nrm = np.concatenate([h[i][1] for h in per_hand])
         groups = [f"{k}:{g}" for k, h in enumerate(per_hand) for g in h[i][2]]
-        com = obj_pos[t] + G.rotate(obj_quat[t], com_local)
-        ok += balance(pts, nrm, groups, com, factor * mass * GRAVITY)
-    return {"lift_frames": int(len(frames)), "feasible_share": ok / len(frames)}
+        cap.append(round(capacity(pts, nrm, groups, obj_pos[t] + G.rotate(obj_quat[t], com_local)), 4))
+    return {"lift_frames": int(len(frames)), "capacity_n": cap}
+
+
+def feasible_share(report: dict, mass: float, factor: float = FACTOR) -> float | None:
+    """The share of a :func:`feasibility` report's lift frames whose contacts hold ``factor`` times the
+    weight of ``mass`` (kg); None without lift frames. A report cached before capacities were stored
+    carries its share at the mass of the time (``feasible_share``)."""
+    if not report.get("lift_frames"):
+        return None
+    if "capacity_n" not in report:
+        return report.get("feasible_share")
+    return float(np.mean(np.asarray(report["capacity_n"]) >= factor * mass * GRAVITY - 1e-6))

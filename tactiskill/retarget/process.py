@@ -188,6 +188,8 @@ def load_or_process(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | None
             if any(h.human_keypoints is None for h in demo.hands.values()):
                 add_human_keypoints(ds, demo, seq, cfg)  # an entry from before they were stored
                 demo.save(path)
+            for name, o in demo.objects.items():  # the manifest's mass now (not hashed: no geometry depends on it)
+                o.mass = ds.object_mass(name)
             return add_command(demo, cfg), True
     demo = process_sequence(ds, seq_id, cfg, seq)
     demo.save(path)
@@ -234,7 +236,7 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
         sdfs[name] = object_sdf(mesh_path)
         lin, ang = velocities(track.pos, track.quat, dt)
         objects[name] = ProcessedObject(track.pos, track.quat, lin, ang, bps_code(mesh),
-                                        float(ds.objects[name]["mass"]), str(ds.objects[name]["mesh"]))
+                                        ds.object_mass(name), str(ds.objects[name]["mesh"]))
     hands, quality, solved = {}, {}, {}
     joint_names = None
     for side, h in al.hands.items():
@@ -275,7 +277,7 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
     for name, sols in solved.items():
         track, com = al.objects[name], np.asarray(meshes[name].center_mass, dtype=np.float64)
         grasp[name] = {stage: feasibility([(c, x[stage].q, x[stage].wrist_pos, x[stage].wrist_quat) for c, x in sols],
-                                          track.pos, track.quat, objects[name].mass, com)
+                                          track.pos, track.quat, com)
                        for stage in ("before", "after")}
     return ProcessedDemo(seq_id, seq.annotations.task_id, seq.annotations.side, al.rate_hz, al.time,
                          joint_names, hands, objects, quality, grasp)

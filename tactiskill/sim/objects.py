@@ -70,7 +70,7 @@ def load_mesh(src: str | Path | trimesh.Trimesh, scale=1.0, label: str | None = 
     else:
         path = Path(src)
         if not path.is_file():
-            raise MeshError(f"{where}: mesh file does not exist")
+            raise MeshError(f"{where}: mesh file {path} does not exist")
         try:
             mesh = trimesh.load(path, force="mesh", process=True)
         except Exception as exc:  # trimesh raises many types for corrupt files
