@@ -316,6 +316,21 @@ def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypa
 
 
 @pytest.mark.slow
+def test_an_unwritable_cache_is_named_before_any_retargeting(synth_root, tmp_path, monkeypatch):
+    """A cache that cannot take entries (here under a regular file; a read-only mount alike) stops the
+    run before the first sequence is retargeted, naming the folder and the way out."""
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget import process as P
+
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("")
+    monkeypatch.setenv("TACTISKILL_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(P, "process_sequence", lambda *a, **k: pytest.fail("retargeted into an unwritable cache"))
+    ds = TactiDexDataset(synth_root)
+    with pytest.raises(PermissionError, match=r"not_a_dir/cache/processed: the retargeting cache cannot be written.*TACTISKILL_CACHE"):
+        P.process_missing(ds, list(ds.ids)[:2], RetargetConfig(iters=20), progress=False)
+
+
 def test_parallel_processing_matches_in_process_and_fills_the_cache(synth_root, tmp_path, monkeypatch):
     from tactiskill.data.dataset import TactiDexDataset
     from tactiskill.retarget import process as P

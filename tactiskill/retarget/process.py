@@ -13,6 +13,7 @@ import hashlib
 import json
 import logging
 import os
+import tempfile
 import time
 from concurrent.futures import as_completed
 from dataclasses import dataclass, field
@@ -294,6 +295,19 @@ def default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 4))
 
 
+def writable_cache(folder: Path) -> None:
+    """Raise, before any work, if ``folder`` (the processed-demo cache) cannot take new entries (a write
+    is tried: a permission bit says nothing to root or on a read-only mount)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise PermissionError(f"{folder}: the retargeting cache cannot be written ({exc.strerror}) and sequences "
+                              "need retargeting; make it writable or point TACTISKILL_CACHE at a writable "
+                              "directory") from None
+
+
 def uncached(ds: TactiDexDataset, ids, cfg: RetargetConfig) -> list[str]:
     """The sequences of ``ids`` whose processed demo under ``cfg`` is not in the cache yet."""
     return [sid for sid in ids if not cache_path(cache_key(ds, sid, cfg)).is_file()]
@@ -304,6 +318,8 @@ def process_missing(ds: TactiDexDataset, ids, cfg: RetargetConfig, workers: int 
     """Retarget the sequences of ``ids`` not in the cache yet, each cache entry written atomically, in
     ``workers`` processes when more than one is asked for and needed; returns {sequence: seconds}."""
     todo = uncached(ds, ids, cfg)
+    if todo:
+        writable_cache(cache_path("probe").parent)
     workers = min(int(workers), len(todo))
     # longest first (``num_frames``: written by the synthetic generator, optional in the format), so
     # that no long sequence starts last while the other workers idle
