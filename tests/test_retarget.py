@@ -86,6 +86,37 @@ def _rh_sequence(ds):
 
 
 @pytest.mark.slow
+def test_the_refinement_keeps_the_hand_above_the_table(synth_root):
+    """A table top raised to where the reference hand dips under it: with the table term the refined
+    hand's samples end (nearly) above it, without it they stay where the fit put them."""
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget.process import process_sequence
+    from tactiskill.retarget.retarget import _t, below_table
+
+    ds = TactiDexDataset(synth_root)
+    sid = _rh_sequence(ds)
+    kin = hand_kinematics("right", "full")
+
+    def lowest(demo):
+        h = demo.hands["right"]
+        with torch.no_grad():
+            _, _, samples = kin.world_points(_t(h.q), _t(h.wrist_pos), _t(G.to_matrix(h.wrist_quat)))
+        return (samples[..., 2] - kin.sample_radius).amin(-1).numpy(), samples
+
+    cheap = dict(iters=40, refine_iters=15, penetration_iters=40)
+    free, _ = lowest(process_sequence(ds, sid, RetargetConfig(table_weight=0.0, **cheap)))
+    table_z = float(np.quantile(free, 0.2))  # a fifth of the frames reach under it
+    low_off, s_off = lowest(process_sequence(ds, sid, RetargetConfig(table_weight=0.0, table_z=table_z, **cheap)))
+    low_on, s_on = lowest(process_sequence(ds, sid, RetargetConfig(table_weight=1.0, table_z=table_z, **cheap)))
+    np.testing.assert_array_equal(low_off, free)  # table_z alone changes nothing
+    cfg = RetargetConfig(table_z=table_z)
+    depth_off, depth_on = table_z - low_off.min(), table_z - low_on.min()
+    assert depth_off > 0.003 and (low_off < table_z).mean() > 0.15
+    assert depth_on < 0.2 * depth_off and (low_on < table_z - 0.001).mean() < 0.02
+    assert float(below_table(kin, s_on, cfg).sum()) < 0.05 * float(below_table(kin, s_off, cfg).sum())
+
+
+@pytest.mark.slow
 def test_refinement_removes_penetration_and_restores_contact(synth_root):
     from tactiskill.data.dataset import TactiDexDataset
     from tactiskill.retarget.process import process_sequence
@@ -146,6 +177,9 @@ def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
     assert hit
     _, hit = P.load_or_process(ds, sid, RetargetConfig(iters=21, refine_iters=5, penetration_iters=5))
     assert not hit  # another config is another entry
+    keys = {(w, z): P.cache_key(ds, sid, RetargetConfig(table_weight=w, table_z=z)) for w in (0.0, 1.0) for z in (0.0, 0.01)}
+    assert keys[0.0, 0.0] == keys[0.0, 0.01]  # the table's height is hashed only where the table term is on
+    assert len({keys[0.0, 0.0], keys[1.0, 0.0], keys[1.0, 0.01]}) == 3
     # the commanded depth is applied on load: the same entry, another command reference, the same posture
     plain, _ = P.load_or_process(ds, sid, RetargetConfig(iters=20, refine_iters=5, penetration_iters=5, depth_gain=0.0))
     deep, hit = P.load_or_process(ds, sid, RetargetConfig(iters=20, refine_iters=5, penetration_iters=5, depth_gain=0.04))

@@ -159,7 +159,8 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
 # they change nothing and are not hashed, so sparse caches made before they existed stay valid
 _FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight")
 # options added later still, hashed only when on (non-zero), so caches made before them stay valid
-_ZERO_IS_OFF = ("segment_weight", "transfer_weight")
+_ZERO_IS_OFF = ("segment_weight", "transfer_weight", "table_weight")
+_ONLY_WITH = {"table_z": "table_weight"}  # hashed only where the option they qualify is on
 # options applied to a demo after it is loaded (the commanded depth): never hashed
 _POST_CACHE = ("depth_gain", "depth_max")
 
@@ -167,7 +168,8 @@ _POST_CACHE = ("depth_gain", "depth_max")
 def _key_config(cfg: RetargetConfig) -> dict:
     """The config as hashed: float options as floats (``1`` and ``1.0`` are one setting)."""
     d = {k: float(v) if isinstance(getattr(RetargetConfig, k, None), float) else v for k, v in cfg.to_dict().items()}
-    d = {k: v for k, v in d.items() if not (k in _ZERO_IS_OFF and v == 0) and k not in _POST_CACHE}
+    d = {k: v for k, v in d.items() if not (k in _ZERO_IS_OFF and v == 0) and k not in _POST_CACHE
+         and not (k in _ONLY_WITH and d[_ONLY_WITH[k]] == 0)}
     return d if cfg.collision_model != "sparse" else {k: v for k, v in d.items() if k not in _FULL_MODEL_OPTIONS}
 
 

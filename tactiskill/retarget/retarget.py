@@ -17,7 +17,9 @@ it with per-finger weights: active fingers' pads are pulled onto the surface (ph
 inactive fingers are down-weighted and pushed off it; (b) express the refined fingertips in the object
 frame, carry them along the interval with the object, and solve a warm-started temporal IK; frames
 outside intervals keep stage 1. (c) Finally every frame is nudged out of residual penetration of the
-object's signed distance field. Steps (b) and (c) look up only the surface samples that can matter
+object's signed distance field. Steps (a)-(c) also keep every hand sample above the table top
+(``table_weight``, ``table_z``; 0 is the paper's refinement, which knows no table): a reference under the
+table is one the simulated hand cannot reach. Steps (b) and (c) look up only the surface samples that can matter
 (:class:`~.surface._NearSet`; the same solution as looking up all of them).
 
 Opt-in (``segment_weight``, ``transfer_weight``; 0, the default, is the paper's pads-only refinement):
@@ -68,6 +70,8 @@ class RetargetConfig:
     penetration_iters: int = 160  # the full model's smooth fix converges by ~160 (at 40 pads stay mm off)
     segment_weight: float = 0.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
     transfer_weight: float = 0.0  # pull of each pressing link onto the human's contact point, relative (0: none)
+    table_weight: float = 1.0  # keeps every hand sample above the table top (z = table_z), relative to penetration's
+    table_z: float = 0.0  # m, the table top in the world frame (the scene's and the synthetic data's)
     depth_gain: float = 0.04  # rad of flexion per N the human presses with, in the command reference (0: q_cmd = q)
     depth_max: float = 0.25  # rad, the largest commanded depth
     consistency_distance: float = 0.005
@@ -163,6 +167,12 @@ def kinematic_retarget(kin: HandKinematics, keypoints, wrist_pos, wrist_quat, cf
     return _solution(params)
 
 
+def below_table(kin: HandKinematics, samples: torch.Tensor, cfg: RetargetConfig) -> torch.Tensor:
+    """Squared depth of the hand's samples [T, S, 3] (world) under the table top, summed per frame [T]
+    (a sample's sphere must clear ``table_z``)."""
+    return torch.relu(cfg.table_z - (samples[..., 2] - kin.sample_radius)).pow(2).sum(-1)
+
+
 def contact_intervals(active: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs [a, b) of frames where any finger is in tactile contact."""
     any_c = active.any(1).astype(int)
@@ -193,6 +203,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     groups = None if links is None else padded_index([*kin.pad_index, *links])  # pads, then the links
     w_seg = cfg.surface_weight * 100 * cfg.segment_weight
     w_goal = cfg.surface_weight * 100 * cfg.transfer_weight
+    w_table = cfg.penetration_weight * 100 * cfg.table_weight
 
     def transfer(samples, o_p, o_r, press, goal):
         """Each pressing group's sample nearest the human's contact point, pulled onto it [m²]."""
@@ -238,7 +249,8 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
                 pen = penetration(kin, surface, phi, cfg.pad_squeeze).sum()
             segs = w_seg * (seg_ref * (link_phi(surface) + cfg.pad_squeeze) ** 2).sum()
             segs = segs + w_goal * transfer(samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1], press_ref, goal_ref)
-            return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen + segs
+            table = w_table * below_table(kin, samples, cfg).sum() if w_table > 0 else 0.0
+            return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen + segs + table
 
         _optimise(prm, ref_loss, cfg.refine_iters, cfg.lr)
         with torch.no_grad():
@@ -266,6 +278,8 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
                       + cfg.smooth_p * ((p[1:] - p[:-1]) ** 2).sum(-1).mean())
             if kin.pad_index is not None:  # full model: the propagated grasp must not enter the object either
                 stick = stick + cfg.penetration_weight * 100 * penetration(kin, surface, phi, cfg.pad_squeeze).mean()
+            if w_table > 0:
+                stick = stick + w_table * below_table(kin, samples, cfg).mean()
             return fit + follow + stick + smooth
 
         _optimise(prm_i, prop_loss, cfg.refine_iters, cfg.lr)
@@ -288,6 +302,8 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
         stick = (act_all * (phi_t + cfg.pad_squeeze) ** 2).sum(-1).mean()
         stick = stick + cfg.segment_weight * (seg_all * (link_phi(phi_s) + cfg.pad_squeeze) ** 2).sum(-1).mean()
         loss = cfg.penetration_weight * 100 * pen + keep_q + cfg.surface_weight * 10 * stick
+        if w_table > 0:
+            loss = loss + w_table * below_table(kin, samples, cfg).mean()
         if kin.pad_index is not None:  # full model: larger corrections, kept smooth in time
             q, (p, r) = prm.q(), prm.pose()
             loss = loss + cfg.smooth_fix * (((q[1:] - q[:-1]) ** 2).sum(-1).mean() + 100 * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()
