@@ -38,6 +38,8 @@ RANGES = {
     "algo.residual.smoothing": (float, 0.0, 1.0, True, False),
     "dataset.retarget.depth_gain": (float, 0.0, None, True, True),
     "dataset.retarget.table_weight": (float, 0.0, None, True, True),
+    "dataset.retarget.edge_weight": (float, 0.0, None, True, True),
+    "dataset.retarget.edge_margin": (float, 0.0, None, True, True),
     "dataset.retarget.depth_max": (float, 0.0, None, True, True),
     "env.force_set_gain": (float, 0.0, None, False, True),
     "experiment.total_frames": (int, 1, None, True, True),

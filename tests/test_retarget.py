@@ -159,6 +159,22 @@ def test_command_reference_flexes_each_pressing_finger_by_its_force():
         command_reference(q, names, f, -0.1, 0.25, 0.3)
 
 
+def test_sharp_edges_and_the_distance_to_them_by_hand():
+    """A 4 cm cube's 12 edges are its sharp ones (its faces' diagonals are not); a point 1 cm above the
+    middle of the top face is 2.24 cm from the nearest edge, one 5 mm out from an edge's middle 5 mm
+    from it, one beyond a corner its distance to the corner."""
+    from tactiskill.retarget.surface import edge_distance, sharp_edges
+
+    a, b = sharp_edges(ObjectSDF(trimesh.creation.box((0.04, 0.04, 0.04))))
+    assert len(a) == 12
+    np.testing.assert_allclose(torch.linalg.norm(b - a, dim=-1).numpy(), 0.04, atol=1e-6)
+    pts = torch.tensor([[0.0, 0.0, 0.03], [0.025, 0.0, 0.02], [0.03, 0.03, 0.03]])
+    want = [np.hypot(0.02, 0.01), 0.005, np.sqrt(3) * 0.01]
+    np.testing.assert_allclose(edge_distance(pts, a, b).numpy(), want, atol=1e-6)
+    ball = sharp_edges(ObjectSDF(trimesh.creation.icosphere(3, 0.03)))
+    assert len(ball[0]) == 0 and torch.isinf(edge_distance(pts, *ball)).all()
+
+
 def test_cache_hits_and_invalidates(synth_root, tmp_path, monkeypatch):
     import shutil
 

@@ -27,6 +27,8 @@ where the glove says the human presses with the palm or a proximal segment (the 
 :data:`~.kinematics.SEGMENT_LINKS`, found by :func:`~.grasp.human_contacts`), steps (a)-(c) attract that
 Inspire link to the surface as they do a pressing pad, since most of the human's lift force sits off the
 fingertips; ``transfer_weight`` pulls each pressing pad or link onto the surface point the human presses.
+``edge_weight`` (opt-in) pushes the pressing pads' contacts off the object's sharp edges (faces meeting at
+more than 30 degrees: a box's edges, a can's rims) by ``edge_margin``, where a press has no face to push on.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import torch
 from ..sim import geometry as G
 from .geometry import ObjectSDF
 from .kinematics import SEGMENT_LINKS, HandKinematics, keypoint_targets, matrix_to_rot6d, padded_index, rot6d_to_matrix
-from .surface import near_set, object_frame, penetration, surface_distances
+from .surface import edge_distance, near_set, object_frame, pad_points, penetration, sharp_edges, surface_distances
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +72,8 @@ class RetargetConfig:
     penetration_iters: int = 160  # the full model's smooth fix converges by ~160 (at 40 pads stay mm off)
     segment_weight: float = 0.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
     transfer_weight: float = 0.0  # pull of each pressing link onto the human's contact point, relative (0: none)
+    edge_weight: float = 0.0  # push of pressing pads away from the object's sharp edges, relative to the pads' pull
+    edge_margin: float = 0.01  # m, a pad contact this close to a sharp edge (>30 degrees) is pushed off it
     table_weight: float = 1.0  # keeps every hand sample above the table top (z = table_z), relative to penetration's
     table_z: float = 0.0  # m, the table top in the world frame (the scene's and the synthetic data's)
     depth_gain: float = 0.04  # rad of flexion per N the human presses with, in the command reference (0: q_cmd = q)
@@ -204,6 +208,15 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     w_seg = cfg.surface_weight * 100 * cfg.segment_weight
     w_goal = cfg.surface_weight * 100 * cfg.transfer_weight
     w_table = cfg.penetration_weight * 100 * cfg.table_weight
+    w_edge = cfg.surface_weight * 100 * cfg.edge_weight if kin.pad_index is not None else 0.0
+    edges = sharp_edges(sdf) if w_edge > 0 else None
+
+    def on_edges(samples, surface, o_p, o_r, act):
+        """Pressing pads' contacts within edge_margin of a sharp edge, squared depth into the margin [m²]."""
+        if w_edge <= 0:
+            return samples.new_zeros(())
+        d = edge_distance(pad_points(kin, object_frame(samples, o_p, o_r), surface), *edges)
+        return (act * torch.relu(cfg.edge_margin - d) ** 2).sum(-1).mean()
 
     def transfer(samples, o_p, o_r, press, goal):
         """Each pressing group's sample nearest the human's contact point, pulled onto it [m²]."""
@@ -250,6 +263,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             segs = w_seg * (seg_ref * (link_phi(surface) + cfg.pad_squeeze) ** 2).sum()
             segs = segs + w_goal * transfer(samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1], press_ref, goal_ref)
             table = w_table * below_table(kin, samples, cfg).sum() if w_table > 0 else 0.0
+            table = table + w_edge * on_edges(samples, surface, o_pos[ref:ref + 1], o_rot[ref:ref + 1], act_ref)
             return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen + segs + table
 
         _optimise(prm, ref_loss, cfg.refine_iters, cfg.lr)
@@ -280,6 +294,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
                 stick = stick + cfg.penetration_weight * 100 * penetration(kin, surface, phi, cfg.pad_squeeze).mean()
             if w_table > 0:
                 stick = stick + w_table * below_table(kin, samples, cfg).mean()
+            stick = stick + w_edge * on_edges(samples, surface, o_pos[seg], o_rot[seg], act_i)
             return fit + follow + stick + smooth
 
         _optimise(prm_i, prop_loss, cfg.refine_iters, cfg.lr)

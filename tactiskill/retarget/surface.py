@@ -10,6 +10,7 @@ links (:data:`~.kinematics.SEGMENT_LINKS`).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from .geometry import ObjectSDF
@@ -88,3 +89,33 @@ def penetration(kin: HandKinematics, surface: torch.Tensor, pads: torch.Tensor, 
     if kin.pad_index is not None:
         return torch.relu(-surface - squeeze).pow(2).sum(-1)
     return torch.relu(-surface).pow(2).sum(-1) + torch.relu(-pads - squeeze).pow(2).sum(-1)
+
+
+SHARP_DEG = 30.0  # an edge between faces this far from coplanar is a sharp edge (a box's, a can's rims)
+
+
+def sharp_edges(sdf: ObjectSDF, degrees: float = SHARP_DEG) -> tuple[torch.Tensor, torch.Tensor]:
+    """The object's sharp edges as segments (ends [E, 3] and [E, 3], object frame)."""
+    mesh = sdf.mesh
+    keep = mesh.face_adjacency_angles > np.radians(degrees)
+    ends = mesh.vertices[mesh.face_adjacency_edges[keep]]  # [E, 2, 3]
+    t = torch.as_tensor(ends, dtype=torch.float32).reshape(-1, 2, 3)
+    return t[:, 0], t[:, 1]
+
+
+def edge_distance(points: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Distance (m) from points [..., 3] to the nearest of the segments a-b [E, 3] ([...]; inf if none)."""
+    if not len(a):
+        return points.new_full(points.shape[:-1], float("inf"))
+    ab = b - a
+    rel = points[..., None, :] - a  # [..., E, 3]
+    u = ((rel * ab).sum(-1) / (ab * ab).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
+    return torch.linalg.norm(rel - u[..., None] * ab, dim=-1).amin(-1)
+
+
+def pad_points(kin: HandKinematics, samples_local: torch.Tensor, surface: torch.Tensor) -> torch.Tensor:
+    """Each pad's sample nearest the surface [T, 5, 3] (object frame; full model), where it touches."""
+    idx = kin.pad_index  # [5, P] (padded with repeats)
+    nearest = surface[..., idx].argmin(-1)  # [T, 5]
+    chosen = torch.gather(idx.expand(len(surface), -1, -1), 2, nearest[..., None])[..., 0]  # [T, 5]
+    return torch.gather(samples_local, 1, chosen[..., None].expand(-1, -1, 3))
