@@ -1,8 +1,10 @@
-"""Experiment loggers: TorchRL's W&B logger (offline by default) and/or its CSV logger, behind one
-``log(dict, step)`` call. The W&B run id is kept so a resumed run continues the same logged run.
+"""Experiment loggers: TorchRL's W&B logger (offline by default), its TensorBoard logger and/or its CSV
+logger, behind one ``log(dict, step)`` call, every backend with the same keys. The W&B run id is kept so
+a resumed run continues the same logged run.
 
-View an offline run with ``wandb sync <run>/wandb/offline-run-*`` (or a local W&B server); the CSV
-files are ``<run>/logs/csv/scalars/<name>.csv`` (one ``step,value`` row per log).
+View an offline run with ``wandb sync <run>/wandb/offline-run-*`` (or a local W&B server), TensorBoard
+runs with ``tensorboard --logdir <run or sweep dir>`` (event files under ``<run>/logs/tensorboard``); the
+CSV files are ``<run>/logs/csv/scalars/<name>.csv`` (one ``step,value`` row per log).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 log = logging.getLogger(__name__)
-BACKENDS = ("wandb", "csv")
+BACKENDS = ("wandb", "tensorboard", "csv")
 
 
 def run_name(cfg: DictConfig, overrides=None) -> str:
@@ -68,6 +70,10 @@ class RunLogger:
             from torchrl.record.loggers.csv import CSVLogger
 
             self.loggers.append(CSVLogger(exp_name="csv", log_dir=str(logs)))
+        if "tensorboard" in lc.backends:
+            from torchrl.record.loggers.tensorboard import TensorboardLogger
+
+            self.loggers.append(TensorboardLogger(exp_name="tensorboard", log_dir=str(logs)))
         if "wandb" in lc.backends:
             from torchrl.record.loggers.wandb import WandbLogger
 
@@ -111,3 +117,5 @@ class RunLogger:
             exp = getattr(lg, "experiment", None)
             if hasattr(exp, "finish"):
                 exp.finish()
+            elif hasattr(exp, "close"):  # TensorBoard's SummaryWriter: flush the event file
+                exp.close()
