@@ -14,7 +14,7 @@ LAYERS = (
     ("objectives",),  # PPO loss, penalties, the update
     ("evaluation",),  # rollouts from frame 0, the paper's metrics, evaluation runs, the report, plots
     ("deploy",),  # 12 -> 6 retargeting, Inspire commands, the serial protocol, the player, export
-    ("loggers", "search", "demo", "checks"),  # run logging, Optuna studies, the physics demo, config checks
+    ("loggers", "study_plots", "search", "demo", "checks"),  # run logging, Optuna studies and their plots, the demo, config checks
     ("train", "evaluate", "report"),  # the training loop; the evaluation and report command lines
     ("__main__", "__init__"),  # the Hydra entry point and the package facade (make_env)
 )

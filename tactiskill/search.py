@@ -26,6 +26,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import ChoiceSweep, IntervalSweep, RangeSweep
 
 from .cli import arg, run
+from .study_plots import write_plots
 
 log = logging.getLogger(__name__)
 SAMPLERS = ("tpe", "cmaes", "random", "grid")
@@ -173,57 +174,15 @@ class TrialReporter:
             return True
         return False
 
+    def record_run_dir(self, run_dir: Path, seed: int) -> None:
+        """Name this seed's run directory on the trial (``trials.csv`` links each trial to its runs)."""
+        self.trial.set_user_attr(f"run_dir_seed{seed}", str(Path(run_dir).resolve()))
+
     def sibling_pruned(self) -> bool:
         """Whether the trial's reporting seed was pruned (read from the storage; False for that seed)."""
         if self.report_enabled:
             return False
         return "pruned_at" in self.study._storage.get_trial(self.trial._trial_id).user_attrs
-
-
-def write_plots(study: optuna.Study, out_dir: Path) -> list[Path]:
-    """Optimisation history, parameter importances and parallel coordinates as HTML and PNG."""
-    from optuna import visualization as vis
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    plots = {"history": vis.plot_optimization_history, "parallel_coordinate": vis.plot_parallel_coordinate}
-    if len(done) >= 2 and len(study.best_params) >= 1:
-        plots["importance"] = vis.plot_param_importances
-    written = []
-    for name, fn in plots.items():
-        try:
-            fig = fn(study)
-        except Exception as e:  # e.g. importances need variation in the completed trials
-            log.warning("optuna plot %s skipped: %s", name, e)
-            continue
-        html = out_dir / f"{name}.html"
-        fig.write_html(str(html))
-        written.append(html)
-        written += _png(study, name, out_dir)
-    return written
-
-
-def _png(study, name: str, out_dir: Path) -> list[Path]:
-    """PNG through Optuna's matplotlib backend (no browser or kaleido needed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from optuna.visualization import matplotlib as mvis
-
-    fn = {"history": mvis.plot_optimization_history, "parallel_coordinate": mvis.plot_parallel_coordinate,
-          "importance": mvis.plot_param_importances}[name]
-    try:
-        ax = fn(study)
-    except Exception as e:
-        log.warning("optuna png %s skipped: %s", name, e)
-        return []
-    fig = (ax.flat[0] if hasattr(ax, "flat") else ax).figure
-    fig.set_size_inches(9, 5)
-    path = out_dir / f"{name}.png"
-    fig.savefig(path, dpi=90, bbox_inches="tight")
-    plt.close(fig)
-    return [path]
 
 
 def summary(study: optuna.Study) -> str:

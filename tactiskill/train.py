@@ -139,6 +139,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         from .search import TrialReporter
 
         reporter = TrialReporter(cfg.optuna)
+        reporter.record_run_dir(run_dir, int(cfg.seed))
     pruned = False
     t_last = time.perf_counter()
     stats: dict[str, float] = {}

@@ -206,3 +206,50 @@ def test_a_sweep_is_a_config_group_choice_with_a_fresh_directory_per_launch():
         cfg = compose("config", overrides=["sweep=smoke"], return_hydra_config=True)
     assert cfg.hydra.sweeper.study_name == "smoke" and cfg.experiment.name == "smoke"
     assert str(cfg.hydra.sweep.dir).startswith("outputs/sweeps/smoke-20")  # timestamped: never an old sweep's
+
+
+def _toy_study(n_complete: int, n_pruned: int) -> optuna.Study:
+    """An in-memory study over two parameters: complete trials report 3 intermediate values, pruned
+    ones stop after one; values rise with x."""
+    import datetime
+
+    study = optuna.create_study(study_name="toy", direction="maximize")
+    space = {"reward.w_g": optuna.distributions.FloatDistribution(0.0, 1.0),
+             "reward.w_a": optuna.distributions.FloatDistribution(0.0, 1.0)}
+    for k in range(n_complete + n_pruned):
+        x, y = (k + 1) / 10, ((k * 7) % 10) / 10
+        start = datetime.datetime(2026, 12, 17, 12, 0) + datetime.timedelta(minutes=3 * k)
+        trial = optuna.trial.FrozenTrial(
+            number=k, trial_id=k, system_attrs={}, params={"reward.w_g": x, "reward.w_a": y}, distributions=space,
+            value=x + 0.1 * y if k < n_complete else None,
+            state=optuna.trial.TrialState.COMPLETE if k < n_complete else optuna.trial.TrialState.PRUNED,
+            intermediate_values={s: (x + 0.1 * y) * (s + 1) / 3 for s in range(3 if k < n_complete else 1)},
+            user_attrs={"run_dir_seed0": f"/runs/{2 * k}", "run_dir_seed1": f"/runs/{2 * k + 1}",
+                        **({} if k < n_complete else {"pruned_at": 0})},
+            datetime_start=start, datetime_complete=start + datetime.timedelta(seconds=90))
+        study.add_trial(trial)
+    return study
+
+
+def test_study_plots_show_pruned_trials_skip_blank_ones_and_table_every_trial(tmp_path):
+    """A 6-trial study (4 complete, 2 pruned): history (pruned trials at their last intermediate value),
+    intermediate values, timeline, importance, parallel coordinates and slices, HTML and PNG each, and a
+    trials.csv linking each trial to its seeds' run directories; with 2 complete trials the parallel
+    coordinates (blank at 2) are skipped."""
+    import csv
+
+    from tactiskill.study_plots import PLOTS, _history_points, write_plots
+
+    study = _toy_study(4, 2)
+    written = {p.name for p in write_plots(study, tmp_path / "six")}
+    assert written == {f"{n}.{ext}" for n in PLOTS for ext in ("html", "png")} | {"trials.csv"}
+    for name in PLOTS:
+        assert (tmp_path / "six" / f"{name}.png").stat().st_size > 5000, name
+    assert [s for _, _, s in _history_points(study)] == ["complete"] * 4 + ["pruned"] * 2
+    rows = list(csv.DictReader((tmp_path / "six" / "trials.csv").open()))
+    assert [r["state"] for r in rows] == ["COMPLETE"] * 4 + ["PRUNED"] * 2
+    assert rows[5]["run_dirs"] == "/runs/10;/runs/11" and rows[5]["pruned_at"] == "0" and rows[5]["value"] == ""
+    assert float(rows[0]["duration_s"]) == 90.0 and float(rows[0]["reward.w_g"]) == 0.1
+    few = {p.name for p in write_plots(_toy_study(2, 0), tmp_path / "two")}
+    assert "parallel_coordinate.png" not in few and "parallel_coordinate.html" not in few
+    assert {"history.png", "slice.png", "timeline.png"} <= few
