@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import json
 import logging
+import os
+import re
+import sys
 from pathlib import Path
 
 import hydra
@@ -134,5 +137,44 @@ def _job(cfg: DictConfig) -> dict | None:
     print((run_dir / "eval" / "summary.md").read_text())
     return {**flat, "pruned": False, "frames": out["frames"]}
 
+# Hydra's shell completion knows ``app ...`` and ``python script.py ...`` but not ``python -m tactiskill``:
+# its install script is replaced by one that also completes that form, and a query's command line is
+# rewritten to the ``tactiskill ...`` form Hydra parses.
+_MODULE_FORM = re.compile(r"^(\s*\S*python[0-9.]*\s+-m\s+tactiskill)(?=\s|$)")
+BASH_COMPLETION = r"""_tactiskill_completion()
+{
+    local words=($COMP_LINE)
+    if [ "${words[0]##*/}" != "tactiskill" ] && { [ "${words[1]}" != "-m" ] || [ "${words[2]}" != "tactiskill" ]; }; then
+        return  # another python command: the default completion
+    fi
+    local helper="${words[0]} -m tactiskill"
+    [ "${words[0]##*/}" == "tactiskill" ] && helper="${words[0]}"
+    local choices
+    choices=$(COMP_POINT=$COMP_POINT COMP_LINE=$COMP_LINE $helper -sc query=bash 2>/dev/null)
+    COMPREPLY=($(compgen -o nospace -o default -W "$choices" -- "${COMP_WORDS[COMP_CWORD]}"))
+}
+COMP_WORDBREAKS=${COMP_WORDBREAKS//=}
+complete -o nospace -o default -F _tactiskill_completion python python3 tactiskill
+"""
+
+
+def _completion(argv: list[str]) -> bool:
+    """Handle ``-sc install=bash`` (print :data:`BASH_COMPLETION`; True: nothing else to do) and rewrite a
+    ``-sc query=bash`` command line of the ``python -m tactiskill`` form for Hydra."""
+    if "-sc" not in argv and "--shell-completion" not in argv:
+        return False
+    if "install=bash" in argv:
+        print(BASH_COMPLETION)
+        return True
+    line = os.environ.get("COMP_LINE", "")
+    m = _MODULE_FORM.match(line)
+    if m:
+        os.environ["COMP_LINE"] = "tactiskill" + line[m.end(1):]
+        point = int(os.environ.get("COMP_POINT", len(line)))
+        os.environ["COMP_POINT"] = str(max(point - m.end(1) + len("tactiskill"), 0))
+    return False
+
+
 if __name__ == "__main__":
-    main()
+    if not _completion(sys.argv[1:]):
+        main()

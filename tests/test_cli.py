@@ -75,3 +75,26 @@ def test_the_hydra_entry_point_is_named_tactiskill():
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "tactiskill is powered by Hydra" in proc.stdout and "reward: full, imitation" in proc.stdout
+
+
+def test_bash_completion_completes_the_python_m_form_and_leaves_other_python_commands():
+    """The installed completion, sourced in bash: ``python -m tactiskill reward=no`` offers the reward
+    group's choices starting with ``no``; ``python train.py ...`` gets nothing from it."""
+    import os
+    import shutil
+
+    bash = shutil.which("bash")
+    if bash is None:
+        pytest.skip("no bash on this machine")
+    script = f"""
+eval "$({sys.executable} -m tactiskill -sc install=bash)"
+complete_line() {{ COMP_LINE="$*"; COMP_POINT=${{#COMP_LINE}}; COMP_WORDS=($COMP_LINE); COMP_CWORD=$((${{#COMP_WORDS[@]}} - 1)); COMPREPLY=(); _tactiskill_completion; echo "${{COMPREPLY[*]}}"; }}
+complete_line {sys.executable} -m tactiskill reward=no
+complete_line {sys.executable} train.py reward=no
+"""
+    out = subprocess.run([bash, "-c", script], capture_output=True, text=True, timeout=120, cwd=ROOT,
+                         env={**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"})
+    assert out.returncode == 0, out.stderr
+    module, other = out.stdout.splitlines()[-2:]
+    assert set(module.split()) == {"reward=no_align", "reward=no_bonus", "reward=no_safety"}
+    assert other == ""

@@ -156,11 +156,15 @@ def test_pruner_stops_a_weak_trial_in_every_seed(tmp_path, synth_root):
 
 
 @pytest.mark.slow
-def test_a_config_error_fails_the_sweep_before_any_trial(tmp_path, synth_root):
+@pytest.mark.parametrize("override,message", [
+    ("reward.w_s=-1", "reward.w_s=-1: must be a number >= 0.0"),
+    ("hydra.sweeper.sampler.name=grid", "sampler grid: reward.w_a is continuous; give it as choice(...) or range(...)"),
+])
+def test_a_config_error_fails_the_sweep_before_any_trial(tmp_path, synth_root, override, message):
     t = time.time()
-    res = subprocess.run(_sweep_cmd(tmp_path, synth_root, "reward.w_s=-1"), cwd=ROOT, capture_output=True, text=True,
+    res = subprocess.run(_sweep_cmd(tmp_path, synth_root, override), cwd=ROOT, capture_output=True, text=True,
                          env=_env(), timeout=300)
-    assert res.returncode != 0 and "reward.w_s=-1: must be a number >= 0.0" in res.stderr, res.stderr[-3000:]
+    assert res.returncode != 0 and message in res.stderr, res.stderr[-3000:]
     assert time.time() - t < 120
     assert not (tmp_path / "study.journal").exists()  # no study, no trial
 

@@ -63,6 +63,7 @@ class OptunaSweeper(Sweeper):
         if not space:
             raise ValueError("optuna sweeper: no search space (hydra.sweeper.params or sweep overrides)")
         self._preflight({**self.params, **cli_space})
+        S.sampler(self.sampler_cfg, space)  # a sampler that cannot take the space fails before any study exists
         st, where = S.storage(self.storage_url, self.study_name, root=sweep_dir)  # null: the sweep dir's journal
         try:
             study = optuna.create_study(study_name=self.study_name, storage=st, direction=self.direction,
