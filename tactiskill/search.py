@@ -79,9 +79,12 @@ def extremes(params: dict) -> list[dict]:
     return out
 
 
-def storage(url: str | None, study_name: str, root: Path = Path("outputs/sweeps"), create: bool = True):
+def storage(url: str | None, study_name: str, root: Path = Path("outputs/sweeps"), create: bool = True,
+            heartbeat: float | None = None):
     """An Optuna storage: a journal file by default (``<root>/<study>.journal``, or a path ending in
-    .journal), else an RDB URL. ``create=False``: a journal file must exist already."""
+    .journal), else an RDB URL. ``create=False``: a journal file must exist already. ``heartbeat`` (s, RDB
+    only): running trials record a heartbeat (:class:`Heartbeat`), and one silent for two intervals is
+    failed and its parameters enqueued again by :func:`recover`, from any host."""
     if url is None or str(url).endswith(".journal"):
         path = Path(url) if url else Path(root) / f"{study_name}.journal"
         if not create and not path.is_file():
@@ -90,7 +93,82 @@ def storage(url: str | None, study_name: str, root: Path = Path("outputs/sweeps"
         from optuna.storages.journal import JournalFileBackend, JournalStorage
 
         return JournalStorage(JournalFileBackend(str(path))), str(path)
+    if heartbeat:
+        hb = max(int(round(float(heartbeat))), 1)
+        import warnings
+
+        with warnings.catch_warnings():  # Optuna marks the heartbeat experimental
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(str(url), heartbeat_interval=hb, grace_period=2 * hb,
+                                              heartbeat_stale_trial_callback=_retry), str(url)
     return optuna.storages.RDBStorage(str(url)), str(url)
+
+
+def _retry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+    """A trial failed for a stale heartbeat: run its parameters again."""
+    log.warning("trial %d lost its worker's heartbeat: marked failed, retried", trial.number)
+    study.enqueue_trial(trial.params, user_attrs={"retry_of": trial.number})
+
+
+def _beats(storage) -> bool:
+    """Whether a study's storage (RDB, possibly behind Optuna's cache) records heartbeats."""
+    return hasattr(storage, "record_heartbeat") and storage.get_heartbeat_interval() is not None
+
+
+class Heartbeat:
+    """Records a heartbeat for the given trials every interval in a daemon thread (while a worker runs
+    them), where the storage has heartbeats enabled; a no-op otherwise. Use as a context manager."""
+
+    def __init__(self, study: optuna.Study, trials):
+        import threading
+
+        self.storage, self.ids = study._storage, [t._trial_id for t in trials]
+        self.enabled = _beats(self.storage)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._beat, daemon=True) if self.enabled else None
+
+    def _beat(self) -> None:
+        interval = self.storage.get_heartbeat_interval()
+        while True:
+            for tid in self.ids:
+                try:
+                    self.storage.record_heartbeat(tid)
+                except Exception as e:  # a trial closed meanwhile, a transient database error
+                    log.debug("heartbeat of trial id %d not recorded: %s", tid, e)
+            if self.stop.wait(interval):
+                return
+
+    def __enter__(self):
+        if self.thread is not None:
+            self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        if self.thread is not None:
+            self.stop.set()
+            self.thread.join()
+
+
+def recover(study: optuna.Study) -> None:
+    """Fail and retry the trials whose worker died: a stale heartbeat (RDB storages with heartbeats, any
+    host), or a RUNNING trial whose sweep process on this host is gone (:func:`worker_alive`)."""
+    import datetime
+
+    if _beats(study._storage):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)
+    now = datetime.datetime.now()
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        tag = t.user_attrs.get("worker")
+        if tag is None and t.datetime_start and (now - t.datetime_start).total_seconds() < 60:
+            continue  # just asked by another worker, which has not tagged it yet
+        if not worker_alive(tag):
+            log.warning("trial %d was left running by a dead worker: marked failed, retried", t.number)
+            study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+            study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
 
 
 def sampler(cfg: dict, space: dict):

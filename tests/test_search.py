@@ -257,3 +257,36 @@ def test_study_plots_show_pruned_trials_skip_blank_ones_and_table_every_trial(tm
     few = {p.name for p in write_plots(_toy_study(2, 0), tmp_path / "two")}
     assert "parallel_coordinate.png" not in few and "parallel_coordinate.html" not in few
     assert {"history.png", "slice.png", "timeline.png"} <= few
+
+
+def test_an_sqlite_study_fails_and_retries_the_trial_of_a_killed_worker_by_its_heartbeat(tmp_path):
+    """A worker process asks a trial, beats its heartbeat (1 s) while it 'runs', and is killed with
+    SIGKILL. Another process (here the test) recovers the study after the grace period: the trial is
+    failed by Optuna's stale-heartbeat check and its parameters are enqueued again."""
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    st, _ = S.storage(url, "hb", heartbeat=1)
+    optuna.create_study(study_name="hb", storage=st, direction="maximize")
+    worker = f"""
+import socket, time, optuna
+from tactiskill import search as S
+st, _ = S.storage({url!r}, "hb", heartbeat=1)
+study = optuna.load_study(study_name="hb", storage=st)
+trial = study.ask({{"reward.w_a": optuna.distributions.FloatDistribution(0.0, 5.0)}})
+trial.set_user_attr("worker", "another-host:1")  # not this host's: only the heartbeat can tell it died
+with S.Heartbeat(study, [trial]):
+    print("running", trial.number, flush=True)
+    time.sleep(600)
+"""
+    proc = subprocess.Popen([sys.executable, "-c", worker], cwd=ROOT, stdout=subprocess.PIPE, text=True, env=_env())
+    assert proc.stdout.readline().split() == ["running", "0"]
+    time.sleep(2.5)
+    study = optuna.load_study(study_name="hb", storage=st)
+    S.recover(study)
+    assert study.trials[0].state == optuna.trial.TrialState.RUNNING  # alive: its heartbeat is fresh
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    time.sleep(3.0)  # past the 2 s grace period
+    S.recover(study)
+    trials = optuna.load_study(study_name="hb", storage=st).trials
+    assert [t.state.name for t in trials] == ["FAIL", "WAITING"]
+    assert trials[1].system_attrs["fixed_params"] == trials[0].params and trials[1].user_attrs["retry_of"] == 0

@@ -20,6 +20,8 @@ class OptunaSweeperConf:
     pruner: dict = field(default_factory=lambda: {"name": "none"})
     params: dict = field(default_factory=dict)  # override key -> Hydra sweep syntax
     max_failures: int = 3  # failed trials (of this process) after which the sweep stops, non-zero
+    heartbeat_interval: Any = 60  # s, RDB storages: a running trial's heartbeat (a dead worker's trial is
+    #                               failed and retried by any worker after 2 intervals); null: off
 
 
 ConfigStore.instance().store(group="hydra/sweeper", name="optuna", node=OptunaSweeperConf, provider="tactiskill")

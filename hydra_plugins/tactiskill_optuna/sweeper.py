@@ -4,7 +4,8 @@ Each trial is asked from the study (persistent storage, see :mod:`tactiskill.sea
 job per seed with the trial's parameters as overrides plus ``+optuna.*`` keys (so the training run can
 report intermediate eval metrics and be pruned), and told the mean of the returned ``metric``. A rerun
 of a killed sweep loads the same study: trials that a dead worker left RUNNING are marked FAIL and
-their parameters enqueued again; the sweep stops when ``n_trials`` trials have finished
+their parameters enqueued again (a worker on this host by its pid; on an RDB storage, any host's by
+Optuna's heartbeat, ``heartbeat_interval``, which a worker records while it runs a trial); the sweep stops when ``n_trials`` trials have finished
 (COMPLETE or PRUNED), counting every worker sharing the storage.
 
 Before the first trial the job config is composed at the extremes of the search space and checked
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import traceback
+import warnings
 from pathlib import Path
 
 import optuna
@@ -33,9 +35,10 @@ DONE = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
 
 class OptunaSweeper(Sweeper):
     def __init__(self, study_name, storage, direction, metric, n_trials, n_jobs, seeds, sampler, pruner, params,
-                 max_failures=3):
+                 max_failures=3, heartbeat_interval=60):
         super().__init__()
         self.max_failures = int(max_failures)
+        self.heartbeat = None if heartbeat_interval in (None, 0) else float(heartbeat_interval)
         if self.max_failures < 1:
             raise ValueError(f"hydra.sweeper.max_failures={max_failures}: must be an integer >= 1")
         self.failures: list = []  # (trial number, exception) of the trials this process saw fail
@@ -64,7 +67,7 @@ class OptunaSweeper(Sweeper):
             raise ValueError("optuna sweeper: no search space (hydra.sweeper.params or sweep overrides)")
         self._preflight({**self.params, **cli_space})
         S.sampler(self.sampler_cfg, space)  # a sampler that cannot take the space fails before any study exists
-        st, where = S.storage(self.storage_url, self.study_name, root=sweep_dir)  # null: the sweep dir's journal
+        st, where = S.storage(self.storage_url, self.study_name, root=sweep_dir, heartbeat=self.heartbeat)  # null: the sweep dir's journal
         try:
             study = optuna.create_study(study_name=self.study_name, storage=st, direction=self.direction,
                                         pruner=S.pruner(self.pruner_cfg), load_if_exists=True)
@@ -76,7 +79,7 @@ class OptunaSweeper(Sweeper):
             scfg["seed"] = int(scfg["seed"]) + len(study.trials)
         study.sampler = S.sampler(scfg, space)
         log.info("optuna study %r in %s: %d trials so far", self.study_name, where, len(study.trials))
-        self._recover(study)
+        S.recover(study)
         while True:
             trials = study.get_trials(deepcopy=False)
             finished = sum(t.state in DONE for t in trials)
@@ -87,6 +90,7 @@ class OptunaSweeper(Sweeper):
                     import time
 
                     time.sleep(1.0)
+                    S.recover(study)  # unless their worker died meanwhile
                     continue
                 break
             batch = [t for t in (self._ask_unique(study, space) for _ in range(todo)) if self._in_budget(study, t)]
@@ -123,19 +127,6 @@ class OptunaSweeper(Sweeper):
             except Exception as e:
                 raise ValueError(f"optuna sweeper: the job config does not hold at {' '.join(overrides)}: {e}") from e
 
-    def _recover(self, study) -> None:
-        import datetime
-
-        now = datetime.datetime.now()
-        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-            tag = t.user_attrs.get("worker")
-            if tag is None and t.datetime_start and (now - t.datetime_start).total_seconds() < 60:
-                continue  # just asked by another worker, which has not tagged it yet
-            if not S.worker_alive(tag):
-                log.warning("trial %d was left running by a dead worker: marked failed, retried", t.number)
-                study.tell(t.number, state=optuna.trial.TrialState.FAIL)
-                study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
-
     def _in_budget(self, study, trial) -> bool:
         """Trial numbers are assigned atomically by the storage, so the first ``n_trials`` live ones win;
         a trial another worker's concurrent ask pushed past the budget is closed (FAIL, over_budget)."""
@@ -151,7 +142,9 @@ class OptunaSweeper(Sweeper):
         """Ask a trial whose parameters no live or finished trial has (concurrent workers with equal
         sampler seeds could otherwise draw the same point)."""
         for _ in range(20):
-            trial = study.ask(space)
+            with warnings.catch_warnings():  # Optuna: heartbeats are meant for Study.optimize (here: S.Heartbeat)
+                warnings.filterwarnings("ignore", "Heartbeat of storage", UserWarning)
+                trial = study.ask(space)
             seen = [t.params for t in study.get_trials(deepcopy=False) if t.number != trial.number
                     and t.state in (*DONE, optuna.trial.TrialState.RUNNING)]
             if trial.params not in seen or isinstance(study.sampler, optuna.samplers.GridSampler):
@@ -173,7 +166,8 @@ class OptunaSweeper(Sweeper):
                 jobs.append(ov)
                 owners.append(trial)
         first = min(t.number for t in batch) * len(self.seeds)
-        results = self.launcher.launch(jobs, initial_job_idx=first)
+        with S.Heartbeat(study, batch):
+            results = self.launcher.launch(jobs, initial_job_idx=first)
         for trial in batch:
             rets = [r for r, o in zip(results, owners) if o is trial]
             state = study._storage.get_trial(trial._trial_id).state
