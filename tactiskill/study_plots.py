@@ -36,7 +36,8 @@ def _missing(study: optuna.Study, name: str) -> str | None:
             "timeline": (any(t.datetime_start for t in study.trials), "no started trial"),
             "importance": (len(done) >= 2 and len({tuple(sorted(t.params.items())) for t in done}) >= 2,
                            "fewer than 2 distinct complete trials"),
-            "parallel_coordinate": (len(done) >= 3, "fewer than 3 complete trials"),
+            "parallel_coordinate": (len(done) >= 3 and len({k for t in done for k in t.params}) >= 2,
+                                    "fewer than 3 complete trials or 2 parameters (a slice plot says it all)"),
             "slice": (len(done) >= 1, "no complete trial")}
     ok, why = need[name]
     return None if ok else why

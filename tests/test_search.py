@@ -212,7 +212,7 @@ def test_a_sweep_is_a_config_group_choice_with_a_fresh_directory_per_launch():
     assert str(cfg.hydra.sweep.dir).startswith("outputs/sweeps/smoke-20")  # timestamped: never an old sweep's
 
 
-def _toy_study(n_complete: int, n_pruned: int) -> optuna.Study:
+def _toy_study(n_complete: int, n_pruned: int, two_params: bool = True) -> optuna.Study:
     """An in-memory study over two parameters: complete trials report 3 intermediate values, pruned
     ones stop after one; values rise with x."""
     import datetime
@@ -223,8 +223,9 @@ def _toy_study(n_complete: int, n_pruned: int) -> optuna.Study:
     for k in range(n_complete + n_pruned):
         x, y = (k + 1) / 10, ((k * 7) % 10) / 10
         start = datetime.datetime(2026, 12, 17, 12, 0) + datetime.timedelta(minutes=3 * k)
+        params = {"reward.w_g": x, "reward.w_a": y} if two_params else {"reward.w_g": x}
         trial = optuna.trial.FrozenTrial(
-            number=k, trial_id=k, system_attrs={}, params={"reward.w_g": x, "reward.w_a": y}, distributions=space,
+            number=k, trial_id=k, system_attrs={}, params=params, distributions={name: space[name] for name in params},
             value=x + 0.1 * y if k < n_complete else None,
             state=optuna.trial.TrialState.COMPLETE if k < n_complete else optuna.trial.TrialState.PRUNED,
             intermediate_values={s: (x + 0.1 * y) * (s + 1) / 3 for s in range(3 if k < n_complete else 1)},
@@ -254,6 +255,8 @@ def test_study_plots_show_pruned_trials_skip_blank_ones_and_table_every_trial(tm
     assert [r["state"] for r in rows] == ["COMPLETE"] * 4 + ["PRUNED"] * 2
     assert rows[5]["run_dirs"] == "/runs/10;/runs/11" and rows[5]["pruned_at"] == "0" and rows[5]["value"] == ""
     assert float(rows[0]["duration_s"]) == 90.0 and float(rows[0]["reward.w_g"]) == 0.1
+    one = {p.name for p in write_plots(_toy_study(4, 0, two_params=False), tmp_path / "one")}
+    assert "parallel_coordinate.png" not in one and "slice.png" in one  # one parameter: the slice says it all
     few = {p.name for p in write_plots(_toy_study(2, 0), tmp_path / "two")}
     assert "parallel_coordinate.png" not in few and "parallel_coordinate.html" not in few
     assert {"history.png", "slice.png", "timeline.png"} <= few
