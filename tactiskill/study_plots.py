@@ -34,8 +34,9 @@ def _missing(study: optuna.Study, name: str) -> str | None:
     need = {"history": (len(_history_points(study)) >= 1, "no complete or pruned trial"),
             "intermediate_values": (any(t.intermediate_values for t in study.trials), "no intermediate values"),
             "timeline": (any(t.datetime_start for t in study.trials), "no started trial"),
-            "importance": (len(done) >= 2 and len({tuple(sorted(t.params.items())) for t in done}) >= 2,
-                           "fewer than 2 distinct complete trials"),
+            "importance": (len(done) >= 2 and len({tuple(sorted(t.params.items())) for t in done}) >= 2
+                           and len({k for t in done for k in t.params}) >= 2,
+                           "fewer than 2 distinct complete trials or 2 parameters (one's importance is 1)"),
             "parallel_coordinate": (len(done) >= 3 and len({k for t in done for k in t.params}) >= 2,
                                     "fewer than 3 complete trials or 2 parameters (a slice plot says it all)"),
             "slice": (len(done) >= 1, "no complete trial")}

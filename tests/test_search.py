@@ -256,7 +256,7 @@ def test_study_plots_show_pruned_trials_skip_blank_ones_and_table_every_trial(tm
     assert rows[5]["run_dirs"] == "/runs/10;/runs/11" and rows[5]["pruned_at"] == "0" and rows[5]["value"] == ""
     assert float(rows[0]["duration_s"]) == 90.0 and float(rows[0]["reward.w_g"]) == 0.1
     one = {p.name for p in write_plots(_toy_study(4, 0, two_params=False), tmp_path / "one")}
-    assert "parallel_coordinate.png" not in one and "slice.png" in one  # one parameter: the slice says it all
+    assert "slice.png" in one and not {"parallel_coordinate.png", "importance.png"} & one  # one parameter
     few = {p.name for p in write_plots(_toy_study(2, 0), tmp_path / "two")}
     assert "parallel_coordinate.png" not in few and "parallel_coordinate.html" not in few
     assert {"history.png", "slice.png", "timeline.png"} <= few
