@@ -4,7 +4,8 @@ Each entry names a top-level module or subpackage of :mod:`tactiskill`; a subpac
 command line, e.g. ``python -m tactiskill.data``) belongs to the top layer."""
 
 LAYERS = (
-    ("keys", "io", "workers", "cli", "config", "migrate", "checkpoint", "provenance", "rundir", "layers"),  # key names, atomic files, pools, configs, run provenance and directories
+    # key names, atomic files, pools, configs, run provenance and directories
+    ("keys", "io", "workers", "cli", "config", "migrate", "checkpoint", "provenance", "rundir", "layers"),
     ("sim",),  # Inspire models, scene, objects, the batched MuJoCo backend, quaternion geometry
     ("data",),  # the on-disk format, calibration, 60 Hz alignment, the synthetic generator
     ("retarget",),  # human hand -> Inspire joints, tactile-constrained refinement, the demo cache
@@ -14,7 +15,8 @@ LAYERS = (
     ("objectives",),  # PPO loss, penalties, the update
     ("evaluation",),  # rollouts from frame 0, the paper's metrics, evaluation runs, the report, plots
     ("deploy",),  # 12 -> 6 retargeting, Inspire commands, the serial protocol, the player, export
-    ("loggers", "study_plots", "search", "demo", "checks"),  # run logging, Optuna studies and their plots, the demo, config checks
+    # run logging, Optuna studies and their plots, the physics demo, config checks
+    ("loggers", "study_plots", "search", "demo", "checks"),
     ("train", "evaluate", "report"),  # the training loop; the evaluation and report command lines
     ("__main__", "__init__"),  # the Hydra entry point and the package facade (make_env)
 )

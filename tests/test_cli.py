@@ -88,7 +88,10 @@ def test_bash_completion_completes_the_python_m_form_and_leaves_other_python_com
         pytest.skip("no bash on this machine")
     script = f"""
 eval "$({sys.executable} -m tactiskill -sc install=bash)"
-complete_line() {{ COMP_LINE="$*"; COMP_POINT=${{#COMP_LINE}}; COMP_WORDS=($COMP_LINE); COMP_CWORD=$((${{#COMP_WORDS[@]}} - 1)); COMPREPLY=(); _tactiskill_completion; echo "${{COMPREPLY[*]}}"; }}
+complete_line() {{
+    COMP_LINE="$*"; COMP_POINT=${{#COMP_LINE}}; COMP_WORDS=($COMP_LINE); COMP_CWORD=$((${{#COMP_WORDS[@]}} - 1))
+    COMPREPLY=(); _tactiskill_completion; echo "${{COMPREPLY[*]}}"
+}}
 complete_line {sys.executable} -m tactiskill reward=no
 complete_line {sys.executable} train.py reward=no
 """

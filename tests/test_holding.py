@@ -97,7 +97,8 @@ PIN_DAMPING = 1e4  # N·s/m (N·m·s/rad) on the object's free joint, integrated
 def _pinned_forces(root, side, base, extra=()):
     """Finger forces over 0.5 s from a reset at each sequence's first lift frame + 0.2 s, the reference
     frozen there and the object pinned (floated against gravity, its free joint damped at PIN_DAMPING:
-    10 N moves it 1 mm/s); the force targets (F_human, capped at the ceilings for base=force); the object's largest displacement."""
+    10 N moves it 1 mm/s); the force targets (F_human, capped at the ceilings for base=force); the
+    object's largest displacement."""
     cfg, env, policy = _env(root, side, base, extra)
     be, bank, m = env.base_env, env.base_env.bank, env.base_env.mj_model
     n = be.num_envs

@@ -377,7 +377,8 @@ def test_an_unwritable_cache_is_named_before_any_retargeting(synth_root, tmp_pat
     monkeypatch.setenv("TACTISKILL_CACHE", str(blocker / "cache"))
     monkeypatch.setattr(P, "process_sequence", lambda *a, **k: pytest.fail("retargeted into an unwritable cache"))
     ds = TactiDexDataset(synth_root)
-    with pytest.raises(PermissionError, match=r"not_a_dir/cache/processed: the retargeting cache cannot be written.*TACTISKILL_CACHE"):
+    with pytest.raises(PermissionError,
+                       match=r"not_a_dir/cache/processed: the retargeting cache cannot be written.*TACTISKILL_CACHE"):
         P.process_missing(ds, list(ds.ids)[:2], RetargetConfig(iters=20), progress=False)
 
 

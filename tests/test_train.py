@@ -59,7 +59,8 @@ def test_main_trains_evaluates_and_logs_every_term(tmp_path, synth_root, robot):
         m = metrics[method]["eval"]
         assert 0.0 <= m["success_kin"] <= 1.0 and m["ote_t"] >= 0.0 and 0.0 <= m["contact_f1"] <= 1.0
         matched = metrics["matched"]["eval"][method]  # the same metrics over the frames both executed
-        assert set(matched) == {"ote_t", "ote_r", "mpjpe", "tip_err", "mpjpe_ref", "tip_err_ref", "mtfe", "contact_f1"} and matched["ote_t"] >= 0.0
+        assert set(matched) == {"ote_t", "ote_r", "mpjpe", "tip_err", "mpjpe_ref", "tip_err_ref", "mtfe", "contact_f1"}
+        assert matched["ote_t"] >= 0.0
     rows = metrics_rows(run)
     mean_steps = [sum(r["steps"] for r in rows if r["method"] == m) / sum(r["method"] == m for r in rows)
                   for m in ("policy", "base")]

@@ -5,7 +5,8 @@ job per seed with the trial's parameters as overrides plus ``+optuna.*`` keys (s
 report intermediate eval metrics and be pruned), and told the mean of the returned ``metric``. A rerun
 of a killed sweep loads the same study: trials that a dead worker left RUNNING are marked FAIL and
 their parameters enqueued again (a worker on this host by its pid; on an RDB storage, any host's by
-Optuna's heartbeat, ``heartbeat_interval``, which a worker records while it runs a trial); the sweep stops when ``n_trials`` trials have finished
+Optuna's heartbeat, ``heartbeat_interval``, which a worker records while it runs a trial); the sweep
+stops when ``n_trials`` trials have finished
 (COMPLETE or PRUNED), counting every worker sharing the storage.
 
 Before the first trial the job config is composed at the extremes of the search space and checked
@@ -67,7 +68,8 @@ class OptunaSweeper(Sweeper):
             raise ValueError("optuna sweeper: no search space (hydra.sweeper.params or sweep overrides)")
         self._preflight({**self.params, **cli_space})
         S.sampler(self.sampler_cfg, space)  # a sampler that cannot take the space fails before any study exists
-        st, where = S.storage(self.storage_url, self.study_name, root=sweep_dir, heartbeat=self.heartbeat)  # null: the sweep dir's journal
+        # storage null: the sweep dir's journal
+        st, where = S.storage(self.storage_url, self.study_name, root=sweep_dir, heartbeat=self.heartbeat)
         try:
             study = optuna.create_study(study_name=self.study_name, storage=st, direction=self.direction,
                                         pruner=S.pruner(self.pruner_cfg), load_if_exists=True)

@@ -65,8 +65,10 @@ def _cmd_process(args) -> int:
     rows, grasps, unreported = [], [], []
     for demo, _, _ in process_dataset(ds, cfg, ids=args.sequences, workers=args.workers or default_workers()):
         rows += [(demo.sequence_id, side, q) for side, q in demo.quality.items()]
-        grasps += [(demo.sequence_id, name, {k: feasible_share(g[k], demo.objects[name].mass) for k in g}, g["after"]["lift_frames"])
-                   for name, g in demo.grasp.items() if g["after"]["lift_frames"]]
+        for name, g in demo.grasp.items():
+            if g["after"]["lift_frames"]:
+                share = {k: feasible_share(g[k], demo.objects[name].mass) for k in g}
+                grasps.append((demo.sequence_id, name, share, g["after"]["lift_frames"]))
         if not demo.grasp:
             unreported.append(demo.sequence_id)
     print(f"{'sequence':<22}{'hand':<6}{'tip err mean/max (cm)':>24}{'max pen. (mm)':>16}{'contact consist.':>18}")

@@ -46,7 +46,8 @@ class ForceBase(nn.Module):
     FORCE_ACT reports per actuator) and F_human,i the reference of the next frame. The ceiling models the
     real hand's FORCE_SET (a position target that stops at a per-finger force): about 7 N per finger
     and 13 N for the thumb (fact sheet §2.5). A negative ``min_offset`` lets the loop open a finger whose
-reference posture alone presses harder than the human (pads a little inside the surface). The offset restarts at every reset (``is_init``); it is
+    reference posture alone presses harder than the human (pads a little inside the surface). The offset
+    restarts at every reset (``is_init``); it is
     collection state, one row per world."""
 
     def __init__(self, env: HandObjectTrackingEnv, gain: float, ceiling: float, thumb_ceiling: float, tau: float,

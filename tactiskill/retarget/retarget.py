@@ -262,9 +262,9 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
                 pen = penetration(kin, surface, phi, cfg.pad_squeeze).sum()
             segs = w_seg * (seg_ref * (link_phi(surface) + cfg.pad_squeeze) ** 2).sum()
             segs = segs + w_goal * transfer(samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1], press_ref, goal_ref)
-            table = w_table * below_table(kin, samples, cfg).sum() if w_table > 0 else 0.0
-            table = table + w_edge * on_edges(samples, surface, o_pos[ref:ref + 1], o_rot[ref:ref + 1], act_ref)
-            return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen + segs + table
+            extra = w_table * below_table(kin, samples, cfg).sum() if w_table > 0 else 0.0
+            extra = extra + w_edge * on_edges(samples, surface, o_pos[ref:ref + 1], o_rot[ref:ref + 1], act_ref)
+            return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen + segs + extra
 
         _optimise(prm, ref_loss, cfg.refine_iters, cfg.lr)
         with torch.no_grad():

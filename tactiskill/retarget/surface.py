@@ -5,7 +5,8 @@ A hand is a set of surface samples (the full collision model: every collision ge
 hand, as points with radii; the sparse one: a few hand-placed points). The refinement attracts some
 groups of samples to the object's surface (a group's distance is the least of its samples'): the
 fingertip pads (``kin.pad_index``) and, where the human presses with them, the palm and the proximal
-links (:data:`~.kinematics.SEGMENT_LINKS`).
+links (:data:`~.kinematics.SEGMENT_LINKS`). The object's sharp edges (:func:`sharp_edges`) and a point's
+distance to them serve the refinement's opt-in edge term.
 """
 
 from __future__ import annotations
