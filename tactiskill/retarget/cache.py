@@ -1,0 +1,73 @@
+"""The processed-demo cache: where a retargeted sequence is kept, and the key that says when it is stale.
+
+A key is a SHA-256 over everything the retargeting reads: the sequence file, its gloves' calibration
+files, its objects' meshes at their manifest scale, the retargeting config (:func:`_key_config`) and
+the code version. An entry is written atomically (``ProcessedDemo.save``)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tempfile
+from pathlib import Path
+
+from ..data.dataset import TactiDexDataset
+from ..data.format import Sequence
+from ..sim.objects import cache_dir
+from .retarget import RetargetConfig
+
+PROCESS_VERSION = 1
+
+
+def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequence | None = None) -> str:
+    """SHA-256 over the sequence file, its gloves' calibration files, its meshes, the config and version."""
+    h = hashlib.sha256()
+    h.update((ds.root / ds.entry(seq_id)["file"]).read_bytes())
+    seq = seq if seq is not None else ds[seq_id]
+    for hand in seq.hands.values():
+        h.update((ds.root / ds.manifest["calibrations"][hand.calibration_id]).read_bytes())
+    for name in seq.objects:
+        h.update(ds.object_mesh(name).read_bytes())
+    h.update(json.dumps(_key_config(cfg), sort_keys=True).encode())
+    h.update(f"process-v{PROCESS_VERSION}".encode())
+    return h.hexdigest()[:24]
+
+
+# options of the full collision model (added after the cache format's version): with the sparse model
+# they change nothing and are not hashed, so sparse caches made before they existed stay valid
+_FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight", "edge_weight", "edge_margin")
+# options added later still, hashed only when on (non-zero), so caches made before them stay valid
+_ZERO_IS_OFF = ("segment_weight", "transfer_weight", "table_weight", "edge_weight")
+_ONLY_WITH = {"table_z": "table_weight", "edge_margin": "edge_weight"}  # hashed only where the option they qualify is on
+# options applied to a demo after it is loaded (the commanded depth): never hashed
+_POST_CACHE = ("depth_gain", "depth_max")
+
+
+def _key_config(cfg: RetargetConfig) -> dict:
+    """The config as hashed: float options as floats (``1`` and ``1.0`` are one setting)."""
+    d = {k: float(v) if isinstance(getattr(RetargetConfig, k, None), float) else v for k, v in cfg.to_dict().items()}
+    d = {k: v for k, v in d.items() if not (k in _ZERO_IS_OFF and v == 0) and k not in _POST_CACHE
+         and not (k in _ONLY_WITH and d[_ONLY_WITH[k]] == 0)}
+    return d if cfg.collision_model != "sparse" else {k: v for k, v in d.items() if k not in _FULL_MODEL_OPTIONS}
+
+
+def cache_path(key: str) -> Path:
+    return cache_dir() / "processed" / f"{key}.npz"
+
+
+def writable_cache(folder: Path) -> None:
+    """Raise, before any work, if ``folder`` (the processed-demo cache) cannot take new entries (a write
+    is tried: a permission bit says nothing to root or on a read-only mount)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise PermissionError(f"{folder}: the retargeting cache cannot be written ({exc.strerror}) and sequences "
+                              "need retargeting; make it writable or point TACTISKILL_CACHE at a writable "
+                              "directory") from None
+
+
+def uncached(ds: TactiDexDataset, ids, cfg: RetargetConfig) -> list[str]:
+    """The sequences of ``ids`` whose processed demo under ``cfg`` is not in the cache yet."""
+    return [sid for sid in ids if not cache_path(cache_key(ds, sid, cfg)).is_file()]
