@@ -207,20 +207,22 @@ def test_report_rows_are_the_launch_overrides_minus_the_seed(tmp_path):
     from tactiskill.evaluation.report import collect, find_runs, latest_sweep, render
 
     sweep = tmp_path / "outputs" / "multirun" / "2026-12-17" / "10-00-00"
-    base = {"success_kin": 0.125, "mpjpe": 0.2901}
+    base = {"success_kin": 0.125, "mpjpe": 0.2901, "return": 5.0}
     for s, sr in enumerate((0.2, 0.3, 0.4)):
         _fake_run(sweep, f"full{s}", "full", s, {"success_kin": sr, "mpjpe": 0.3 + 0.001 * s}, base,
                   ["reward=full", f"seed={s}", "logger=csv", f"hydra.run.dir=/x/{s}", "experiment.video=false"])
     for s in (0, 1):
         _fake_run(sweep, f"smooth{s}", "full", s, {"success_kin": 0.9}, base,
                   ["reward=full", "env.residual_smoothing=0.5", f"seed={s}"], provenance=False)
+    _fake_run(sweep, "kin0", "kinematic", 0, {"success_kin": 0.3}, {**base, "return": 7.0},  # another reward's sum
+              ["reward=kinematic", "seed=0"])
     _fake_run(sweep, "nosafe0", "no_safety", 0, {"success_kin": 0.1}, {"success_kin": 0.5},
               ["reward=no_safety", "seed=0", "env.object_friction=2"])
     groups = collect(find_runs([sweep]), "eval")
     assert sorted((k, len(v)) for k, v in groups.items()) == [
-        (("full", ()), 3), (("full", ("env.residual_smoothing=0.5",)), 2),
+        (("full", ()), 3), (("full", ("env.residual_smoothing=0.5",)), 2), (("kinematic", ()), 1),
         (("no_safety", ("env.object_friction=2",)), 1),
-        (("replay", ()), 1),  # three runs, one deterministic base result
+        (("replay", ()), 1),  # four runs under two rewards (two returns), one deterministic base result
         (("replay", ("env.object_friction=2",)), 1),
         (("replay", ("env.residual_smoothing=0.5",)), 1)]  # env overrides may change the base: their own row
     md, tex = render(groups, "eval")

@@ -6,7 +6,8 @@ Every ``eval/metrics.json`` under the given directories is one run. Runs are gro
 (:data:`IGNORED`: logging, Hydra, video, resume, the sweep file), read from the run's
 ``provenance.json`` or ``.hydra/overrides.yaml``; a group is one row, mean ± sample standard deviation
 over its runs (seeds). The base alone is one row per base kind and base-relevant overrides; its
-evaluation is deterministic, so identical results count once (n = distinct results). The best value of
+evaluation is deterministic, so identical results count once (n = distinct results; the return, which
+depends on the reward the run was scored with, is left out of the comparison). The best value of
 each column is bold.
 """
 
@@ -90,7 +91,9 @@ def collect(files, split: str) -> dict[tuple[str, tuple[str, ...]], list[dict]]:
         groups.setdefault((m["reward"], condition(overrides, ("reward",))), []).append(m["policy"][split])
         if split in m.get("base", {}):
             key = (m.get("base_kind", "replay"), condition(overrides, POLICY_ONLY + ("base",)))
-            result = json.dumps(m["base"][split], sort_keys=True)
+            # the return is the reward's sum: the same base under another reward (the kinematic baseline's)
+            # is the same result
+            result = json.dumps({k: v for k, v in m["base"][split].items() if k != "return"}, sort_keys=True)
             if result not in seen_base.setdefault(key, set()):
                 seen_base[key].add(result)
                 groups.setdefault(key, []).append(m["base"][split])
