@@ -34,7 +34,7 @@ def _cmd_show(args) -> int:
 
         demo, _ = load_or_process(ds, args.sequence)
         frames = None if not args.at else [int(round((t - demo.time[0]) * demo.rate_hz)) for t in args.at]
-        over = render_overlay(demo, ds.root, out.with_name(out.stem + "_retarget.png"), frames)
+        over = render_overlay(demo, ds, out.with_name(out.stem + "_retarget.png"), frames)
         print(f"wrote {over} (robot posed from the processed demo; red spheres: human fingertips)")
     for side in al.hands:
         cal = ds.calibration(ds[args.sequence].hands[side].calibration_id, args.method)

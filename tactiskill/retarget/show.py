@@ -9,14 +9,17 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ..data.dataset import TactiDexDataset
 from ..sim.objects import ObjectSpec
 from ..sim.scene import HAND_PREFIX, SceneConfig, build_scene
 from .process import ProcessedDemo
 
 
-def render_overlay(demo: ProcessedDemo, mesh_root: Path, path: Path, frames=None, size=(400, 400)) -> Path:
+def render_overlay(demo: ProcessedDemo, ds: TactiDexDataset, path: Path, frames=None, size=(400, 400)) -> Path:
+    """The demo's objects as the dataset's manifest has them (mesh at its scale), the hands posed from the
+    reference at ``frames`` (default: four instants), side by side in one PNG at ``path``."""
     sides = tuple(demo.hands)
-    objs = [ObjectSpec(n, Path(mesh_root) / o.mesh, mass=o.mass, free=True) for n, o in demo.objects.items()]
+    objs = [ObjectSpec(n, ds.object_mesh(n), mass=o.mass, free=True) for n, o in demo.objects.items()]
     model = build_scene(SceneConfig(hands=sides, objects=objs)).compile()
     data = mujoco.MjData(model)
     frames = frames if frames is not None else np.linspace(0, demo.num_frames - 1, 4).astype(int)
