@@ -17,10 +17,10 @@ it with per-finger weights: active fingers' pads are pulled onto the surface (ph
 inactive fingers are down-weighted and pushed off it; (b) express the refined fingertips in the object
 frame, carry them along the interval with the object, and solve a warm-started temporal IK; frames
 outside intervals keep stage 1. (c) Finally every frame is nudged out of residual penetration of the
-object's signed distance field. Steps (a)-(c) also keep every hand sample above the table top
-(``table_weight``, ``table_z``; 0 is the paper's refinement, which knows no table): a reference under the
-table is one the simulated hand cannot reach. Steps (b) and (c) look up only the surface samples that can matter
-(:class:`~.surface._NearSet`; the same solution as looking up all of them).
+object's signed distance field. With ``table_weight`` (opt-in; 0, the default, is the paper's refinement,
+which knows no table) steps (a)-(c) also keep every hand sample above the table top at ``table_z``.
+Steps (b) and (c) look up only the surface samples that can matter (:class:`~.surface._NearSet`; the same
+solution as looking up all of them).
 
 Opt-in (``segment_weight``, ``transfer_weight``; 0, the default, is the paper's pads-only refinement):
 where the glove says the human presses with the palm or a proximal segment (the links of
@@ -74,7 +74,7 @@ class RetargetConfig:
     transfer_weight: float = 0.0  # pull of each pressing link onto the human's contact point, relative (0: none)
     edge_weight: float = 0.0  # push of pressing pads away from the object's sharp edges, relative to the pads' pull
     edge_margin: float = 0.01  # m, a pad contact this close to a sharp edge (>30 degrees) is pushed off it
-    table_weight: float = 1.0  # keeps every hand sample above the table top (z = table_z), relative to penetration's
+    table_weight: float = 0.0  # keeps every hand sample above the table top (z = table_z), relative to penetration's
     table_z: float = 0.0  # m, the table top in the world frame (the scene's and the synthetic data's)
     depth_gain: float = 0.04  # rad of flexion per N the human presses with, in the command reference (0: q_cmd = q)
     depth_max: float = 0.25  # rad, the largest commanded depth

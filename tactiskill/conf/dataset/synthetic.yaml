@@ -35,7 +35,7 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
   edge_weight: 0.0           # push of the pressing pads off the object's sharp edges (> 30 degrees), relative
                              # to the pads' attraction (0: off, the paper's)
   edge_margin: 0.01          # m, a pad contact this close to a sharp edge is pushed off it
-  table_weight: 1.0          # keeps the hand above the table top, relative to the object penetration term
+  table_weight: 0.0          # keeps the hand above the table top, relative to the object penetration term
                              # (0: the refinement knows no table, the paper's)
   table_z: 0.0               # m, the table top's height in the world frame
   depth_gain: 0.04           # rad of flexion per N the human presses with, added to the command the replay
