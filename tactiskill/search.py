@@ -104,9 +104,9 @@ def storage(url: str | None, study_name: str, root: Path = Path("outputs/sweeps"
     return optuna.storages.RDBStorage(str(url)), str(url)
 
 
-def _retry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-    """A trial failed for a stale heartbeat: run its parameters again."""
-    log.warning("trial %d lost its worker's heartbeat: marked failed, retried", trial.number)
+def _retry(study: optuna.Study, trial: optuna.trial.FrozenTrial, why: str = "lost its worker's heartbeat") -> None:
+    """A trial failed because its worker died (by default: a stale heartbeat): run its parameters again."""
+    log.warning("trial %d %s: marked failed, retried", trial.number, why)
     study.enqueue_trial(trial.params, user_attrs={"retry_of": trial.number})
 
 
@@ -166,9 +166,8 @@ def recover(study: optuna.Study) -> None:
         if tag is None and t.datetime_start and (now - t.datetime_start).total_seconds() < 60:
             continue  # just asked by another worker, which has not tagged it yet
         if not worker_alive(tag):
-            log.warning("trial %d was left running by a dead worker: marked failed, retried", t.number)
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
-            study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
+            _retry(study, t, "was left running by a dead worker")
 
 
 def sampler(cfg: dict, space: dict):

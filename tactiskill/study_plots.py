@@ -20,7 +20,7 @@ def _history_points(study: optuna.Study) -> list[tuple[int, float, str]]:
     """(trial, value, state) per finished trial: a complete trial's value, a pruned one's last reported
     intermediate value (Optuna's own history plot leaves pruned trials out)."""
     out = []
-    for t in study.trials:
+    for t in study.get_trials(deepcopy=False):
         if t.state == optuna.trial.TrialState.COMPLETE and t.value is not None:
             out.append((t.number, float(t.value), "complete"))
         elif t.state == optuna.trial.TrialState.PRUNED and t.intermediate_values:
@@ -28,20 +28,21 @@ def _history_points(study: optuna.Study) -> list[tuple[int, float, str]]:
     return out
 
 
-def _missing(study: optuna.Study, name: str) -> str | None:
-    """Why plot ``name`` would be blank for this study (None: it has what it needs)."""
-    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+def _missing(study: optuna.Study) -> dict[str, str | None]:
+    """Per plot of :data:`PLOTS`, why it would be blank for this study (None: it has what it needs)."""
+    trials = study.get_trials(deepcopy=False)
+    done = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    params = {k for t in done for k in t.params}
+    distinct = {tuple(sorted(t.params.items())) for t in done}
     need = {"history": (len(_history_points(study)) >= 1, "no complete or pruned trial"),
-            "intermediate_values": (any(t.intermediate_values for t in study.trials), "no intermediate values"),
-            "timeline": (any(t.datetime_start for t in study.trials), "no started trial"),
-            "importance": (len(done) >= 2 and len({tuple(sorted(t.params.items())) for t in done}) >= 2
-                           and len({k for t in done for k in t.params}) >= 2,
+            "intermediate_values": (any(t.intermediate_values for t in trials), "no intermediate values"),
+            "timeline": (any(t.datetime_start for t in trials), "no started trial"),
+            "importance": (len(distinct) >= 2 and len(params) >= 2,
                            "fewer than 2 distinct complete trials or 2 parameters (one's importance is 1)"),
-            "parallel_coordinate": (len(done) >= 3 and len({k for t in done for k in t.params}) >= 2,
+            "parallel_coordinate": (len(done) >= 3 and len(params) >= 2,
                                     "fewer than 3 complete trials or 2 parameters (a slice plot says it all)"),
             "slice": (len(done) >= 1, "no complete trial")}
-    ok, why = need[name]
-    return None if ok else why
+    return {name: None if ok else why for name, (ok, why) in need.items()}
 
 
 def _history_figures(study: optuna.Study, out_dir: Path) -> list[Path]:
@@ -58,13 +59,13 @@ def _history_figures(study: optuna.Study, out_dir: Path) -> list[Path]:
     for n, v, state in pts:
         if state == "complete":
             run = v if run is None else better(run, v)
-        best.append((n, run))
+        if run is not None:
+            best.append((n, run))
     fig = go.Figure()
     for state, symbol in (("complete", "circle"), ("pruned", "x")):
         xs = [(n, v) for n, v, s in pts if s == state]
         fig.add_scatter(x=[n for n, _ in xs], y=[v for _, v in xs], mode="markers", name=state, marker_symbol=symbol)
-    fig.add_scatter(x=[n for n, b in best if b is not None], y=[b for _, b in best if b is not None], mode="lines",
-                    name="best so far")
+    fig.add_scatter(x=[n for n, _ in best], y=[b for _, b in best], mode="lines", name="best so far")
     fig.update_layout(title=f"{study.study_name}: optimisation history (pruned: last intermediate value)",
                       xaxis_title="trial", yaxis_title="objective")
     html = out_dir / "history.html"
@@ -73,8 +74,7 @@ def _history_figures(study: optuna.Study, out_dir: Path) -> list[Path]:
     for state, marker in (("complete", "o"), ("pruned", "x")):
         xs = [(n, v) for n, v, s in pts if s == state]
         ax.scatter([n for n, _ in xs], [v for _, v in xs], marker=marker, label=state)
-    ax.step([n for n, b in best if b is not None], [b for _, b in best if b is not None], where="post",
-            label="best so far", color="k", lw=1)
+    ax.step([n for n, _ in best], [b for _, b in best], where="post", label="best so far", color="k", lw=1)
     ax.set(xlabel="trial", ylabel="objective", title=f"{study.study_name}: history (pruned: last intermediate value)")
     ax.legend()
     png = out_dir / "history.png"
@@ -94,8 +94,9 @@ def write_plots(study: optuna.Study, out_dir: Path) -> list[Path]:
     fns = {"intermediate_values": vis.plot_intermediate_values, "timeline": vis.plot_timeline,
            "importance": vis.plot_param_importances, "parallel_coordinate": vis.plot_parallel_coordinate,
            "slice": vis.plot_slice}
+    missing = _missing(study)
     for name in PLOTS:
-        why = _missing(study, name)
+        why = missing[name]
         if why:
             log.info("optuna plot %s skipped: %s", name, why)
             continue

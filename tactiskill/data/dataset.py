@@ -43,6 +43,7 @@ class TactiDexDataset:
         self.entries = [e for e in self.manifest["sequences"] if split is None or e.get("split") == split]
         self._index = {e["id"]: i for i, e in enumerate(self.entries)}
         self._calibrations: dict[tuple[str, str], Calibration] = {}
+        self._volumes: dict[str, float] = {}  # m³ per density-given object (its mesh loaded once)
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -87,9 +88,11 @@ class TactiDexDataset:
         _object_numbers(name, obj)
         if "mass" in obj:
             return float(obj["mass"])
-        from ..sim.objects import load_mesh
+        if name not in self._volumes:
+            from ..sim.objects import load_mesh
 
-        return float(obj["density"]) * float(load_mesh(self.object_mesh(name), label=f"object {name!r}").volume)
+            self._volumes[name] = float(load_mesh(self.object_mesh(name), label=f"object {name!r}").volume)
+        return float(obj["density"]) * self._volumes[name]
 
     def calibration(self, glove_id: str, method: str = "piezo") -> Calibration:
         """The fitted finger-wise calibration of one glove (cached per method)."""

@@ -59,7 +59,7 @@ class Outcome:
     seconds: float
 
 
-def task_for(index: int, rng: np.random.Generator) -> tuple[str, str]:
+def task_for(index: int) -> tuple[str, str]:
     """Task and side of sequence ``index``: 2/3 single-hand (right and left), 1/3 bimanual."""
     k = index % 9
     if k < 6:
@@ -74,7 +74,7 @@ def _glove(side: str, seed: int) -> GloveModel:
 def generate_one(root: Path, index: int, seed: int) -> Outcome:
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, index])
-    task, side = task_for(index, rng)
+    task, side = task_for(index)
     subject = int(rng.integers(NUM_SUBJECTS))
     scale = float(SUBJECT_SCALES[subject])
     seq_id = f"{task}_{index:05d}"
@@ -101,14 +101,17 @@ def _entry(seq: Sequence, task: str) -> dict:
             "duration_s": float(seq.time[-1] - seq.time[0])}
 
 
-def _finished(root: Path, index: int) -> Outcome | None:
-    """The outcome of attempt ``index`` if its sequence is on disk but not in the run's state (killed
-    between the atomic write and the state update): read back, so a resumed run does not redo it."""
-    task, _ = task_for(index, np.random.default_rng([0]))
-    path = root / "sequences" / f"{task}_{index:05d}.h5"
-    if not path.exists():
-        return None
-    return Outcome(index, path.stem, _entry(read_sequence(path), task), None, 0.0)
+def _finished(root: Path, outcomes: dict[int, dict]) -> bool:
+    """Add to ``outcomes`` the sequences on disk that it lacks (a run killed between a sequence's atomic
+    write and the state update), read back so a resumed run does not redo them; True if any was added."""
+    added = False
+    for path in (root / "sequences").glob("*_[0-9][0-9][0-9][0-9][0-9].h5"):
+        index = int(path.stem[-5:])
+        task, _ = task_for(index)
+        if index not in outcomes and path.stem == f"{task}_{index:05d}":
+            outcomes[index] = {"entry": _entry(read_sequence(path), task), "reason": None, "seconds": 0.0}
+            added = True
+    return added
 
 
 def _final_check(sim: DemoSim, plan: T.TaskPlan) -> str | None:
@@ -237,11 +240,8 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
         atomic_write_text(state_path, json.dumps({"seed": seed, "version": GENERATOR_VERSION,
                                                   "outcomes": {str(k): v for k, v in outcomes.items()}}))
 
-    for path in (root / "sequences").glob("*_[0-9][0-9][0-9][0-9][0-9].h5"):
-        index = int(path.stem[-5:])
-        if index not in outcomes and (out := _finished(root, index)) is not None:
-            outcomes[index] = {"entry": out.entry, "reason": None, "seconds": 0.0}
-            save()
+    if _finished(root, outcomes):
+        save()
 
     next_index = 0
     pool = process_pool(workers) if workers > 1 else None
