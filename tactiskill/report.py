@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .cli import arg, run
 
-from .evaluation.report import collect, find_runs, latest_sweep, render
+from .evaluation.report import breakdown, collect, find_runs, latest_sweep, render
 from .io import atomic_write_text
 
 
@@ -21,7 +21,8 @@ from .io import atomic_write_text
 class ReportArgs:
     runs: list[Path] | None = arg("run directories or multirun/sweep directories, e.g. runs=[a,b] (null: the latest "
                                   "under outputs/multirun or outputs/sweeps)", None)
-    split: str = arg("the evaluated split to tabulate", "eval")
+    split: str = arg("the evaluated split to tabulate (the benchmark, dataset=bench: train; its held-out: eval)", "eval")
+    pool: bool = arg("pool a seed's robot configurations (robot=...) into one run, weighted by their sequences", True)
     out: Path | None = arg("folder for report.md and report.tex (null: print only)", None)
 
 
@@ -30,8 +31,11 @@ def _report(a: ReportArgs) -> int:
     if not runs:
         runs = [latest_sweep()]
         print(f"report: the latest sweep, {runs[0]}")
-    groups = collect(find_runs(runs), a.split)
+    files = find_runs(runs)
+    groups = collect(files, a.split, pool=a.pool)
     md, tex = render(groups, a.split)
+    if a.pool and any(len(r["configs"]) > 1 for rows in groups.values() for r in rows):
+        md += "\nPer configuration (SR over the runs of each):\n\n" + breakdown(collect(files, a.split, pool=False))
     print(md)
     if a.out:
         atomic_write_text(a.out / "report.md", md)

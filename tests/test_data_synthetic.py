@@ -193,3 +193,25 @@ def test_forked_workers_run_after_the_parent_ran_parallel_torch(tmp_path, synth_
     for e in made:
         if e["id"] in ref:
             assert (root / e["file"]).read_bytes() == (synth_root / ref[e["id"]]).read_bytes()
+
+
+def test_a_holdout_is_shared_out_over_the_configurations_in_proportion():
+    """dataset=bench holds out 8 of 81 sequences: per configuration its share (largest remainders), seeded;
+    without a holdout each configuration keeps ~10 %."""
+    from collections import Counter
+
+    from tactiskill.data.synthetic.generate import assign_splits
+
+    def split(sizes, holdout, seed=1):
+        entries = [{"side": side} for side, n in sizes.items() for _ in range(n)]
+        assign_splits(entries, seed, holdout)
+        return entries, Counter(e["side"] for e in entries if e["split"] == "eval")
+
+    entries, held = split({"RH": 28, "LH": 27, "BiH": 26}, 8)  # shares 2.77, 2.67, 2.57
+    assert held == {"RH": 3, "LH": 3, "BiH": 2}
+    assert [e["split"] for e in split({"RH": 28, "LH": 27, "BiH": 26}, 8)[0]] == [e["split"] for e in entries]
+    assert split({"RH": 28, "LH": 27, "BiH": 26}, 8, seed=2)[0] != entries  # another seed, other sequences
+    assert split({"RH": 12, "LH": 12, "BiH": 12}, None)[1] == {"RH": 1, "LH": 1, "BiH": 1}
+    assert split({"RH": 12, "LH": 12, "BiH": 12}, 0)[1] == {}
+    with pytest.raises(ValueError, match="holdout"):
+        split({"RH": 2}, 2)

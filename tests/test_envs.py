@@ -11,7 +11,7 @@ from tactiskill.envs.factory import make_env
 from tactiskill.envs.transforms import observation_transforms
 from .conftest import env_cfg
 
-ROBOTS = {"inspire": (376, 425), "inspire_bimanual": (752, 850)}
+ROBOTS = {"inspire": (376, 425), "inspire_left": (376, 425), "inspire_bimanual": (752, 850)}
 
 
 @pytest.fixture(scope="module", params=sorted(ROBOTS))

@@ -184,13 +184,18 @@ def _metrics(values: dict, split="eval") -> dict:
     return {split: {c: float(values.get(c, 0.5)) for c, *_ in COLUMNS}}
 
 
-def _fake_run(root, name, reward, seed, policy, base, overrides, provenance=True):
+def _fake_run(root, name, reward, seed, policy, base, overrides, provenance=True, robot=None, episodes=None):
     """An evaluated run directory as the training job leaves it (metrics.json + the launch overrides)."""
     import json
 
     run = root / name
     (run / "eval").mkdir(parents=True)
     m = {"policy": _metrics(policy), "base": _metrics(base), "reward": reward, "seed": seed, "base_kind": "replay"}
+    if robot is not None:
+        m["robot"] = robot
+    if episodes is not None:
+        for method in ("policy", "base"):
+            m[method]["eval"]["episodes"] = episodes
     if provenance:
         m["provenance"] = {"commit": "abc", "dirty": False, "overrides": overrides}
     else:  # an older run: the overrides only in Hydra's .hydra/overrides.yaml
@@ -242,3 +247,38 @@ def test_report_rows_are_the_launch_overrides_minus_the_seed(tmp_path):
     assert r"SR\_kin" in tex and r"env.residual\_smoothing=0.5" in tex and r"$\pm$" in tex
     assert "SR_kin" not in tex.replace(r"SR\_kin", "")
     assert latest_sweep(tmp_path / "outputs") == sweep
+
+
+def test_report_pools_a_seeds_configurations_weighted_by_their_sequences(tmp_path):
+    """The benchmark's sweep trains one policy per configuration (robot=...): a row's run is one seed's
+    configurations pooled, each metric weighted by the configuration's sequences; unpooled, each
+    configuration is its own row; a seed missing a configuration is warned about."""
+    from tactiskill.evaluation.report import breakdown, collect, find_runs, render
+
+    sweep = tmp_path / "sweep"
+    sizes = {"inspire": 3, "inspire_left": 1}  # sequences per configuration
+    for s in (0, 1):
+        for robot, n in sizes.items():
+            for reward, sr in (("full", {"inspire": 1.0, "inspire_left": 0.2}), ("kinematic", {"inspire": 0.5, "inspire_left": 0.5})):
+                _fake_run(sweep, f"{reward}_{robot}_{s}", reward, s, {"success_kin": sr[robot] - 0.1 * s}, {"success_kin": 0.25},
+                          [f"reward={reward}", f"robot={robot}", f"seed={s}"], robot=robot, episodes=n)
+    groups = collect(find_runs([sweep]), "eval")
+    assert sorted((k, len(v)) for k, v in groups.items()) == [(("full", ()), 2), (("kinematic", ()), 2), (("replay", ()), 1)]
+    # seed 0: (3 x 1.0 + 1 x 0.2) / 4 = 0.8; seed 1: every value 0.1 lower
+    assert sorted(r["success_kin"] for r in groups[("full", ())]) == pytest.approx([0.7, 0.8])
+    assert groups[("full", ())][0]["configs"] == sizes and groups[("full", ())][0]["episodes"] == 4
+    md, _ = render(groups, "eval")
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in md.split("95 % confidence")[0].splitlines()
+            if line.startswith("| ")}
+    assert rows["TactiSkill (Full)"].split(" | ")[1:3] == ["2", "**75.0 ± 7.1%**"]  # the best SR_kin
+    assert "inspire (3), inspire_left (1)" in md and "do not all cover" not in md
+    per = collect(find_runs([sweep]), "eval", pool=False)
+    assert sorted(per) == [("full", ("robot=inspire",)), ("full", ("robot=inspire_left",)), ("kinematic", ("robot=inspire",)),
+                           ("kinematic", ("robot=inspire_left",)), ("replay", ("robot=inspire",)), ("replay", ("robot=inspire_left",))]
+    table = breakdown(per)
+    assert "| TactiSkill (Full) [robot=inspire_left] | 1 | 2 | 15.0 ± 7.1% | 50.0 ± 0.0% |" in table
+    import shutil
+
+    shutil.rmtree(sweep / "full_inspire_left_1")  # seed 1 of Full lacks the left hand
+    md, _ = render(collect(find_runs([sweep]), "eval"), "eval")
+    assert "do not all cover the same configurations" in md

@@ -44,7 +44,10 @@ def env_config(cfg: DictConfig) -> EnvConfig:
 
 def dataset_root(cfg: DictConfig) -> Path:
     d = cfg.dataset
-    return Path(d.root) if d.root else ensure_default_dataset(int(d.num_sequences), int(d.seed))
+    if d.root:
+        return Path(d.root)
+    holdout = d.get("holdout")
+    return ensure_default_dataset(int(d.num_sequences), int(d.seed), holdout=None if holdout is None else int(holdout))
 
 
 def split_ids(cfg: DictConfig, split: str | None = None) -> tuple[TactiDexDataset, list[str]]:

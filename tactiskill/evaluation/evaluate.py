@@ -47,6 +47,7 @@ def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep
             for r in rows:
                 r.update({"method": name, "split": split})
             out[name][split] = aggregate([{k: r[k] for k in (*COLUMNS, "max_err", "return", "steps")} for r in rows])
+            out[name][split]["episodes"] = len(rows)  # the sequences: a report pooling configurations weights by it
             out["rows"] += rows
             if keep_episodes:
                 out["episodes"][(name, split)] = eps

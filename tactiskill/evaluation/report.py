@@ -76,11 +76,16 @@ def condition(overrides, drop=()) -> tuple[str, ...]:
     return tuple(sorted(o for o in overrides if not _matches(_key(o), IGNORED) and not _matches(_key(o), drop)))
 
 
-def collect(files, split: str) -> dict[tuple[str, tuple[str, ...]], list[dict]]:
+def collect(files, split: str, pool: bool = True) -> dict[tuple[str, tuple[str, ...]], list[dict]]:
     """Rows keyed by (method, condition): each policy's metrics under its reward option and its launch
-    overrides (minus the seed and the reward option itself), each distinct base result under its kind."""
-    groups: dict[tuple[str, tuple[str, ...]], list[dict]] = {}
-    seen_base: dict[tuple, set] = {}
+    overrides (minus the seed and the reward option itself), each distinct base result under its kind.
+
+    ``pool``: the robot configurations (``robot=inspire,inspire_left,inspire_bimanual``) of one seed make
+    one run of the row, their metrics weighted by their evaluated sequences (the k-th run of a seed and
+    configuration pools with the k-th of the others); its ``configs`` say which, with their sequences."""
+    runs: dict[tuple, list[tuple[str, dict, int]]] = {}
+    count: dict[tuple, int] = {}
+    drop = ("robot",) if pool else ()
     for f in map(Path, files):
         m = json.loads(f.read_text())
         if split not in m.get("policy", {}):
@@ -88,16 +93,52 @@ def collect(files, split: str) -> dict[tuple[str, tuple[str, ...]], list[dict]]:
         overrides = (m.get("provenance") or {}).get("overrides")
         if overrides is None:
             overrides = read_overrides(f.parent.parent) or []
-        groups.setdefault((m["reward"], condition(overrides, ("reward",))), []).append(m["policy"][split])
+        robot, seed = str(m.get("robot", "inspire")), m.get("seed")
+        parts = [("policy", (m["reward"], condition(overrides, ("reward",) + drop)))]
         if split in m.get("base", {}):
-            key = (m.get("base_kind", "replay"), condition(overrides, POLICY_ONLY + ("base",)))
-            # the return is the reward's sum: the same base under another reward (the kinematic baseline's)
-            # is the same result
-            result = json.dumps({k: v for k, v in m["base"][split].items() if k != "return"}, sort_keys=True)
-            if result not in seen_base.setdefault(key, set()):
-                seen_base[key].add(result)
-                groups.setdefault(key, []).append(m["base"][split])
+            parts.append(("base", (m.get("base_kind", "replay"), condition(overrides, POLICY_ONLY + ("base",) + drop))))
+        for method, key in parts:
+            k = count[(method, key, seed, robot)] = count.get((method, key, seed, robot), -1) + 1
+            runs.setdefault((method, key, seed, k), []).append((robot, m[method][split], episodes(f, m, method, split)))
+    groups: dict[tuple[str, tuple[str, ...]], list[dict]] = {}
+    seen_base: dict[tuple, set] = {}
+    for (method, key, _, _), configs in runs.items():
+        run = _pool(configs)
+        if method == "base":
+            # deterministic: one result per distinct outcome; the return is the reward's sum, so the same base
+            # under another reward (the kinematic baseline's) is the same result
+            result = json.dumps({k: v for k, v in run.items() if k != "return"}, sort_keys=True)
+            if result in seen_base.setdefault(key, set()):
+                continue
+            seen_base[key].add(result)
+        groups.setdefault(key, []).append(run)
     return groups
+
+
+def episodes(f: Path, m: dict, method: str, split: str) -> int:
+    """The sequences a run's split aggregate covers (``episodes``; older runs: their episodes.csv rows)."""
+    if "episodes" in m[method][split]:
+        return int(m[method][split]["episodes"])
+    csv_path = f.parent / "episodes.csv"
+    if csv_path.is_file():
+        import csv
+
+        with csv_path.open() as fh:
+            n = sum(1 for r in csv.DictReader(fh) if r.get("method") == method and r.get("split") == split)
+        if n:
+            return n
+    return 1
+
+
+def _pool(configs: list[tuple[str, dict, int]]) -> dict:
+    """One run from its configurations' aggregates: each metric weighted by the configuration's sequences."""
+    if len(configs) == 1:
+        robot, met, n = configs[0]
+        return {**met, "episodes": n, "configs": {robot: n}}
+    keys = [k for k in configs[0][1] if all(k in c[1] for c in configs) and k != "episodes"]
+    total = sum(n for _, _, n in configs)
+    run = {k: float(sum(n * met[k] for _, met, n in configs)) / total for k in keys}
+    return {**run, "episodes": total, "configs": {robot: n for robot, _, n in configs}}
 
 
 def _order(key):
@@ -165,7 +206,36 @@ def render(groups, split: str) -> tuple[str, str]:
     if len(sizes) > 1:
         head += (f"**Warning: the policy rows have unequal numbers of runs ({', '.join(map(str, sorted(sizes)))});** "
                  "compare rows over the same seeds.\n\n")
+    head += _configurations(groups, keys)
     return head + "\n".join(md) + "\n" + intervals(keys, groups), "\n".join(tex) + "\n"
+
+
+def _configurations(groups, keys) -> str:
+    """What a pooled run holds (configuration: sequences), and a warning where runs hold different ones."""
+    held = {tuple(sorted(r.get("configs", {}).items())) for k in keys for r in groups[k]}
+    if not any(len(h) > 1 for h in held):
+        return ""
+    text = "Each run pools one seed's configurations, weighted by their sequences: " + "; ".join(
+        ", ".join(f"{robot} ({n})" for robot, n in h) for h in sorted(held)) + ".\n\n"
+    if len(held) > 1:
+        text += "**Warning: the runs do not all cover the same configurations;** compare rows that do.\n\n"
+    return text
+
+
+def breakdown(groups, columns=("success_kin", "success_tac")) -> str:
+    """A Markdown table of ``columns`` per row (mean ± sample std over its runs, n): with unpooled groups
+    (``collect(..., pool=False)``), one row per configuration."""
+    cols = [c for c in COLUMNS if c[0] in columns]
+    keys = sorted(groups, key=_order)
+    lines = ["| Method | sequences | n | " + " | ".join(c[1] for c in cols) + " |", "|---|---|---|" + "---|" * len(cols)]
+    for k in keys:
+        rows = groups[k]
+        cells = []
+        for c, _, pct, _, dec in cols:
+            v = np.array([r.get(c, float("nan")) for r in rows], dtype=float)
+            cells.append(_fmt(float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else float("nan"), pct, dec, len(v)))
+        lines.append(f"| {label(k)} | {rows[0].get('episodes', '?')} | {len(rows)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 INTERVAL_COLUMNS = ("success_kin", "success_tac", "mtfe", "contact_f1", "peak_safe", "safe_tac")

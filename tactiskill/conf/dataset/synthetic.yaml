@@ -2,6 +2,7 @@
 name: synthetic
 root: null                   # null: the cached default dataset; or a TactiDex-format root
 num_sequences: 36
+holdout: null                # sequences of the eval split (null: ~10% of each of RH, LH and BiH)
 seed: 0
 split: train
 sequences: null              # null: every sequence of the split that has the robot's hands

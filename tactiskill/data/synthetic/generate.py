@@ -185,28 +185,43 @@ def write_static_files(root: Path, seed: int) -> dict:
     return {"objects": objects, "calibrations": cals}
 
 
-def assign_splits(entries: list[dict], seed: int) -> None:
-    """A fixed, seeded ~10% eval split that covers single-hand and bimanual sequences."""
+def assign_splits(entries: list[dict], seed: int, holdout: int | None = None) -> None:
+    """A fixed, seeded eval split that covers single-hand and bimanual sequences: ~10 % of each of RH, LH
+    and BiH, or ``holdout`` sequences in all, shared out over the three in proportion to their sizes."""
     rng = np.random.default_rng([seed, 99])
     for e in entries:
         e["split"] = "train"
-    for group in (("RH",), ("LH",), ("BiH",)):
-        idx = [i for i, e in enumerate(entries) if e["side"] in group]
-        k = max(1, int(round(EVAL_FRACTION * len(idx)))) if len(idx) >= 2 else 0
+    groups = [[i for i, e in enumerate(entries) if e["side"] == g] for g in ("RH", "LH", "BiH")]
+    if holdout is None:
+        counts = [max(1, int(round(EVAL_FRACTION * len(idx)))) if len(idx) >= 2 else 0 for idx in groups]
+    else:
+        if not 0 <= holdout < len(entries):
+            raise ValueError(f"generate: holdout must be in [0, {len(entries)}) sequences, got {holdout}")
+        share = [holdout * len(idx) / len(entries) for idx in groups]
+        counts = [int(x) for x in share]
+        for g in sorted(range(3), key=lambda g: counts[g] - share[g])[: holdout - sum(counts)]:
+            counts[g] += 1  # largest remainders
+    for idx, k in zip(groups, counts):
         for i in rng.permutation(idx)[:k]:
             entries[i]["split"] = "eval"
 
 
-def _progress(done, total, t0, accepted, rejected):
-    rate = done / max(time.perf_counter() - t0, 1e-9)
-    eta = (total - done) / max(rate, 1e-9)
-    print(f"[generate] {done}/{total} attempts  accepted {accepted}  rejected {sum(rejected.values())} "
-          f"{dict(rejected)}  {60 * rate:.1f} attempts/min  ETA {eta:.0f}s", flush=True)
+def _progress(done, wanted, t0, accepted, rejected, resumed=0):
+    """A line with the attempts so far and the ETA of the ``wanted`` accepted ones at the acceptance rate
+    seen so far (about half the attempts are rejected; ``resumed``: attempts made before this run)."""
+    rate = (done - resumed) / max(time.perf_counter() - t0, 1e-9)
+    left = max(wanted - accepted, 0) * done / max(accepted, 1)  # attempts still expected
+    print(f"[generate] {done} attempts  accepted {accepted}/{wanted}  rejected {sum(rejected.values())} "
+          f"{dict(rejected)}  {60 * rate:.1f} attempts/min  ETA {left / max(rate, 1e-9):.0f}s", flush=True)
 
 
 def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, workers: int | None = None,
-                       max_attempts: int | None = None, quiet: bool = False, indices=None) -> dict:
+                       max_attempts: int | None = None, quiet: bool = False, indices=None,
+                       holdout: int | None = None) -> dict:
     """Generate ``num_sequences`` accepted sequences into ``root``; returns the run statistics.
+
+    ``holdout``: how many of them form the eval split (None: ~10 % of each configuration; see
+    :func:`assign_splits`).
 
     ``indices``: attempt only these indices (sequence ``<task>_<index>`` of the seed, byte for byte the
     one a full run makes) and keep those accepted, e.g. a few chosen sequences of the default data."""
@@ -242,6 +257,7 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
 
     if _finished(root, outcomes):
         save()
+    resumed = len(outcomes)
 
     next_index = 0
     pool = process_pool(workers) if workers > 1 else None
@@ -265,13 +281,13 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
                     for o in outcomes.values():
                         if o["reason"]:
                             rej[o["reason"]] = rej.get(o["reason"], 0) + 1
-                    _progress(len(outcomes), max(len(outcomes), num_sequences), t0, len(accepted()), rej)
+                    _progress(len(outcomes), num_sequences, t0, len(accepted()), rej, resumed)
     finally:
         if pool:
             pool.shutdown()
     keep = accepted()[:num_sequences]
     entries = [dict(outcomes[i]["entry"]) for i in keep]
-    assign_splits(entries, seed)
+    assign_splits(entries, seed, holdout)
     write_manifest(root, {"name": "tactidex-synthetic", "generator": {"seed": seed, "version": GENERATOR_VERSION},
                           "sequences": entries, **static,
                           "subjects": {f"s{i:02d}": {"hand_scale": float(s)} for i, s in enumerate(SUBJECT_SCALES)}})
