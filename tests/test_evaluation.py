@@ -259,7 +259,8 @@ def test_report_pools_a_seeds_configurations_weighted_by_their_sequences(tmp_pat
     sizes = {"inspire": 3, "inspire_left": 1}  # sequences per configuration
     for s in (0, 1):
         for robot, n in sizes.items():
-            for reward, sr in (("full", {"inspire": 1.0, "inspire_left": 0.2}), ("kinematic", {"inspire": 0.5, "inspire_left": 0.5})):
+            for reward, sr in (("full", {"inspire": 1.0, "inspire_left": 0.2}),
+                               ("kinematic", {"inspire": 0.5, "inspire_left": 0.5})):
                 _fake_run(sweep, f"{reward}_{robot}_{s}", reward, s, {"success_kin": sr[robot] - 0.1 * s}, {"success_kin": 0.25},
                           [f"reward={reward}", f"robot={robot}", f"seed={s}"], robot=robot, episodes=n)
     groups = collect(find_runs([sweep]), "eval")
@@ -273,8 +274,7 @@ def test_report_pools_a_seeds_configurations_weighted_by_their_sequences(tmp_pat
     assert rows["TactiSkill (Full)"].split(" | ")[1:3] == ["2", "**75.0 ± 7.1%**"]  # the best SR_kin
     assert "inspire (3), inspire_left (1)" in md and "do not all cover" not in md
     per = collect(find_runs([sweep]), "eval", pool=False)
-    assert sorted(per) == [("full", ("robot=inspire",)), ("full", ("robot=inspire_left",)), ("kinematic", ("robot=inspire",)),
-                           ("kinematic", ("robot=inspire_left",)), ("replay", ("robot=inspire",)), ("replay", ("robot=inspire_left",))]
+    assert sorted(per) == [(m, (f"robot={r}",)) for m in ("full", "kinematic", "replay") for r in sizes]
     table = breakdown(per)
     assert "| TactiSkill (Full) [robot=inspire_left] | 1 | 2 | 15.0 ± 7.1% | 50.0 ± 0.0% |" in table
     import shutil
