@@ -84,6 +84,43 @@ def _resume_config(run_dir: Path, overrides=()) -> DictConfig:
     return cfg
 
 
+# what a relaunched sweep may change in a run's config: the speed and the logging, not what it learns
+RELAUNCH_FREE = ("logger", "env.num_threads", "dataset.workers", "resume")
+
+
+def _sweep_continues(cfg: DictConfig):
+    """A sweep relaunched into its own directory (``hydra.sweep.dir=<it>``) continues it: a job whose run
+    directory already holds a run of the same config is skipped when evaluated (its final metrics are
+    returned) or resumed from its checkpoint otherwise; the job then goes on as ``resume=<dir>`` (None
+    returned, ``cfg.resume`` set). Any other job (a single run, a new directory, another config) returns
+    None and is claimed as usual, so a different run into a held directory is still refused."""
+    from hydra.types import RunMode
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    if HydraConfig.get().mode != RunMode.MULTIRUN or not held(run_dir) or not (run_dir / "config.yaml").is_file():
+        return None
+    saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
+    saved.pop("provenance", None)
+    saved, now = OmegaConf.create(migrate_config(saved)), OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+    for c in (saved, now):
+        for key in RELAUNCH_FREE:
+            head, _, leaf = key.rpartition(".")
+            node = OmegaConf.select(c, head) if head else c
+            if node is not None and leaf in node:
+                node.pop(leaf)
+    if saved != now:
+        return None  # claim() refuses it, naming the directory
+    metrics = run_dir / "eval" / "metrics.json"
+    if metrics.is_file():
+        m = json.loads(metrics.read_text())
+        log.info("sweep: %s is already finished and evaluated; skipped", run_dir)
+        return {**{f"{method}/{split}/{k}": v for method in ("policy", "base") for split, r in m[method].items()
+                   for k, v in r.items()}, "pruned": False, "skipped": True}
+    log.info("sweep: %s continues from its checkpoint", run_dir)
+    cfg.resume = str(run_dir)
+    return None
+
+
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> dict | None:
     try:
@@ -101,6 +138,11 @@ def _job(cfg: DictConfig) -> dict | None:
         from .checks import check_config
 
         check_config(cfg)  # before the run directory is claimed and any data prepared
+        done = _sweep_continues(cfg)
+        if done is not None:
+            return done
+        if cfg.resume:  # a sweep's job continued: its config is the saved one, the launch's overrides are its own
+            overrides = []
     if cfg.resume:
         run_dir = Path(cfg.resume)
         cfg = _resume_config(run_dir, overrides)

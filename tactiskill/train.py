@@ -108,7 +108,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         env.base_env.env_steps = int(state["env_steps"])
         frames, it, elapsed = int(state["frames"]), int(state["iteration"]), float(state["elapsed"])
         log.info("resumed %s at iteration %d (%d frames)", run_dir, it, frames)
-    if state is not None:  # the curves end where the checkpoint does: the steps after it are logged again
+    if cfg.resume:  # the curves end where the checkpoint does (none: at 0): the steps after it are logged again
         cut_curves(run_dir / "logs" / "csv" / "scalars", frames)
     logger = RunLogger(cfg, run_dir, run_id=state["run_id"] if state else None)
     if state is None:

@@ -142,6 +142,30 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     assert list(run.glob("logs/wandb/offline-run-*/files/media/videos/eval/*.mp4"))
 
 
+def test_a_relaunched_sweep_skips_its_evaluated_runs_and_continues_the_others(tmp_path, synth_root):
+    """A study spans interruptions: the same sweep relaunched into its directory leaves an evaluated run
+    alone (not retrained, not re-evaluated), continues one that lost its evaluation from its checkpoint,
+    and still refuses a job of another config into a held directory."""
+    sweep = tmp_path / "sweep"
+    args = ["-m", "seed=0,1", f"dataset.root={synth_root}", "logger=csv", "experiment.total_frames=256", *TINY,
+            f"hydra.sweep.dir={sweep}", "hydra.sweep.subdir=s${seed}"]
+    first = _run(args)
+    assert first.returncode == 0, first.stderr[-3000:]
+    done, cut = sweep / "s0" / "eval" / "metrics.json", sweep / "s1"
+    stamp, frames = done.stat().st_mtime_ns, C.load(cut / C.CHECKPOINT)["frames"]
+    import shutil
+
+    shutil.rmtree(cut / "eval")  # killed during its evaluation
+    again = _run(args)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert done.stat().st_mtime_ns == stamp  # untouched
+    assert "already finished and evaluated; skipped" in (sweep / "s0" / "tactiskill.log").read_text()
+    assert "continues from its checkpoint" in (cut / "tactiskill.log").read_text()
+    assert (cut / "eval" / "metrics.json").is_file() and C.load(cut / C.CHECKPOINT)["frames"] == frames
+    other = _run([*args, "reward.w_a=2.0"])  # another config into the same run directories
+    assert other.returncode != 0 and "already holds a run" in other.stderr, other.stderr[-2000:]
+
+
 def test_stage1_imitator_then_residual_over_it(tmp_path, synth_root):
     stage1 = tmp_path / "stage1"
     proc = _run([f"dataset.root={synth_root}", "logger=csv", "algo=imitator", "experiment.total_frames=128", *TINY,
