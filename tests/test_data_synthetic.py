@@ -215,3 +215,19 @@ def test_a_holdout_is_shared_out_over_the_configurations_in_proportion():
     assert split({"RH": 12, "LH": 12, "BiH": 12}, 0)[1] == {}
     with pytest.raises(ValueError, match="holdout"):
         split({"RH": 2}, 2)
+
+
+def test_a_balanced_generation_takes_a_third_from_each_configuration(tmp_path):
+    """balance=true (dataset=bench): the manifest holds n/3 sequences of each of RH, LH and BiH, the
+    first accepted of each, and the indices of a full configuration are never attempted."""
+    from tactiskill.data.synthetic.generate import _quota, configuration
+
+    assert _quota(81) == {"RH": 27, "LH": 27, "BiH": 27} and _quota(5) == {"RH": 2, "LH": 2, "BiH": 1}
+    assert [configuration(i) for i in (0, 5, 6, 8, 9, 14, 15, 18)] == ["RH", "RH", "BiH", "BiH", "LH", "LH", "BiH", "RH"]
+    stats = generate_synthetic(tmp_path, 3, seed=3, workers=1, quiet=True, balance=True)
+    m = json.loads((tmp_path / "manifest.json").read_text())
+    assert stats["accepted"] == 3 and sorted(e["side"] for e in m["sequences"]) == ["BiH", "LH", "RH"]
+    tried = sorted(int(i) for i in json.loads((tmp_path / "generate_state.json").read_text())["outcomes"])
+    kept = {e["side"]: int(e["id"].rsplit("_", 1)[1]) for e in m["sequences"]}
+    for i in tried:  # nothing was attempted for a configuration after its one sequence was accepted
+        assert i <= kept[configuration(i)], (i, kept)

@@ -13,23 +13,23 @@ DEFAULT_NUM_SEQUENCES = 36
 
 
 def default_root(num_sequences: int = DEFAULT_NUM_SEQUENCES, seed: int = DEFAULT_SEED,
-                 holdout: int | None = None) -> Path:
+                 holdout: int | None = None, balance: bool = False) -> Path:
     from .synthetic.generate import GENERATOR_VERSION
 
-    tail = "" if holdout is None else f"-h{holdout}"
+    tail = ("" if holdout is None else f"-h{holdout}") + ("-balanced" if balance else "")
     return cache_dir() / "datasets" / f"tactidex-synthetic-v{GENERATOR_VERSION}-seed{seed}-n{num_sequences}{tail}"
 
 
 def ensure_default_dataset(num_sequences: int = DEFAULT_NUM_SEQUENCES, seed: int = DEFAULT_SEED,
-                           workers: int | None = None, holdout: int | None = None) -> Path:
-    """Return the default dataset root, generating it (resumably) the first time (``holdout``: the size of
-    its eval split, see :func:`~tactiskill.data.synthetic.generate.assign_splits`)."""
-    root = default_root(num_sequences, seed, holdout)
+                           workers: int | None = None, holdout: int | None = None, balance: bool = False) -> Path:
+    """Return the default dataset root, generating it (resumably) the first time (``holdout`` and
+    ``balance``: see :func:`~tactiskill.data.synthetic.generate.generate_synthetic`)."""
+    root = default_root(num_sequences, seed, holdout, balance)
     if not (root / "manifest.json").exists() or not (root / "generate_state.json").exists() or _incomplete(root, num_sequences):
         from .synthetic.generate import generate_synthetic
 
         log.info("generating the default synthetic dataset (%d sequences) into %s", num_sequences, root)
-        stats = generate_synthetic(root, num_sequences, seed, workers=workers, holdout=holdout)
+        stats = generate_synthetic(root, num_sequences, seed, workers=workers, holdout=holdout, balance=balance)
         log.info("generated: %s", stats)
     return root
 

@@ -47,7 +47,8 @@ def dataset_root(cfg: DictConfig) -> Path:
     if d.root:
         return Path(d.root)
     holdout = d.get("holdout")
-    return ensure_default_dataset(int(d.num_sequences), int(d.seed), holdout=None if holdout is None else int(holdout))
+    return ensure_default_dataset(int(d.num_sequences), int(d.seed), holdout=None if holdout is None else int(holdout),
+                                  balance=bool(d.get("balance", False)))
 
 
 def split_ids(cfg: DictConfig, split: str | None = None) -> tuple[TactiDexDataset, list[str]]:

@@ -3,6 +3,7 @@ name: synthetic
 root: null                   # null: the cached default dataset; or a TactiDex-format root
 num_sequences: 36
 holdout: null                # sequences of the eval split (null: ~10% of each of RH, LH and BiH)
+balance: false               # true: a third of the sequences from each of RH, LH and BiH (false: as accepted)
 seed: 0
 split: train
 sequences: null              # null: every sequence of the split that has the robot's hands

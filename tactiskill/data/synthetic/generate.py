@@ -67,6 +67,16 @@ def task_for(index: int) -> tuple[str, str]:
     return T.BIMANUAL_TASKS[k - 6], "both"
 
 
+def configuration(index: int) -> str:
+    """RH, LH or BiH: the configuration of sequence ``index`` (:func:`task_for`)."""
+    return {"right": "RH", "left": "LH", "both": "BiH"}[task_for(index)[1]]
+
+
+def _quota(n: int) -> dict[str, int]:
+    """``n`` sequences shared out over RH, LH and BiH as evenly as they go (the remainder to RH, then LH)."""
+    return {c: n // 3 + (i < n % 3) for i, c in enumerate(("RH", "LH", "BiH"))}
+
+
 def _glove(side: str, seed: int) -> GloveModel:
     return GloveModel.sample(L.NUM_CELLS, np.random.default_rng([seed, 7, 0 if side == "right" else 1]))
 
@@ -217,11 +227,13 @@ def _progress(done, wanted, t0, accepted, rejected, resumed=0):
 
 def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, workers: int | None = None,
                        max_attempts: int | None = None, quiet: bool = False, indices=None,
-                       holdout: int | None = None) -> dict:
+                       holdout: int | None = None, balance: bool = False) -> dict:
     """Generate ``num_sequences`` accepted sequences into ``root``; returns the run statistics.
 
     ``holdout``: how many of them form the eval split (None: ~10 % of each configuration; see
-    :func:`assign_splits`).
+    :func:`assign_splits`). ``balance``: a third of the sequences from each configuration (RH, LH, BiH;
+    without it they come in the order accepted, and bimanual tasks are rejected less often); the indices
+    of a full configuration are not attempted.
 
     ``indices``: attempt only these indices (sequence ``<task>_<index>`` of the seed, byte for byte the
     one a full run makes) and keep those accepted, e.g. a few chosen sequences of the default data."""
@@ -249,6 +261,28 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
         return sorted(i for i, o in outcomes.items() if o["entry"] is not None
                       and (root / o["entry"]["file"]).exists() and (indices is None or i in indices))
 
+    quota = _quota(num_sequences) if balance else None
+
+    def kept():
+        """The accepted indices the manifest lists: the first ``num_sequences``, or the first of each
+        configuration up to its quota."""
+        if quota is None:
+            return accepted()[:num_sequences]
+        out, count = [], dict.fromkeys(quota, 0)
+        for i in accepted():
+            c = configuration(i)
+            if count[c] < quota[c]:
+                out.append(i)
+                count[c] += 1
+        return out
+
+    def short() -> dict | None:
+        """With ``balance``, how many more each configuration needs (a batch attempts no more of it)."""
+        if quota is None:
+            return None
+        have = [configuration(i) for i in kept()]
+        return {c: q - have.count(c) for c, q in quota.items()}
+
     def save():
         from ...io import atomic_write_text
 
@@ -259,15 +293,20 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
         save()
     resumed = len(outcomes)
 
-    next_index = 0
     pool = process_pool(workers) if workers > 1 else None
     try:
-        while len(accepted()) < num_sequences and next_index < max_attempts:
-            need = num_sequences - len(accepted())
+        while len(kept()) < num_sequences:
+            # the lowest indices not yet attempted (of the configurations still short): which sequences a
+            # dataset holds does not depend on the batch sizes (hence the workers)
+            need, open_, next_index = num_sequences - len(kept()), short(), 0
             batch = []
             while len(batch) < max(need, workers) and next_index < max_attempts:
-                if next_index not in outcomes and (indices is None or next_index in indices):
+                c = configuration(next_index)
+                if (next_index not in outcomes and (indices is None or next_index in indices)
+                        and (open_ is None or open_[c] > 0)):
                     batch.append(next_index)
+                    if open_ is not None:
+                        open_[c] -= 1
                 next_index += 1
             if not batch:
                 break
@@ -281,11 +320,11 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
                     for o in outcomes.values():
                         if o["reason"]:
                             rej[o["reason"]] = rej.get(o["reason"], 0) + 1
-                    _progress(len(outcomes), num_sequences, t0, len(accepted()), rej, resumed)
+                    _progress(len(outcomes), num_sequences, t0, len(kept()), rej, resumed)
     finally:
         if pool:
             pool.shutdown()
-    keep = accepted()[:num_sequences]
+    keep = kept()
     entries = [dict(outcomes[i]["entry"]) for i in keep]
     assign_splits(entries, seed, holdout)
     write_manifest(root, {"name": "tactidex-synthetic", "generator": {"seed": seed, "version": GENERATOR_VERSION},
