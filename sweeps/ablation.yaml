@@ -22,7 +22,7 @@ hydra:
       override_dirname:
         exclude_keys: [sweep, hydra.sweep.dir, logger, experiment.video]  # run directories: reward=full,robot=inspire,seed=0
   sweeper:
-    params:
-      reward: full,no_bonus,no_align,no_safety,kinematic
-      robot: inspire,inspire_left,inspire_bimanual
+    params:                      # the first varies slowest: a stopped study has whole seeds, every row in each
       seed: 0,1,2
+      robot: inspire,inspire_left,inspire_bimanual
+      reward: full,no_bonus,no_align,no_safety,kinematic
