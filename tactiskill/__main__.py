@@ -91,12 +91,14 @@ RELAUNCH_FREE = ("logger", "env.num_threads", "dataset.workers", "resume")
 def _sweep_continues(cfg: DictConfig):
     """A sweep relaunched into its own directory (``hydra.sweep.dir=<it>``) continues it: a job whose run
     directory already holds a run of the same config is skipped when evaluated (its final metrics are
-    returned) or resumed from its checkpoint otherwise; the job then goes on as ``resume=<dir>`` (None
-    returned, ``cfg.resume`` set). Any other job (a single run, a new directory, another config) returns
-    None and is claimed as usual, so a different run into a held directory is still refused."""
+    returned; the run may be an archive of its config.yaml and eval/ alone) or resumed from its
+    checkpoint otherwise, as ``resume=<dir>`` (None returned, ``cfg.resume`` set). Any other job (a
+    single run, a new directory, another config) returns None and is claimed as usual, so a different
+    run into a held directory is still refused."""
     from hydra.types import RunMode
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
+    metrics = run_dir / "eval" / "metrics.json"
     if HydraConfig.get().mode != RunMode.MULTIRUN or not held(run_dir) or not (run_dir / "config.yaml").is_file():
         return None
     saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
@@ -110,7 +112,6 @@ def _sweep_continues(cfg: DictConfig):
                 node.pop(leaf)
     if saved != now:
         return None  # claim() refuses it, naming the directory
-    metrics = run_dir / "eval" / "metrics.json"
     if metrics.is_file():
         m = json.loads(metrics.read_text())
         log.info("sweep: %s is already finished and evaluated; skipped", run_dir)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .cli import arg, run
 
-from .evaluation.report import breakdown, collect, find_runs, latest_sweep, render
+from .evaluation.report import breakdown, by_task, collect, find_runs, latest_sweep, render
 from .io import atomic_write_text
 
 
@@ -36,6 +36,9 @@ def _report(a: ReportArgs) -> int:
     md, tex = render(groups, a.split)
     if a.pool and any(len(r["configs"]) > 1 for rows in groups.values() for r in rows):
         md += "\nPer configuration (SR over the runs of each):\n\n" + breakdown(collect(files, a.split, pool=False))
+    tasks = by_task(files, a.split)
+    if tasks:
+        md += "\n" + tasks
     print(md)
     if a.out:
         atomic_write_text(a.out / "report.md", md)

@@ -31,9 +31,9 @@ def _alive(pid: int) -> bool:
 
 
 def held(run_dir: Path) -> list[Path]:
-    """What in ``run_dir`` makes it a run's: its checkpoint, its policy, its logged curves."""
+    """What in ``run_dir`` makes it a run's: its checkpoint, its policy, its evaluation, its logged curves."""
     run_dir = Path(run_dir)
-    found = [p for p in (CHECKPOINT, EXPORT) if (run_dir / p).is_file()]
+    found = [p for p in (CHECKPOINT, EXPORT, Path("eval/metrics.json")) if (run_dir / p).is_file()]
     return found + ([Path("logs")] if any((run_dir / "logs").glob("**/*.csv")) else [])
 
 

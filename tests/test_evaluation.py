@@ -253,7 +253,7 @@ def test_report_pools_a_seeds_configurations_weighted_by_their_sequences(tmp_pat
     """The benchmark's sweep trains one policy per configuration (robot=...): a row's run is one seed's
     configurations pooled, each metric weighted by the configuration's sequences; unpooled, each
     configuration is its own row; a seed missing a configuration is warned about."""
-    from tactiskill.evaluation.report import breakdown, collect, find_runs, render
+    from tactiskill.evaluation.report import breakdown, by_task, collect, find_runs, render
 
     sweep = tmp_path / "sweep"
     sizes = {"inspire": 3, "inspire_left": 1}  # sequences per configuration
@@ -279,6 +279,18 @@ def test_report_pools_a_seeds_configurations_weighted_by_their_sequences(tmp_pat
     assert "| TactiSkill (Full) [robot=inspire_left] | 1 | 2 | 15.0 ± 7.1% | 50.0 ± 0.0% |" in table
     import shutil
 
+    # per task: a seed's episodes of the task over its configurations, then over the seeds
+    for s, sr in ((0, (1, 0, 1)), (1, (0, 0, 1))):
+        for robot, (seq, task, ok) in (("inspire", ("press_00001", "press", sr[0])),
+                                       ("inspire_left", ("press_00002", "", sr[1]))):  # no task column: from the id
+            (sweep / f"full_{robot}_{s}" / "eval" / "episodes.csv").write_text(
+                f"method,split,sequence,task,success_kin,success_tac\npolicy,eval,{seq},{task},{ok},0\n"
+                f"policy,eval,slide_00003,slide,{sr[2]},1\nbase,eval,{seq},{task},0,0\n")
+    tasks = by_task(find_runs([sweep]), "eval")
+    # press: seed 0 (1 + 0) / 2 = 50 %, seed 1 0 %: 25 ± 35.4 %; slide: 100 % in both; the kinematic runs have no csv
+    assert "| TactiSkill (Full) | 25.0 ± 35.4% | 100.0 ± 0.0% |" in tasks.split("SR_tac")[0]
+    assert "| TactiSkill (Full) | 0.0 ± 0.0% | 100.0 ± 0.0% |" in tasks.split("SR_tac")[1]
+    assert "| Method | press | slide |" in tasks and "Kinematic" not in tasks
     shutil.rmtree(sweep / "full_inspire_left_1")  # seed 1 of Full lacks the left hand
     md, _ = render(collect(find_runs([sweep]), "eval"), "eval")
     assert "do not all cover the same configurations" in md

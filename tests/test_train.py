@@ -162,6 +162,12 @@ def test_a_relaunched_sweep_skips_its_evaluated_runs_and_continues_the_others(tm
     assert "already finished and evaluated; skipped" in (sweep / "s0" / "tactiskill.log").read_text()
     assert "continues from its checkpoint" in (cut / "tactiskill.log").read_text()
     assert (cut / "eval" / "metrics.json").is_file() and C.load(cut / C.CHECKPOINT)["frames"] == frames
+    for heavy in ("checkpoints", "policy.pt", "logs"):  # s0 archived: its config and evaluation alone
+        path = sweep / "s0" / heavy
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    third = _run(args)
+    assert third.returncode == 0, third.stderr[-3000:]
+    assert done.stat().st_mtime_ns == stamp and not (sweep / "s0" / C.CHECKPOINT).exists()  # not retrained
     other = _run([*args, "reward.w_a=2.0"])  # another config into the same run directories
     assert other.returncode != 0 and "already holds a run" in other.stderr, other.stderr[-2000:]
 

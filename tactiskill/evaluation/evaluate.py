@@ -18,7 +18,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from .. import checkpoint as C
-from ..envs.factory import make_env
+from ..envs.factory import make_env, split_ids
 from ..io import atomic_path, atomic_write_text
 from ..provenance import provenance, read_overrides
 from ..policies.factory import base_only, build_policy, load_imitator
@@ -38,6 +38,7 @@ def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep
     tau = float(cfg.reward.tau)
     for split in splits:
         env = make_env(cfg=cfg, split=split, eval_mode=True, per_demo=True, seed=int(cfg.seed))
+        tasks = {e["id"]: e.get("task", "") for e in split_ids(cfg, split)[0].entries}
         policy, _, _ = build_policy(cfg, env, imitator, actor=actor)
         runs = [("policy", policy)] + ([("base", base_only(policy))] if with_base else [])
         split_eps = {}
@@ -45,7 +46,7 @@ def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep
             eps = split_eps[name] = rollout(env, pol)
             rows = score(eps, tau)
             for r in rows:
-                r.update({"method": name, "split": split})
+                r.update({"method": name, "split": split, "task": tasks.get(r["sequence"], "")})
             out[name][split] = aggregate([{k: r[k] for k in (*COLUMNS, "max_err", "return", "steps")} for r in rows])
             out[name][split]["episodes"] = len(rows)  # the sequences: a report pooling configurations weights by it
             out["rows"] += rows
@@ -84,7 +85,7 @@ def write_results(res: dict, out_dir: Path, cfg: DictConfig, run_dir: Path | Non
     atomic_write_text(out_dir / "metrics.json", json.dumps(payload, indent=2))
     rows = res["rows"]
     if rows:
-        fields = ["method", "split", "sequence", "steps", "cause", "return", *COLUMNS, "max_err"]
+        fields = ["method", "split", "sequence", "task", "steps", "cause", "return", *COLUMNS, "max_err"]
         with atomic_path(out_dir / "episodes.csv") as tmp, tmp.open("w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             w.writeheader()

@@ -238,6 +238,46 @@ def breakdown(groups, columns=("success_kin", "success_tac")) -> str:
     return "\n".join(lines) + "\n"
 
 
+def by_task(files, split: str, columns=("success_kin", "success_tac")) -> str:
+    """Markdown tables, one per column, of each policy row's mean per task: a seed's episodes of that task
+    over all its configurations, then mean ± sample std over the seeds (the task of a sequence: the
+    ``task`` column of episodes.csv, or its id without the trailing ``_<number>``)."""
+    import csv
+
+    per: dict[tuple, dict[tuple, dict[str, list]]] = {}  # row -> (seed, task) -> column -> values
+    for f in map(Path, files):
+        m = json.loads(f.read_text())
+        overrides = (m.get("provenance") or {}).get("overrides") or read_overrides(f.parent.parent) or []
+        key = (m["reward"], condition(overrides, ("reward", "robot")))
+        if not (f.parent / "episodes.csv").is_file():
+            continue
+        with (f.parent / "episodes.csv").open() as fh:
+            for r in csv.DictReader(fh):
+                if r["method"] != "policy" or r["split"] != split:
+                    continue
+                task = r.get("task") or r["sequence"].rsplit("_", 1)[0]
+                cell = per.setdefault(key, {}).setdefault((m.get("seed"), task), {c: [] for c in columns})
+                for c in columns:
+                    cell[c].append(float(r[c]))
+    if not per:
+        return ""
+    tasks = sorted({t for rows in per.values() for _, t in rows})
+    keys = sorted(per, key=_order)
+    out = []
+    for c, header, pct, _, dec in (col for col in COLUMNS if col[0] in columns):
+        lines = [f"{header} per task (policy; mean ± std over seeds):", "", "| Method | " + " | ".join(tasks) + " |",
+                 "|---|" + "---|" * len(tasks)]
+        for k in keys:
+            cells = []
+            for t in tasks:
+                v = np.array([np.mean(cell[c]) for (_, task), cell in per[k].items() if task == t])
+                cells.append(_fmt(float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else float("nan"), pct, dec, len(v))
+                             if len(v) else "–")
+            lines.append(f"| {label(k)} | " + " | ".join(cells) + " |")
+        out.append("\n".join(lines) + "\n")
+    return "\n".join(out)
+
+
 INTERVAL_COLUMNS = ("success_kin", "success_tac", "mtfe", "contact_f1", "peak_safe", "safe_tac")
 
 
