@@ -139,6 +139,10 @@ def test_sigkill_then_resume_continues_the_same_run(tmp_path, synth_root):
     offline = list((run / "logs" / "wandb").glob(f"offline-run-*-{killed['run_id']}"))
     assert len(offline) >= 1  # W&B continued the same run id
     assert list((run / "eval").glob("video_eval_*.mp4"))  # rendered headless, and logged to W&B without error
+    strip = next((run / "eval").glob("frames_eval_*.png"))  # six frames of it, reference | robot
+    from PIL import Image
+
+    assert Image.open(strip).size[1] > 5 * 240 * 0.9
     assert list(run.glob("logs/wandb/offline-run-*/files/media/videos/eval/*.mp4"))
 
 

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 
+from ..io import atomic_path  # noqa: E402
 from ..sim import geometry as G  # noqa: E402
 from ..sim.inspire import FINGERS  # noqa: E402
 
@@ -129,6 +130,24 @@ def render_video(model, ep, path: Path, size=(320, 240), fps: int = 30, rate: fl
     return frames
 
 
+def frame_strip(frames: np.ndarray, path: Path, count: int = 6, rate: float = 30.0) -> Path:
+    """``count`` evenly spaced video frames (reference | robot each) stacked top to bottom, as one PNG,
+    each labelled with its time."""
+    idx = np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int)
+    h, w = frames.shape[1:3]
+    fig, axes = plt.subplots(len(idx), 1, figsize=(w / 80, len(idx) * h / 80 + 0.3), squeeze=False)
+    for ax, i in zip(axes[:, 0], idx):
+        ax.imshow(frames[i])
+        ax.set_axis_off()
+        ax.set_title(f"t = {i / rate:.2f} s   (reference | robot)", fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80, format="png")
+    plt.close(fig)
+    return path
+
+
 def write_visuals(cfg, res: dict, out_dir: Path, video: bool = True) -> dict:
     """Force plots of every policy episode (with its base episode) and a video of the first one."""
     out = {"plots": [], "video": None, "frames": None}
@@ -148,6 +167,7 @@ def write_visuals(cfg, res: dict, out_dir: Path, video: bool = True) -> dict:
         try:
             out["frames"] = render_video(model, ep, out_dir / f"video_{split}_{ep.sequence}.mp4")
             out["video"] = out_dir / f"video_{split}_{ep.sequence}.mp4"
+            out["strip"] = frame_strip(out["frames"], out_dir / f"frames_{split}_{ep.sequence}.png")
         except Exception as e:  # no GL context: the metrics and plots stand without the video
             log.warning("video not rendered (%s: %s); set MUJOCO_GL=egl or osmesa for headless rendering",
                         type(e).__name__, e)
