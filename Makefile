@@ -16,7 +16,7 @@ unexport PYTHONDONTWRITEBYTECODE
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.tactiskill-installed
 
-.PHONY: install run test test-fast bench clean-venv
+.PHONY: install install-gpu run test test-fast bench clean-venv
 
 install: $(STAMP)
 
@@ -28,11 +28,19 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --no-compile -e ".[dev]"
 	@touch $@
 
+# MuJoCo Warp (env.backend=warp, its CPU device in the tests): downloaded from PyPI; offline, its tests skip
+GPU_STAMP := $(VENV)/.tactiskill-gpu
+install-gpu: $(GPU_STAMP)
+
+$(GPU_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -q --no-compile -e ".[dev,gpu]" && touch $@ || \
+		echo "warning: MuJoCo Warp could not be installed; the env.backend=warp tests will skip"
+
 run: install
 	$(BIN)/python -m tactiskill $(ARGS)
 
 # pytest exits 5 when it collects no test; that is not a failure of the suite's code.
-test: install
+test: install install-gpu
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 # the fast lane: everything but the subprocess trainings and sweeps (marked slow)

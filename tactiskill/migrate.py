@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 2
+CONFIG_VERSION = 3
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -52,7 +52,20 @@ def _v1_to_v2(c: dict) -> None:
     c.setdefault("base", {}).setdefault("checkpoint", None)
 
 
-STEPS = {1: _v1_to_v2}
+# options added in version 3, with the behaviour the code had without them
+ADDED_V3 = {("env", "backend"): "mujoco", ("env", "warp_device"): "cpu", ("dataset", "holdout"): None,
+            ("dataset", "balance"): False}
+
+
+def _v2_to_v3(c: dict) -> None:
+    """The physics backend option (``env.backend``, ``env.warp_device``) and the synthetic data's split
+    and balance options (``dataset.holdout``, ``dataset.balance``) came in; older runs used what they
+    default to."""
+    for path, value in ADDED_V3.items():
+        _node(c, path).setdefault(path[-1], value)
+
+
+STEPS = {1: _v1_to_v2, 2: _v2_to_v3}
 
 
 def migrate_config(config: dict) -> dict:

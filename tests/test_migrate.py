@@ -13,9 +13,18 @@ def _current() -> dict:
     return OmegaConf.to_container(compose_config(), resolve=True)
 
 
+def _as_version_2(c: dict) -> dict:
+    """The current default config as a run before config_version 3 saved it."""
+    old = copy.deepcopy(c)
+    old["config_version"] = 2
+    for section, key in (("env", "backend"), ("env", "warp_device"), ("dataset", "holdout"), ("dataset", "balance")):
+        del old[section][key]
+    return old
+
+
 def _as_version_1(c: dict) -> dict:
     """The current default config as a run before config_version 2 saved it."""
-    old = copy.deepcopy(c)
+    old = _as_version_2(c)
     del old["config_version"]
     r = old["algo"]["residual"]
     old["env"]["residual_smoothing"] = r.pop("smoothing")
@@ -27,10 +36,19 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_2_and_migrates_to_itself():
+def test_the_current_config_is_version_3_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 2
+    assert c["config_version"] == CONFIG_VERSION == 3
     assert migrate_config(c) == c
+
+
+def test_a_version_2_config_becomes_todays():
+    """A run from before the backend and data options compares equal to today's default (a relaunched
+    sweep continues it) and rebuilds as it ran: the rollout backend, the ~10 % split, no balance."""
+    c = _current()
+    old = _as_version_2(c)
+    assert "backend" not in old["env"]
+    assert migrate_config(old) == c
 
 
 def test_a_version_1_config_becomes_todays():
@@ -68,5 +86,5 @@ def test_a_batch_that_is_not_whole_steps_and_a_newer_schema_are_refused():
     old["algo"]["frames_per_batch"] = 2000
     with pytest.raises(ValueError, match="algo.frames_per_batch=2000"):
         migrate_config(old)
-    with pytest.raises(ValueError, match="config_version 3 is newer"):
-        migrate_config({**_current(), "config_version": 3})
+    with pytest.raises(ValueError, match="config_version 4 is newer"):
+        migrate_config({**_current(), "config_version": 4})

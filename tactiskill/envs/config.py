@@ -47,6 +47,8 @@ class EnvConfig:
     finger_force_limit: tuple | None = None  # N per finger (thumb..pinky), the real hand's FORCE_SET; None: none
     force_set_gain: float = 0.005  # rad of pull-back per N above the limit and step (FORCE_SET's loop)
     object_friction: float | None = None  # sliding friction of every object (None: each its manifest's, else 1.0)
+    backend: str = "mujoco"  # mujoco: mujoco.rollout on CPU threads | warp: MuJoCo Warp (.[gpu])
+    warp_device: str = "cpu"  # the Warp device of backend=warp: cuda:0 | cpu
     wrist: WristServo = field(default_factory=WristServo)
 
     def __post_init__(self):

@@ -27,6 +27,7 @@ def apply_curricula(env) -> None:
     m, (g, f) = env.mj_model, scales
     m.opt.gravity[:] = env._g0 * g
     m.geom_friction[env._obj_geoms, 0] = env._friction0 * f
+    env.backend.sync_model()  # a device copy of the model (backend=warp) takes the edits
     xfrc = np.zeros_like(env.backend.xfrc)  # parked objects keep floating: compensation follows gravity
     xfrc[..., 2] = np.where(env._parked, m.body_mass[None, :] * -m.opt.gravity[2], 0.0)
     env.backend.set_xfrc(xfrc)

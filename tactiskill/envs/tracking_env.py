@@ -45,7 +45,14 @@ class HandObjectTrackingEnv(EnvBase):
         self.num_hands = h = len(self.sides)
         self.num_envs = num_envs
         build_model(self)
-        self.backend = MujocoBackend(self.mj_model, num_envs, self.cfg.substeps, num_threads)
+        if self.cfg.backend == "warp":
+            from ..sim.warp_backend import WarpBackend
+
+            self.backend = WarpBackend(self.mj_model, num_envs, self.cfg.substeps, self.cfg.warp_device)
+        elif self.cfg.backend == "mujoco":
+            self.backend = MujocoBackend(self.mj_model, num_envs, self.cfg.substeps, num_threads)
+        else:
+            raise ValueError(f"env.backend: unknown {self.cfg.backend!r}; choose mujoco or warp")
         self.demo_idx = torch.arange(num_envs) % bank.num_demos
         self.frame = torch.zeros(num_envs, dtype=torch.long)
         self._ref_rows = {}  # offset -> packed reference rows of every world (cleared when frames change)

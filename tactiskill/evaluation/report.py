@@ -6,10 +6,10 @@ Every ``eval/metrics.json`` under the given directories is one run. Runs are gro
 (:data:`IGNORED`: logging, Hydra, video, resume, the sweep file), read from the run's
 ``provenance.json`` or ``.hydra/overrides.yaml``; a group is one row, mean ± sample standard deviation
 over its runs (seeds). The benchmark trains one policy per robot configuration: by default the
-configurations of a seed (``robot=...``) are pooled into one run, weighted by their sequences. The base alone is one row per base kind and base-relevant overrides; its
-evaluation is deterministic, so identical results count once (n = distinct results; the return, which
-depends on the reward the run was scored with, is left out of the comparison). The best value of
-each column is bold.
+configurations of a seed (``robot=...``) are pooled into one run, weighted by their sequences. The
+base alone is one row per base kind and base-relevant overrides; its evaluation is deterministic, so
+identical results count once (n = distinct results; the return, which depends on the reward the run
+was scored with, is left out of the comparison). The best value of each column is bold.
 """
 
 from __future__ import annotations

@@ -202,6 +202,9 @@ class MujocoBackend:
         """Per-world persistent ``xfrc_applied`` [n, nbody, 6] (applied at every substep, kept across resets)."""
         self.xfrc[:] = xfrc
 
+    def sync_model(self) -> None:
+        """Nothing to do: rollout steps the host model itself, edits included (the Warp backend copies)."""
+
     def close(self) -> None:
         if self._rollout is not None:
             self._rollout.close()

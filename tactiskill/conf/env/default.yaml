@@ -34,6 +34,8 @@ finger_force_limit: null           # N per finger [thumb, index, middle, ring, p
                                    # at it, as the real hand's FORCE_SET (null: the servos' torque limits only)
 force_set_gain: 0.005              # rad of pull-back per N above the limit and control step (FORCE_SET's loop)
 object_friction: null              # every object's sliding friction (null: each object's manifest friction, else 1.0; the hand's is 1.0, MuJoCo uses the max)
+backend: mujoco                    # physics: mujoco (mujoco.rollout, CPU threads) | warp (MuJoCo Warp, pip install -e '.[gpu]')
+warp_device: cpu                   # backend=warp: the Warp device, cuda:0 (speed) or cpu (development, tests)
 wrist:                       # bounded Cartesian PD of the floating wrist toward its mocap target
   kp_pos: 2000.0             # N/m
   kv_pos: 40.0               # N·s/m

@@ -1,0 +1,190 @@
+"""Batched physics on MuJoCo Warp (``env.backend=warp``; install ``.[gpu]``): the same compiled
+``MjModel`` put on a Warp device (``cuda:0`` for speed, ``cpu`` for development and the equivalence
+test) for N worlds, behind :class:`~tactiskill.sim.physics.MujocoBackend`'s interface.
+
+The interface is the CPU backend's, numpy arrays ``[N, ...]`` on the host (``state`` rows of
+``mjSTATE_FULLPHYSICS``, ``qpos``/``qvel`` views of them, ``sensordata``, the inputs ``ctrl``,
+``mocap_pos``, ``mocap_quat``, ``xfrc``), so the env runs on it unchanged; a step uploads the state and
+inputs, runs ``substeps`` of ``mujoco_warp.step`` and downloads the state and sensors (a host round trip
+per env step: the device-resident torch path is not built yet). What differs from the CPU backend, and
+what this backend does about it:
+
+- **Single precision.** MuJoCo Warp computes in float32, so states agree with the CPU backend to about
+  1e-6 relative per step and contact forces to the solver's tolerance, not bit for bit
+  (``tests/test_warp_backend.py`` states the bounds).
+- **Model edits.** MuJoCo Warp copies the model to the device once; the curricula edit gravity and
+  object friction on the host model, so :meth:`WarpBackend.sync_model` copies those two fields again
+  (the env calls it after each curriculum change).
+- **Divergence.** MuJoCo resets a diverged world; MuJoCo Warp does not. A world whose state is
+  non-finite or beyond MuJoCo's ``mjMAXVAL`` (1e10) is flagged in the mask :meth:`step` returns, as the
+  CPU backend flags a reset one, and the env re-initialises it.
+- **Warm start.** Each world keeps its own solver warm start across steps (the CPU backend starts each
+  env step cold); a reset clears it. Only the solver's iteration count depends on it.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+MAXVAL = 1e10  # MuJoCo's mjMAXVAL: larger qpos or qvel counts as diverged
+
+
+def _imports():
+    try:
+        import mujoco_warp as mjw
+        import warp as wp
+    except ImportError as e:
+        raise ImportError("env.backend=warp needs MuJoCo Warp: pip install -e '.[gpu]' (mujoco-warp, warp-lang)") from e
+    wp.config.quiet = True
+    return wp, mjw
+
+
+class WarpBackend:
+    """Steps ``num_envs`` copies of one ``MjModel`` with MuJoCo Warp on ``device``; all arrays are
+    ``[N, ...]`` numpy arrays on the host, as in :class:`~tactiskill.sim.physics.MujocoBackend`."""
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int = 2, device: str = "cpu",
+                 nconmax: int | None = None, njmax: int | None = None):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self._wp, self._mjw = wp, mjw = _imports()
+        self.model = m = model
+        self.num_envs = n = int(num_envs)
+        self.substeps = int(substeps)
+        self.device = str(device)
+        self.nstate = mujoco.mj_stateSize(m, _FULL)
+        if self.nstate != 1 + m.nq + m.nv + m.na:
+            raise ValueError(f"WarpBackend: the model's full physics state has {self.nstate} numbers, more than "
+                             f"time, qpos, qvel and act ({1 + m.nq + m.nv + m.na}): plugins or history are not supported")
+        self._reset_data = d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        with wp.ScopedDevice(self.device):
+            self._m = mjw.put_model(m)
+            self._d = mjw.put_data(m, d, nworld=n, nconmax=nconmax, njmax=njmax)
+        self.state = np.zeros((n, self.nstate))
+        self.qpos = self.state[:, 1:1 + m.nq]
+        self.qvel = self.state[:, 1 + m.nq:1 + m.nq + m.nv]
+        self._act = self.state[:, 1 + m.nq + m.nv:]
+        self.sensordata = np.zeros((n, m.nsensordata))
+        self.ctrl = np.zeros((n, m.nu))
+        self.mocap_pos = np.tile(d.mocap_pos, (n, 1, 1))
+        self.mocap_quat = np.tile(d.mocap_quat, (n, 1, 1))
+        self.xfrc = np.zeros((n, m.nbody, 6))
+        self.bad = np.zeros(n, dtype=bool)
+        self.bad_reason = [""] * n
+        self._cold = np.ones(n, dtype=bool)  # worlds whose warm start a reset cleared
+        self.reset(np.arange(n))
+
+    # -- public API (MujocoBackend's) --------------------------------------------------------
+    def step(self, ctrl: np.ndarray | None = None, mocap_pos: np.ndarray | None = None,
+             mocap_quat: np.ndarray | None = None) -> np.ndarray:
+        """Advance every world by ``substeps`` physics steps; returns the bad-world mask ``[N]``."""
+        if self._d is None:
+            raise RuntimeError("WarpBackend.step after close()")
+        if ctrl is not None:
+            self.ctrl[:] = ctrl
+        if mocap_pos is not None:
+            self.mocap_pos[:] = mocap_pos
+        if mocap_quat is not None:
+            self.mocap_quat[:] = mocap_quat
+        wp, mjw, d, m = self._wp, self._mjw, self._d, self.model
+        with wp.ScopedDevice(self.device):
+            self._upload()
+            for _ in range(self.substeps):
+                mjw.step(self._m, d)
+            self.state[:, 0] = d.time.numpy()
+            self.qpos[:] = d.qpos.numpy()
+            self.qvel[:] = d.qvel.numpy()
+            if m.na:
+                self._act[:] = d.act.numpy()
+            self.sensordata[:] = d.sensordata.numpy()
+        finite = np.isfinite(self.state).all(1) & np.isfinite(self.sensordata).all(1)
+        huge = (np.abs(self.qpos) > MAXVAL).any(1) | (np.abs(self.qvel) > MAXVAL).any(1)
+        self.bad[:] = ~finite | huge
+        for i in np.flatnonzero(self.bad):
+            self.bad_reason[i] = "non-finite state" if not finite[i] else "diverged: |qpos| or |qvel| above 1e10"
+        return self.bad.copy()
+
+    def reset(self, idx, qpos: np.ndarray | None = None, qvel: np.ndarray | None = None,
+              ctrl: np.ndarray | None = None, mocap_pos: np.ndarray | None = None,
+              mocap_quat: np.ndarray | None = None) -> None:
+        """Reset the worlds ``idx`` to the given states (rows per world), MuJoCo's defaults for the rest;
+        forwarded on the host (``mj_forward``) so that ``sensordata`` matches at once."""
+        idx = np.flatnonzero(idx) if np.asarray(idx).dtype == bool else np.asarray(idx, dtype=int).ravel()
+        m, d = self.model, self._reset_data
+        for name, arr, width in (("qpos", qpos, m.nq), ("qvel", qvel, m.nv), ("ctrl", ctrl, m.nu)):
+            if arr is not None:
+                arr = np.asarray(arr)
+                if arr.shape != (len(idx), width):
+                    raise ValueError(f"reset: {name} must have shape {(len(idx), width)}, got {arr.shape}")
+                if not np.all(np.isfinite(arr)):
+                    raise ValueError(f"reset: {name} contains NaN or inf")
+        for r, i in enumerate(idx):
+            mujoco.mj_resetData(m, d)
+            d.xfrc_applied[:] = self.xfrc[i]
+            if qpos is not None:
+                d.qpos[:] = qpos[r]
+            if qvel is not None:
+                d.qvel[:] = qvel[r]
+            if ctrl is not None:
+                self.ctrl[i] = ctrl[r]
+            d.ctrl[:] = self.ctrl[i]
+            if mocap_pos is not None:
+                self.mocap_pos[i] = mocap_pos[r]
+            if mocap_quat is not None:
+                self.mocap_quat[i] = mocap_quat[r]
+            if m.nmocap:
+                d.mocap_pos[:] = self.mocap_pos[i]
+                d.mocap_quat[:] = self.mocap_quat[i]
+            mujoco.mj_forward(m, d)
+            mujoco.mj_getState(m, d, self.state[i], _FULL)
+            self.sensordata[i] = d.sensordata
+            self.bad[i] = False
+            self._cold[i] = True
+
+    def data(self, i: int) -> mujoco.MjData:
+        """A fresh host ``MjData`` holding world ``i``'s state and inputs, forwarded by MuJoCo (for
+        inspection and rendering)."""
+        d = mujoco.MjData(self.model)
+        mujoco.mj_setState(self.model, d, self.state[i], _FULL)
+        d.ctrl[:], d.xfrc_applied[:] = self.ctrl[i], self.xfrc[i]
+        if self.model.nmocap:
+            d.mocap_pos[:], d.mocap_quat[:] = self.mocap_pos[i], self.mocap_quat[i]
+        mujoco.mj_forward(self.model, d)
+        return d
+
+    def set_xfrc(self, xfrc: np.ndarray) -> None:
+        """Per-world persistent ``xfrc_applied`` [n, nbody, 6] (applied at every substep, kept across resets)."""
+        self.xfrc[:] = xfrc
+
+    def sync_model(self) -> None:
+        """Copy the host model's gravity and geom friction (what the curricula edit) to the device."""
+        wp = self._wp
+        with wp.ScopedDevice(self.device):
+            self._m.opt.gravity.assign(np.asarray(self.model.opt.gravity, np.float32)[None])
+            self._m.geom_friction.assign(np.asarray(self.model.geom_friction, np.float32)[None])
+
+    def close(self) -> None:
+        self._d = None
+        self._m = None
+
+    # -- internals ---------------------------------------------------------------------------
+    def _upload(self) -> None:
+        d, m = self._d, self.model
+        d.time.assign(self.state[:, 0])
+        d.qpos.assign(self.qpos)
+        d.qvel.assign(self.qvel)
+        if m.na:
+            d.act.assign(self._act)
+        d.ctrl.assign(self.ctrl)
+        d.xfrc_applied.assign(self.xfrc.astype(np.float32))
+        if m.nmocap:
+            d.mocap_pos.assign(self.mocap_pos.astype(np.float32))
+            d.mocap_quat.assign(self.mocap_quat.astype(np.float32))
+        if self._cold.any():
+            warm = d.qacc_warmstart.numpy()
+            warm[self._cold] = 0.0
+            d.qacc_warmstart.assign(warm)
+            self._cold[:] = False
