@@ -1,6 +1,7 @@
 """Env steps/s of the full pipeline (physics, transforms, reward) vs raw physics of the same model.
 
     python benchmarks/env_throughput.py [--worlds 64 256 1024] [--steps 100] [--repeats 3] [--root <dataset>]
+    python benchmarks/env_throughput.py --backend warp --device cuda:0 --worlds 1024 4096 8192
 
 Raw physics is a plain single-threaded Python loop of ``mj_step(m, d, nstep=substeps)`` started from the
 pipeline's own initial states and fed the controls and wrist targets the pipeline applied; the pipeline is
@@ -8,7 +9,9 @@ pipeline's own initial states and fed the controls and wrist targets the pipelin
 ``step_mdp``, from frame 0 with terminations off (``--steps`` stays below the demos' length), so both
 paths integrate the same trajectories; reset cost is not part of either figure. Each figure is the best
 of ``--repeats`` timed runs (as ``timeit`` reports), which damps the noise of a shared 2-core machine;
-the raw loop replays the same recorded controls each time.
+the raw loop replays the same recorded controls each time. With ``--backend warp`` the pipeline runs on
+MuJoCo Warp on ``--device`` and the raw figure is ``mujoco_warp.step`` alone on the same device data
+(no host transfer, no env work).
 """
 
 from __future__ import annotations
@@ -42,6 +45,20 @@ def raw_physics(model, states, controls, substeps: int) -> float:
     return len(datas) * len(controls) / (time.perf_counter() - t)
 
 
+def raw_warp(backend, steps: int) -> float:
+    """``mujoco_warp.step`` alone, ``substeps`` per env step, on the backend's device data; env steps/s."""
+    wp, mjw = backend._wp, backend._mjw
+    with wp.ScopedDevice(backend.device):
+        for _ in range(backend.substeps):
+            mjw.step(backend._m, backend._d)
+        wp.synchronize()
+        t = time.perf_counter()
+        for _ in range(steps * backend.substeps):
+            mjw.step(backend._m, backend._d)
+        wp.synchronize()
+    return backend.num_envs * steps / (time.perf_counter() - t)
+
+
 def pipeline(env, steps: int):
     """Full env steps/s from frame 0; also returns the initial states and the per-step controls it applied."""
     base = env.base_env
@@ -69,13 +86,16 @@ def main() -> None:
     ap.add_argument("--root", default=None)
     ap.add_argument("--max-sequences", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per figure; the best is printed")
+    ap.add_argument("--backend", choices=("mujoco", "warp"), default="mujoco")
+    ap.add_argument("--device", default="cpu", help="--backend warp: the Warp device (cuda:0, cpu)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     print(f"{'robot':<18}{'N':>6}{'pipeline env-steps/s':>22}{'raw physics steps/s':>21}{'ratio':>7}")
     for robot in ("inspire", "inspire_bimanual"):
         # no terminations and a start at frame 0, so that the raw loop replays exactly the same motion
         ov = [f"robot={robot}", f"dataset.max_sequences={args.max_sequences}", "dataset.split=null",
-              "env.terminate_on_hand=false", "env.terminate_on_object=false", "env.missed_contact=false"]
+              "env.terminate_on_hand=false", "env.terminate_on_object=false", "env.missed_contact=false",
+              f"env.backend={args.backend}", f"env.warp_device={args.device}"]
         if args.root:
             ov.append(f"dataset.root={args.root}")
         cfg = compose_config(ov)
@@ -83,8 +103,11 @@ def main() -> None:
             env = make_env(cfg=cfg, num_envs=n, eval_mode=True)
             runs = [pipeline(env, args.steps) for _ in range(args.repeats)]  # each restarts at frame 0
             fast, states, controls = max(runs, key=lambda r: r[0])
-            raw = max(raw_physics(env.mj_model, states, controls, env.base_env.cfg.substeps)
-                      for _ in range(args.repeats))
+            if args.backend == "warp":
+                raw = max(raw_warp(env.base_env.backend, args.steps) for _ in range(args.repeats))
+            else:
+                raw = max(raw_physics(env.mj_model, states, controls, env.base_env.cfg.substeps)
+                          for _ in range(args.repeats))
             env.base_env.backend.close()
             print(f"{robot:<18}{n:>6}{fast:>22.0f}{raw:>21.0f}{fast / raw:>7.2f}", flush=True)
 
