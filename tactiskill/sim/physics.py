@@ -77,79 +77,19 @@ def net_contact_force(sensordata, adr):
     return -sensordata[..., adr[..., None] + np.arange(3)]
 
 
-class MujocoBackend:
-    """Steps ``num_envs`` copies of one ``MjModel``; all arrays are ``[N, ...]`` numpy arrays.
+class HostRows:
+    """What both backends share: the worlds' state rows, inputs and ``sensordata`` as host numpy arrays
+    (``state``, ``qpos``, ``qvel``, ``sensordata``, ``ctrl``, ``mocap_pos``, ``mocap_quat``, ``xfrc``,
+    ``bad``, ``model``, ``_reset_data``), reset and inspected on the host with MuJoCo itself."""
 
-    ``qpos``/``qvel`` are views of the state rows (writing them edits the state); ``ctrl``,
-    ``mocap_pos``, ``mocap_quat`` and ``xfrc`` are the inputs applied at every substep."""
-
-    def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int = 2, num_threads: int | None = None):
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        self.model = m = model
-        self.num_envs = n = int(num_envs)
-        self.substeps = int(substeps)
-        threads = max(1, min(int(num_threads or os.cpu_count() or 1), n))
-        self.num_threads = threads
-        self._rollout = rollout.Rollout(nthread=threads if threads > 1 else 0)
-        self._scratch = [mujoco.MjData(m) for _ in range(threads)]  # rollout's per-thread data
-        self._models = [m] * n
-        self._reset_data = mujoco.MjData(m)
-        self.nstate = mujoco.mj_stateSize(m, _FULL)
-        self.state = np.zeros((n, self.nstate))
-        self.qpos = self.state[:, 1:1 + m.nq]  # FULLPHYSICS = [time, qpos, qvel, act, ...]
-        self.qvel = self.state[:, 1 + m.nq:1 + m.nq + m.nv]
-        self.sensordata = np.zeros((n, m.nsensordata))
-        d = self._reset_data
-        mujoco.mj_forward(m, d)
-        self.ctrl = np.zeros((n, m.nu))
-        self.mocap_pos = np.tile(d.mocap_pos, (n, 1, 1))
-        self.mocap_quat = np.tile(d.mocap_quat, (n, 1, 1))
-        # per-world external body wrenches kept across resets (e.g. parked objects floated against gravity)
-        self.xfrc = np.zeros((n, m.nbody, 6))
-        self._controls = np.zeros((n, self.substeps, mujoco.mj_stateSize(m, _INPUTS)))
-        self._input_slices, a = {}, 0  # a control row holds the _INPUTS fields in mjtState bit order
-        for name, bit in sorted(_INPUT_FIELDS.items(), key=lambda kv: int(kv[1])):
-            w = mujoco.mj_stateSize(m, bit)
-            self._input_slices[name], a = slice(a, a + w), a + w
-        self._out_state = np.zeros((n, self.substeps, self.nstate))
-        self._out_sens = np.zeros((n, self.substeps, m.nsensordata))
-        self.bad = np.zeros(n, dtype=bool)
-        self.bad_reason = [""] * n
-        self.reset(np.arange(n))
-
-    # -- public API --------------------------------------------------------------------------
-    def step(self, ctrl: np.ndarray | None = None, mocap_pos: np.ndarray | None = None,
-             mocap_quat: np.ndarray | None = None) -> np.ndarray:
-        """Advance every world by ``substeps`` physics steps; returns the bad-world mask ``[N]``."""
-        if self._rollout is None:
-            raise RuntimeError("MujocoBackend.step after close()")
-        m, n = self.model, self.num_envs
+    def _set_inputs(self, ctrl, mocap_pos, mocap_quat) -> None:
+        """The step's new inputs (None: keep the last)."""
         if ctrl is not None:
             self.ctrl[:] = ctrl
         if mocap_pos is not None:
             self.mocap_pos[:] = mocap_pos
         if mocap_quat is not None:
             self.mocap_quat[:] = mocap_quat
-        c, o = self._controls, self._input_slices
-        c[:, :, o["ctrl"]] = self.ctrl[:, None]
-        c[:, :, o["xfrc"]] = self.xfrc.reshape(n, 1, -1)
-        c[:, :, o["mocap_pos"]] = self.mocap_pos.reshape(n, 1, -1)
-        c[:, :, o["mocap_quat"]] = self.mocap_quat.reshape(n, 1, -1)
-        t_expect = self.state[:, 0] + self.substeps * m.opt.timestep
-        self._rollout.rollout(self._models, self._scratch, self.state, c, control_spec=_INPUTS,
-                              skip_checks=True, nstep=self.substeps, initial_warmstart=None,
-                              state=self._out_state, sensordata=self._out_sens, chunk_size=None)
-        self.state[:] = self._out_state[:, -1]
-        self.sensordata[:] = self._out_sens[:, -1]
-        # MuJoCo resets a diverged world to qpos0, which rewinds its clock; also catch anything non-finite
-        rewound = self.state[:, 0] < t_expect - 0.5 * m.opt.timestep
-        finite = np.isfinite(self.state).all(1)
-        self.bad[:] = rewound | ~finite
-        for i in np.flatnonzero(self.bad):
-            self.bad_reason[i] = ("diverged: MuJoCo reset it (NaN, inf or huge qpos/qvel/qacc)" if rewound[i]
-                                  else "non-finite state")
-        return self.bad.copy()
 
     def reset(self, idx, qpos: np.ndarray | None = None, qvel: np.ndarray | None = None,
               ctrl: np.ndarray | None = None, mocap_pos: np.ndarray | None = None,
@@ -201,6 +141,77 @@ class MujocoBackend:
     def set_xfrc(self, xfrc: np.ndarray) -> None:
         """Per-world persistent ``xfrc_applied`` [n, nbody, 6] (applied at every substep, kept across resets)."""
         self.xfrc[:] = xfrc
+
+
+
+class MujocoBackend(HostRows):
+    """Steps ``num_envs`` copies of one ``MjModel``; all arrays are ``[N, ...]`` numpy arrays.
+
+    ``qpos``/``qvel`` are views of the state rows (writing them edits the state); ``ctrl``,
+    ``mocap_pos``, ``mocap_quat`` and ``xfrc`` are the inputs applied at every substep."""
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, substeps: int = 2, num_threads: int | None = None):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.model = m = model
+        self.num_envs = n = int(num_envs)
+        self.substeps = int(substeps)
+        threads = max(1, min(int(num_threads or os.cpu_count() or 1), n))
+        self.num_threads = threads
+        self._rollout = rollout.Rollout(nthread=threads if threads > 1 else 0)
+        self._scratch = [mujoco.MjData(m) for _ in range(threads)]  # rollout's per-thread data
+        self._models = [m] * n
+        self._reset_data = mujoco.MjData(m)
+        self.nstate = mujoco.mj_stateSize(m, _FULL)
+        self.state = np.zeros((n, self.nstate))
+        self.qpos = self.state[:, 1:1 + m.nq]  # FULLPHYSICS = [time, qpos, qvel, act, ...]
+        self.qvel = self.state[:, 1 + m.nq:1 + m.nq + m.nv]
+        self.sensordata = np.zeros((n, m.nsensordata))
+        d = self._reset_data
+        mujoco.mj_forward(m, d)
+        self.ctrl = np.zeros((n, m.nu))
+        self.mocap_pos = np.tile(d.mocap_pos, (n, 1, 1))
+        self.mocap_quat = np.tile(d.mocap_quat, (n, 1, 1))
+        # per-world external body wrenches kept across resets (e.g. parked objects floated against gravity)
+        self.xfrc = np.zeros((n, m.nbody, 6))
+        self._controls = np.zeros((n, self.substeps, mujoco.mj_stateSize(m, _INPUTS)))
+        self._input_slices, a = {}, 0  # a control row holds the _INPUTS fields in mjtState bit order
+        for name, bit in sorted(_INPUT_FIELDS.items(), key=lambda kv: int(kv[1])):
+            w = mujoco.mj_stateSize(m, bit)
+            self._input_slices[name], a = slice(a, a + w), a + w
+        self._out_state = np.zeros((n, self.substeps, self.nstate))
+        self._out_sens = np.zeros((n, self.substeps, m.nsensordata))
+        self.bad = np.zeros(n, dtype=bool)
+        self.bad_reason = [""] * n
+        self.reset(np.arange(n))
+
+    # -- public API --------------------------------------------------------------------------
+    def step(self, ctrl: np.ndarray | None = None, mocap_pos: np.ndarray | None = None,
+             mocap_quat: np.ndarray | None = None) -> np.ndarray:
+        """Advance every world by ``substeps`` physics steps; returns the bad-world mask ``[N]``."""
+        if self._rollout is None:
+            raise RuntimeError("MujocoBackend.step after close()")
+        m, n = self.model, self.num_envs
+        self._set_inputs(ctrl, mocap_pos, mocap_quat)
+        c, o = self._controls, self._input_slices
+        c[:, :, o["ctrl"]] = self.ctrl[:, None]
+        c[:, :, o["xfrc"]] = self.xfrc.reshape(n, 1, -1)
+        c[:, :, o["mocap_pos"]] = self.mocap_pos.reshape(n, 1, -1)
+        c[:, :, o["mocap_quat"]] = self.mocap_quat.reshape(n, 1, -1)
+        t_expect = self.state[:, 0] + self.substeps * m.opt.timestep
+        self._rollout.rollout(self._models, self._scratch, self.state, c, control_spec=_INPUTS,
+                              skip_checks=True, nstep=self.substeps, initial_warmstart=None,
+                              state=self._out_state, sensordata=self._out_sens, chunk_size=None)
+        self.state[:] = self._out_state[:, -1]
+        self.sensordata[:] = self._out_sens[:, -1]
+        # MuJoCo resets a diverged world to qpos0, which rewinds its clock; also catch anything non-finite
+        rewound = self.state[:, 0] < t_expect - 0.5 * m.opt.timestep
+        finite = np.isfinite(self.state).all(1)
+        self.bad[:] = rewound | ~finite
+        for i in np.flatnonzero(self.bad):
+            self.bad_reason[i] = ("diverged: MuJoCo reset it (NaN, inf or huge qpos/qvel/qacc)" if rewound[i]
+                                  else "non-finite state")
+        return self.bad.copy()
 
     def sync_model(self) -> None:
         """Nothing to do: rollout steps the host model itself, edits included (the Warp backend copies)."""

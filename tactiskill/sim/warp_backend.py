@@ -27,6 +27,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from .physics import HostRows
+
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 MAXVAL = 1e10  # MuJoCo's mjMAXVAL: larger qpos or qvel counts as diverged
 
@@ -41,7 +43,7 @@ def _imports():
     return wp, mjw
 
 
-class WarpBackend:
+class WarpBackend(HostRows):
     """Steps ``num_envs`` copies of one ``MjModel`` with MuJoCo Warp on ``device``; all arrays are
     ``[N, ...]`` numpy arrays on the host, as in :class:`~tactiskill.sim.physics.MujocoBackend`."""
 
@@ -83,12 +85,7 @@ class WarpBackend:
         """Advance every world by ``substeps`` physics steps; returns the bad-world mask ``[N]``."""
         if self._d is None:
             raise RuntimeError("WarpBackend.step after close()")
-        if ctrl is not None:
-            self.ctrl[:] = ctrl
-        if mocap_pos is not None:
-            self.mocap_pos[:] = mocap_pos
-        if mocap_quat is not None:
-            self.mocap_quat[:] = mocap_quat
+        self._set_inputs(ctrl, mocap_pos, mocap_quat)
         wp, mjw, d, m = self._wp, self._mjw, self._d, self.model
         with wp.ScopedDevice(self.device):
             self._upload()
@@ -107,57 +104,11 @@ class WarpBackend:
             self.bad_reason[i] = "non-finite state" if not finite[i] else "diverged: |qpos| or |qvel| above 1e10"
         return self.bad.copy()
 
-    def reset(self, idx, qpos: np.ndarray | None = None, qvel: np.ndarray | None = None,
-              ctrl: np.ndarray | None = None, mocap_pos: np.ndarray | None = None,
-              mocap_quat: np.ndarray | None = None) -> None:
-        """Reset the worlds ``idx`` to the given states (rows per world), MuJoCo's defaults for the rest;
-        forwarded on the host (``mj_forward``) so that ``sensordata`` matches at once."""
+    def reset(self, idx, *args, **kwargs) -> None:
+        """:meth:`HostRows.reset` on the host; the next step uploads the rows and clears their warm starts."""
+        super().reset(idx, *args, **kwargs)
         idx = np.flatnonzero(idx) if np.asarray(idx).dtype == bool else np.asarray(idx, dtype=int).ravel()
-        m, d = self.model, self._reset_data
-        for name, arr, width in (("qpos", qpos, m.nq), ("qvel", qvel, m.nv), ("ctrl", ctrl, m.nu)):
-            if arr is not None:
-                arr = np.asarray(arr)
-                if arr.shape != (len(idx), width):
-                    raise ValueError(f"reset: {name} must have shape {(len(idx), width)}, got {arr.shape}")
-                if not np.all(np.isfinite(arr)):
-                    raise ValueError(f"reset: {name} contains NaN or inf")
-        for r, i in enumerate(idx):
-            mujoco.mj_resetData(m, d)
-            d.xfrc_applied[:] = self.xfrc[i]
-            if qpos is not None:
-                d.qpos[:] = qpos[r]
-            if qvel is not None:
-                d.qvel[:] = qvel[r]
-            if ctrl is not None:
-                self.ctrl[i] = ctrl[r]
-            d.ctrl[:] = self.ctrl[i]
-            if mocap_pos is not None:
-                self.mocap_pos[i] = mocap_pos[r]
-            if mocap_quat is not None:
-                self.mocap_quat[i] = mocap_quat[r]
-            if m.nmocap:
-                d.mocap_pos[:] = self.mocap_pos[i]
-                d.mocap_quat[:] = self.mocap_quat[i]
-            mujoco.mj_forward(m, d)
-            mujoco.mj_getState(m, d, self.state[i], _FULL)
-            self.sensordata[i] = d.sensordata
-            self.bad[i] = False
-            self._cold[i] = True
-
-    def data(self, i: int) -> mujoco.MjData:
-        """A fresh host ``MjData`` holding world ``i``'s state and inputs, forwarded by MuJoCo (for
-        inspection and rendering)."""
-        d = mujoco.MjData(self.model)
-        mujoco.mj_setState(self.model, d, self.state[i], _FULL)
-        d.ctrl[:], d.xfrc_applied[:] = self.ctrl[i], self.xfrc[i]
-        if self.model.nmocap:
-            d.mocap_pos[:], d.mocap_quat[:] = self.mocap_pos[i], self.mocap_quat[i]
-        mujoco.mj_forward(self.model, d)
-        return d
-
-    def set_xfrc(self, xfrc: np.ndarray) -> None:
-        """Per-world persistent ``xfrc_applied`` [n, nbody, 6] (applied at every substep, kept across resets)."""
-        self.xfrc[:] = xfrc
+        self._cold[idx] = True
 
     def sync_model(self) -> None:
         """Copy the host model's gravity and geom friction (what the curricula edit) to the device."""
