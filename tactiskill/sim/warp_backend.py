@@ -9,9 +9,9 @@ inputs, runs ``substeps`` of ``mujoco_warp.step`` and downloads the state and se
 per env step: the device-resident torch path is not built yet). What differs from the CPU backend, and
 what this backend does about it:
 
-- **Single precision.** MuJoCo Warp computes in float32, so states agree with the CPU backend to about
-  1e-6 relative per step and contact forces to the solver's tolerance, not bit for bit
-  (``tests/test_warp_backend.py`` states the bounds).
+- **Single precision.** MuJoCo Warp computes in float32, so states and contact forces agree with the CPU
+  backend to float32 rounding and the solver's tolerance, not bit for bit (measured through a grasp:
+  qpos within 7e-6, finger forces within 0.001 N; ``tests/test_warp_backend.py`` states the bounds).
 - **Model edits.** MuJoCo Warp copies the model to the device once; the curricula edit gravity and
   object friction on the host model, so :meth:`WarpBackend.sync_model` copies those two fields again
   (the env calls it after each curriculum change).
