@@ -165,17 +165,24 @@ def _source_bytes(name: str) -> bytes:
     return ast.dump(tree).encode()
 
 
+def grasp_key(name: str, side: str, scale: float) -> str:
+    """The grasp's cache and table key: object, side, hand scale and a hash of the mesh, the mass, the
+    friction and the hand/sim source (``tests/test_data_synthetic.py`` checks that the shipped table
+    still matches it: an edit of ``hand.py`` or ``sim.py`` that misses the table would make a fresh
+    machine search every grasp again, and possibly find others)."""
+    obj = CATALOG[name]
+    h = hashlib.sha256(np.ascontiguousarray(obj.mesh().vertices).tobytes() + repr((obj.mass, obj.friction)).encode())
+    h.update(_source_bytes("hand.py") + _source_bytes("sim.py"))
+    return f"{name}_{side}_{round(float(scale), 3):.3f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
+
+
 @lru_cache(maxsize=256)
 def find_grasp(name: str, side: str, scale: float = 1.0) -> Grasp | None:
-    scale = round(float(scale), 3)
     """The first candidate that holds in simulation (searched once per object, side and hand scale,
-    cached on disk under a key that covers the mesh, the mass and the hand/sim source: the search is
-    deterministic)."""
+    cached on disk under :func:`grasp_key`: the search is deterministic)."""
+    scale = round(float(scale), 3)
     obj = CATALOG[name]
-    mesh = obj.mesh()
-    h = hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes() + repr((obj.mass, obj.friction)).encode())
-    h.update(_source_bytes("hand.py") + _source_bytes("sim.py"))
-    key = f"{name}_{side}_{scale:.3f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
+    key = grasp_key(name, side, scale)
     table = _packaged_table()
     path = cache_dir() / "grasps" / f"{key}.json"
     d = table.get(key, "missing")
@@ -220,7 +227,27 @@ def _search(job):
     find_grasp(*job)
 
 
+def rekey_table(table: dict) -> dict:
+    """The table under the current :func:`grasp_key` s, its grasps unchanged: after an edit of ``hand.py``
+    or ``sim.py`` that leaves the search's behaviour as it was (a default made explicit, a renamed
+    local), so that the grasps, hence the generated data, stay those the table was searched with."""
+    out = {}
+    for key, grasp in table.items():
+        name, side, scale = key.rsplit("_", 2)[0].rsplit("_", 2)
+        out[grasp_key(name, side, float(scale))] = grasp
+    if len(out) != len(table):
+        raise ValueError(f"rekey: {len(table)} entries became {len(out)} keys")
+    return out
+
+
 if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] == ["--rekey"]:
+        t = rekey_table(_packaged_table())
+        atomic_write_text(TABLE_PATH, json.dumps(t, indent=0, sort_keys=True))
+        print(f"re-keyed {len(t)} grasps in {TABLE_PATH}")
+        raise SystemExit(0)
     t = build_table(SUBJECT_SCALES)
     atomic_write_text(TABLE_PATH, json.dumps(t, indent=0, sort_keys=True))
     print(f"wrote {len(t)} grasps ({sum(v is None for v in t.values())} objects without a grasp) to {TABLE_PATH}")
