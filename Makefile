@@ -36,8 +36,10 @@ $(GPU_STAMP): $(STAMP)
 	$(BIN)/python -m pip install -q --no-compile -e ".[dev,gpu]" && touch $@ || \
 		echo "warning: MuJoCo Warp could not be installed; the env.backend=warp tests will skip"
 
-run: install
-	$(BIN)/python -m tactiskill $(ARGS)
+# the install's seconds go to the run, which prints them with its other phases at its end
+run:
+	@t0=$$(date +%s); $(MAKE) --no-print-directory install && \
+		TACTISKILL_INSTALL_S=$$(( $$(date +%s) - t0 )) $(BIN)/python -m tactiskill $(ARGS)
 
 # pytest exits 5 when it collects no test; that is not a failure of the suite's code.
 test: install install-gpu

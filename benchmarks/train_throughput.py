@@ -162,6 +162,7 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=8)
     ap.add_argument("--robot", nargs="+", default=["inspire", "inspire_bimanual"])
     ap.add_argument("--no-profile", action="store_true", help="skip the phase profile")
+    ap.add_argument("overrides", nargs="*", help="Hydra-style config overrides, e.g. algo.collector.workers=2")
     args = ap.parse_args()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -170,7 +171,7 @@ def main() -> None:
     first = None
     for robot in args.robot:
         for n in args.worlds:
-            cfg = compose_config([f"robot={robot}", f"env.num_envs={n}"])
+            cfg = compose_config([f"robot={robot}", f"env.num_envs={n}", *args.overrides])
             env = make_env(cfg=cfg)
             raw = env_only(env, 32 * args.iterations // 2)
             torch.set_num_threads(threads)  # training() reads the update's thread count from torch

@@ -23,6 +23,7 @@ from .io import atomic_write_text
 from .migrate import migrate_config
 from .provenance import write_provenance
 from .rundir import claim, held
+from .timing import phase, summary as timing_summary
 
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
@@ -162,12 +163,14 @@ def _job(cfg: DictConfig) -> dict | None:
     from .evaluation.evaluate import evaluate_run
     from .train import train
 
-    out = train(cfg, run_dir)
+    with phase("training"):
+        out = train(cfg, run_dir)
     logger = out["logger"]
     if out["pruned"]:
         logger.close()
         return {"pruned": True, "frames": out["frames"]}
-    res = evaluate_run(cfg, run_dir)
+    with phase("evaluation"):
+        res = evaluate_run(cfg, run_dir)
     flat = {f"{method}/{split}/{k}": v for method in ("policy", "base") for split, m in res[method].items()
             for k, v in m.items()}
     matched = {f"matched/{method}/{split}/{k}": v for split, m in res["matched"].items()
@@ -178,6 +181,10 @@ def _job(cfg: DictConfig) -> dict | None:
     logger.close()
     print(f"run directory: {run_dir}")
     print((run_dir / "eval" / "summary.md").read_text())
+    line, seconds = timing_summary()
+    atomic_write_text(run_dir / "timing.json", json.dumps(seconds, indent=1) + "\n")
+    log.info("%s", line)
+    print(line)
     return {**flat, "pruned": False, "frames": out["frames"]}
 
 # Hydra's shell completion knows ``app ...`` and ``python script.py ...`` but not ``python -m tactiskill``:

@@ -30,6 +30,7 @@ from .objectives.ppo import LRSchedule, kl_key
 from .policies.factory import build_policy, export_dict, load_imitator
 from .policies.networks import normalizers
 from .rundir import cut_curves
+from .timing import phase
 
 log = logging.getLogger(__name__)
 STAGES = ("residual", "imitator")
@@ -179,7 +180,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
             from .evaluation.evaluate import evaluate_policy
 
             split = cfg.experiment.eval_splits[0] if reporter is None else reporter.split
-            res = evaluate_policy(cfg, actor, splits=[split], with_base=False)
+            with phase("evaluation"):
+                res = evaluate_policy(cfg, actor, splits=[split], with_base=False)
             logger.log({f"eval/{k}": v for k, v in res["policy"][split].items()}, frames)
             if reporter is not None and reporter.report(res["policy"][split][reporter.key], frames):
                 log.info("optuna: trial %s pruned at %d frames", cfg.optuna.trial, frames)

@@ -6,6 +6,7 @@ import logging
 from pathlib import Path
 
 from ..sim.objects import cache_dir
+from ..timing import phase
 
 log = logging.getLogger(__name__)
 DEFAULT_SEED = 0
@@ -29,7 +30,8 @@ def ensure_default_dataset(num_sequences: int = DEFAULT_NUM_SEQUENCES, seed: int
         from .synthetic.generate import generate_synthetic
 
         log.info("generating the default synthetic dataset (%d sequences) into %s", num_sequences, root)
-        stats = generate_synthetic(root, num_sequences, seed, workers=workers, holdout=holdout, balance=balance)
+        with phase("data generation"):
+            stats = generate_synthetic(root, num_sequences, seed, workers=workers, holdout=holdout, balance=balance)
         log.info("generated: %s", stats)
     return root
 

@@ -26,6 +26,7 @@ from ..sim import geometry as G
 from ..data.dataset import TactiDexDataset
 from ..data.format import Sequence
 from ..io import atomic_path
+from ..timing import phase
 from ..workers import process_pool
 from .cache import cache_key, cache_path, uncached, writable_cache
 from .geometry import bps_code, object_sdf
@@ -263,8 +264,14 @@ def process_missing(ds: TactiDexDataset, ids, cfg: RetargetConfig, workers: int 
     """Retarget the sequences of ``ids`` not in the cache yet, each cache entry written atomically, in
     ``workers`` processes when more than one is asked for and needed; returns {sequence: seconds}."""
     todo = uncached(ds, ids, cfg)
-    if todo:
-        writable_cache(cache_path("probe").parent)
+    if not todo:
+        return {}
+    with phase("retargeting"):
+        return _process(ds, todo, cfg, workers, progress)
+
+
+def _process(ds: TactiDexDataset, todo: list, cfg: RetargetConfig, workers: int, progress: bool) -> dict[str, float]:
+    writable_cache(cache_path("probe").parent)
     workers = min(int(workers), len(todo))
     # longest first (``num_frames``: written by the synthetic generator, optional in the format), so
     # that no long sequence starts last while the other workers idle

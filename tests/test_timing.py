@@ -1,0 +1,52 @@
+"""Phase timing: nested phases are exclusive, the summary adds make's install time and the start-up."""
+
+import time
+
+import pytest
+
+from tactiskill import timing
+
+
+@pytest.fixture(autouse=True)
+def fresh():
+    timing.reset()
+    yield
+    timing.reset()
+
+
+def test_nested_phases_pause_the_outer_one():
+    with timing.phase("training"):
+        time.sleep(0.05)
+        with timing.phase("evaluation"):
+            time.sleep(0.1)
+        time.sleep(0.05)
+    with timing.phase("evaluation"):
+        time.sleep(0.05)
+    p = timing.phases()
+    assert list(p) == ["training", "evaluation"]
+    assert 0.095 <= p["training"] < 0.14  # the nested 0.1 s is not counted twice
+    assert 0.145 <= p["evaluation"] < 0.19
+
+
+def test_a_phase_that_raises_is_still_counted():
+    with pytest.raises(RuntimeError):
+        with timing.phase("retargeting"):
+            time.sleep(0.02)
+            raise RuntimeError("boom")
+    assert timing.phases()["retargeting"] >= 0.02
+    with timing.phase("training"):  # the stack was unwound: a new phase is not nested in the failed one
+        pass
+    assert timing.phases()["retargeting"] < 0.05
+
+
+def test_summary_adds_the_install_and_the_rest(monkeypatch):
+    monkeypatch.setenv("TACTISKILL_INSTALL_S", "95")
+    with timing.phase("data generation"):
+        time.sleep(0.02)
+    line, s = timing.summary()
+    assert s["install"] == 95.0
+    assert s["total"] == pytest.approx(95.0 + s["data generation"] + s["start-up and the rest"])
+    assert 0 < s["start-up and the rest"] < timing.process_seconds()
+    assert line.startswith("wall time ") and "install 1 min 35 s" in line and "data generation 0 s" in line
+    monkeypatch.delenv("TACTISKILL_INSTALL_S")
+    assert "install" not in timing.summary()[1]
