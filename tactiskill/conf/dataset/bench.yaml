@@ -1,5 +1,5 @@
 # The benchmark (the paper's evaluation protocol at its size): 73 synthetic sequences, a third each
-# right hand, left hand and bimanual, every task, generated from a seed of its own, plus 8 held-out
+# right hand, left hand and bimanual, every task but tilt_pour (it rarely holds), generated from a seed of its own, plus 8 held-out
 # sequences for generalisation. The 73 form split `train`: each is trained on and evaluated from frame
 # 0 by its configuration's policy; the held-out 8 are split `eval`.
 #   python -m tactiskill -m sweep=ablation          (robot=inspire,inspire_left,inspire_bimanual)
