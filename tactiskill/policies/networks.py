@@ -1,5 +1,6 @@
-"""The networks: MLPs [512, 256, 128] with ELU (paper appendix), the residual actor's mean network on the
-normalised observation and the base action, and the critic on the normalised critic observation."""
+"""The networks: MLPs with ELU (widths ``algo.actor_cells``, ``algo.critic_cells``; the paper's [512, 256, 128]
+under ``algo=ppo_paper``), the residual actor's mean network on the normalised observation and the base
+action, and the critic on the normalised critic observation."""
 
 from __future__ import annotations
 

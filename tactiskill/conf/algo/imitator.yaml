@@ -6,9 +6,14 @@ defaults:
   - override /reward: imitation
   - override /env: hand_only
   - _self_
+env:
+  num_envs: 64             # stage 1 keeps the sizes it was built with: 64 worlds x 32 steps, [512, 256, 128]
 algo:
   name: imitator
   stage: imitator
+  horizon: 32
+  actor_cells: [512, 256, 128]
+  critic_cells: [512, 256, 128]
   residual_l2_coef: 0.0    # no prior: the stage-1 policy outputs the whole command, not a residual
   residual:
     finger_scale: 1.0

@@ -1,8 +1,9 @@
-# Stage 2 (default): PPO on a residual over a frozen base (paper §4.2), sized for a 2-core CPU.
-# The paper's sizes are algo=ppo_paper; stage 1 is algo=imitator.
+# Stage 2 (default): PPO on a residual over a frozen base (paper §4.2), sized for a 2-core CPU: 128 worlds
+# (env.num_envs) x 16 steps = 2048 frames a batch, networks [256, 128, 64]. The paper's sizes, [512, 256, 128]
+# and 1024 worlds x 32 steps, are algo=ppo_paper; stage 1 is algo=imitator.
 name: residual
 stage: residual            # residual (over base=...) | imitator (stage 1: no base, hand-only tracking)
-horizon: 32                # env steps per world and iteration: a batch is env.num_envs x horizon frames
+horizon: 16                # env steps per world and iteration: a batch is env.num_envs x horizon frames
 minibatches: 4             # minibatches per epoch (each batch / minibatches frames)
 epochs: 5
 lr: 3.0e-4
@@ -23,8 +24,8 @@ residual_l2_coef: 1.0      # x sum mu^2: pulls the residual mean toward 0 (the b
 residual_l2_gate: ${oc.select:reward.residual_l2_gate,free}  # all dims | free: only fingers the human is not
                            # pressing with (F_human < reward.tau); a reward without tactile terms sets all
 reward_scale: 0.1          # rewards x this before GAE (returns O(10-100); the critic predicts them normalised)
-actor_cells: [512, 256, 128]
-critic_cells: [512, 256, 128]
+actor_cells: [256, 128, 64]   # hidden widths of the actor's MLP (ELU); the paper's [512, 256, 128]: algo=ppo_paper
+critic_cells: [256, 128, 64]
 residual:
   finger_scale: 0.25       # action units (joint range / 2) per residual unit (the baseline uses 2 over a
                            # learned imitator; over PD replay the useful corrections are ~0.05 units:

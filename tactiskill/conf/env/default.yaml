@@ -1,5 +1,5 @@
 # HandObjectTrackingEnv settings (the fields of tactiskill.envs.config.EnvConfig, plus num_envs and num_threads).
-num_envs: 64
+num_envs: 128              # worlds stepped together (more amortise the per-step Python work over more physics)
 substeps: 2
 rsi: true
 rsi_max_fraction: 0.98
