@@ -1,13 +1,15 @@
 """End-to-end training throughput (collect with the policy + PPO update) vs env-only stepping, and a
 profile of where a training iteration's time goes.
 
-    python benchmarks/train_throughput.py [--worlds 64] [--iterations 8] [--robot inspire] [--no-profile]
+    python benchmarks/train_throughput.py [--worlds 128] [--iterations 8] [--robot inspire] [--no-profile] [overrides]
 
 Env-only: the same transformed env stepped with the PD-replay base action (terminations and resets
 on, as in training). Training: the quickstart's TorchRL collector + PPO update (the train module's
 ``make_learner``: ``ClipPPOLoss``, value normalisation, the two-group optimiser, the mean penalties;
 ``algo`` defaults), after one warm-up iteration. Both in the same process, so the ratio is the
-fraction of env throughput that survives policy inference, storage and learning.
+fraction of env throughput that survives policy inference, storage and learning. The first iterations of
+a run are faster than its average (the quickstart: 2996 frames/s over iterations 1-16 here, 1943 over its
+whole run): compare configurations at the same ``--iterations``; a run's ``perf/fps`` curve is its own figure.
 
 The profile (first robot and world count) times the phases of the same training iterations: collection
 (physics, observation transforms, policy inference), GAE, the minibatches' forward pass, backward pass,
@@ -158,7 +160,7 @@ def print_profile(p: dict) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--worlds", type=int, nargs="+", default=[64])
+    ap.add_argument("--worlds", type=int, nargs="+", default=[None], help="default: the config's env.num_envs")
     ap.add_argument("--iterations", type=int, default=8)
     ap.add_argument("--robot", nargs="+", default=["inspire", "inspire_bimanual"])
     ap.add_argument("--no-profile", action="store_true", help="skip the phase profile")
@@ -171,7 +173,8 @@ def main() -> None:
     first = None
     for robot in args.robot:
         for n in args.worlds:
-            cfg = compose_config([f"robot={robot}", f"env.num_envs={n}", *args.overrides])
+            cfg = compose_config([f"robot={robot}", *([f"env.num_envs={n}"] if n else []), *args.overrides])
+            n = int(cfg.env.num_envs)
             env = make_env(cfg=cfg)
             raw = env_only(env, 32 * args.iterations // 2)
             torch.set_num_threads(threads)  # training() reads the update's thread count from torch

@@ -14,6 +14,7 @@ from contextlib import contextmanager
 _TOTALS: dict[str, float] = {}
 _STACK: list[list] = []  # [name, start of the current stretch]
 _IMPORTED = time.perf_counter()
+ORDER = ("data generation", "retargeting", "training", "evaluation")
 
 
 @contextmanager
@@ -70,7 +71,9 @@ def summary() -> tuple[str, dict[str, float]]:
         except ValueError:
             pass
     wall = process_seconds()
-    out.update(phases())
+    done = phases()
+    out.update({k: done.pop(k) for k in ORDER if k in done})  # the pipeline's order, then any other
+    out.update(done)
     out["start-up and the rest"] = max(wall - sum(phases().values()), 0.0)
     total = wall + out.get("install", 0.0)
     out["total"] = total

@@ -23,7 +23,7 @@ def test_nested_phases_pause_the_outer_one():
     with timing.phase("evaluation"):
         time.sleep(0.05)
     p = timing.phases()
-    assert list(p) == ["training", "evaluation"]
+    assert list(p) == ["training", "evaluation"]  # first entered first
     assert 0.095 <= p["training"] < 0.14  # the nested 0.1 s is not counted twice
     assert 0.145 <= p["evaluation"] < 0.19
 
@@ -41,11 +41,13 @@ def test_a_phase_that_raises_is_still_counted():
 
 def test_summary_adds_the_install_and_the_rest(monkeypatch):
     monkeypatch.setenv("TACTISKILL_INSTALL_S", "95")
-    with timing.phase("data generation"):
-        time.sleep(0.02)
+    with timing.phase("training"):
+        with timing.phase("data generation"):  # entered inside training, printed before it
+            time.sleep(0.02)
     line, s = timing.summary()
+    assert list(s)[:3] == ["install", "data generation", "training"]
     assert s["install"] == 95.0
-    assert s["total"] == pytest.approx(95.0 + s["data generation"] + s["start-up and the rest"])
+    assert s["total"] == pytest.approx(95.0 + s["data generation"] + s["training"] + s["start-up and the rest"])
     assert 0 < s["start-up and the rest"] < timing.process_seconds()
     assert line.startswith("wall time ") and "install 1 min 35 s" in line and "data generation 0 s" in line
     monkeypatch.delenv("TACTISKILL_INSTALL_S")

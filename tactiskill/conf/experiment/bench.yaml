@@ -1,6 +1,6 @@
 # The benchmark's CPU budget (dataset=bench; sweep=ablation chooses both): one policy per configuration
 # (RH, LH, BiH) and seed, trained on all of its configuration's benchmark sequences. 5 rows x 3 seeds
-# x 3 configurations = 45 runs, about a day on 2 CPU cores (docs/experiments/bench.md).
+# x 3 configurations = 45 runs, most of a day on 2 CPU cores (docs/experiments/bench.md).
 defaults: [quickstart]
 name: bench
 total_frames: 3_000_000
