@@ -23,7 +23,7 @@ from .io import atomic_write_text
 from .migrate import migrate_config
 from .provenance import write_provenance
 from .rundir import claim, held
-from .timing import phase, summary as timing_summary
+from .timing import begin_job, phase, summary as timing_summary
 
 TASKS = ("train", "demo")
 log = logging.getLogger("tactiskill")
@@ -133,6 +133,7 @@ def main(cfg: DictConfig) -> dict | None:
 
 
 def _job(cfg: DictConfig) -> dict | None:
+    begin_job()
     if cfg.task not in TASKS:
         raise ValueError(f"unknown task={cfg.task!r}; choose one of {TASKS}")
     overrides = list(HydraConfig.get().overrides.task)

@@ -13,6 +13,7 @@ from contextlib import contextmanager
 
 _TOTALS: dict[str, float] = {}
 _STACK: list[list] = []  # [name, start of the current stretch]
+_JOB: list = []  # [start of this job], None for the process's first job
 _IMPORTED = time.perf_counter()
 ORDER = ("data generation", "retargeting", "training", "evaluation")
 
@@ -42,6 +43,15 @@ def phases() -> dict[str, float]:
 def reset() -> None:
     _TOTALS.clear()
     _STACK.clear()
+    _JOB.clear()
+
+
+def begin_job() -> None:
+    """A job starts (a sweep runs several in one process): its phases start from zero, and its wall time
+    from now, except the process's first job, which also counts the process's start-up."""
+    later = bool(_JOB)
+    reset()
+    _JOB.append(time.perf_counter() if later else None)
 
 
 def process_seconds() -> float:
@@ -70,7 +80,7 @@ def summary() -> tuple[str, dict[str, float]]:
             out["install"] = float(install)
         except ValueError:
             pass
-    wall = process_seconds()
+    wall = process_seconds() if not _JOB or _JOB[0] is None else time.perf_counter() - _JOB[0]
     done = phases()
     out.update({k: done.pop(k) for k in ORDER if k in done})  # the pipeline's order, then any other
     out.update(done)

@@ -52,3 +52,17 @@ def test_summary_adds_the_install_and_the_rest(monkeypatch):
     assert line.startswith("wall time ") and "install 1 min 35 s" in line and "data generation 0 s" in line
     monkeypatch.delenv("TACTISKILL_INSTALL_S")
     assert "install" not in timing.summary()[1]
+
+
+def test_a_sweeps_next_job_starts_from_zero():
+    timing.begin_job()  # the process's first job: its wall time is the process's age
+    with timing.phase("training"):
+        time.sleep(0.05)
+    first = timing.summary()[1]
+    assert first["training"] >= 0.05 and first["start-up and the rest"] > 0
+    timing.begin_job()  # a sweep's second job in the same process
+    with timing.phase("evaluation"):
+        time.sleep(0.02)
+    second = timing.summary()[1]
+    assert "training" not in second and 0.02 <= second["evaluation"] < 0.05
+    assert second["start-up and the rest"] < 0.05  # not the process's age, nor the first job's time
