@@ -74,13 +74,14 @@ def summary() -> tuple[str, dict[str, float]]:
     """``wall time <total>: install ..., data generation ..., ...`` and the figures behind it (seconds;
     ``install`` only when ``make`` passed it; ``start-up and the rest``: the process's time outside every phase)."""
     out: dict[str, float] = {}
-    install = os.environ.get("TACTISKILL_INSTALL_S")
+    first = not _JOB or _JOB[0] is None  # the install preceded the process's first job only
+    install = os.environ.get("TACTISKILL_INSTALL_S") if first else None
     if install is not None:
         try:
             out["install"] = float(install)
         except ValueError:
             pass
-    wall = process_seconds() if not _JOB or _JOB[0] is None else time.perf_counter() - _JOB[0]
+    wall = process_seconds() if first else time.perf_counter() - _JOB[0]
     done = phases()
     out.update({k: done.pop(k) for k in ORDER if k in done})  # the pipeline's order, then any other
     out.update(done)

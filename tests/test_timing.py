@@ -54,15 +54,16 @@ def test_summary_adds_the_install_and_the_rest(monkeypatch):
     assert "install" not in timing.summary()[1]
 
 
-def test_a_sweeps_next_job_starts_from_zero():
+def test_a_sweeps_next_job_starts_from_zero(monkeypatch):
+    monkeypatch.setenv("TACTISKILL_INSTALL_S", "95")
     timing.begin_job()  # the process's first job: its wall time is the process's age
     with timing.phase("training"):
         time.sleep(0.05)
     first = timing.summary()[1]
-    assert first["training"] >= 0.05 and first["start-up and the rest"] > 0
+    assert first["training"] >= 0.05 and first["start-up and the rest"] > 0 and first["install"] == 95.0
     timing.begin_job()  # a sweep's second job in the same process
     with timing.phase("evaluation"):
         time.sleep(0.02)
     second = timing.summary()[1]
-    assert "training" not in second and 0.02 <= second["evaluation"] < 0.05
+    assert "training" not in second and "install" not in second and 0.02 <= second["evaluation"] < 0.05
     assert second["start-up and the rest"] < 0.05  # not the process's age, nor the first job's time
