@@ -237,11 +237,10 @@ def test_the_shipped_grasp_table_matches_the_code():
     """Every grasp the generator looks up is in the shipped table under the key the code computes now: an
     edit of ``hand.py`` or ``sim.py`` that changes the keys would make a fresh machine search the grasps
     again (minutes) and possibly find others, so that its default data would differ from a warm cache's."""
-    from tactiskill.data.synthetic.grasps import CATALOG, SUBJECT_SCALES, _packaged_table, grasp_key
+    from tactiskill.data.synthetic.grasps import SUBJECT_SCALES, _packaged_table, grasp_key, table_jobs
 
     table = _packaged_table()
-    want = [grasp_key(n, s, sc) for n, o in CATALOG.items() if o.grasp != "bimanual" for s in ("right", "left")
-            for sc in SUBJECT_SCALES]
+    want = [grasp_key(*job) for job in table_jobs(SUBJECT_SCALES)]
     missing = [k for k in want if k not in table]
     assert len(want) == 320 and not missing, (
         f"{len(missing)} of {len(want)} grasps are not in the shipped table (first: {missing[:3]}): if the search "

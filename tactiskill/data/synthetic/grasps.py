@@ -153,6 +153,7 @@ def _relative_motion(rec, side, name, start):
     return float(np.max(np.linalg.norm(local[start:] - local[start], axis=1)))
 
 
+@lru_cache(maxsize=8)
 def _source_bytes(name: str) -> bytes:
     """A module of this package as hashed into the grasp keys: its syntax tree without imports and
     docstrings, so that moving a dependency or editing a comment changes no grasp."""
@@ -209,12 +210,17 @@ def _packaged_table() -> dict:
     return json.loads(TABLE_PATH.read_text()) if TABLE_PATH.is_file() else {}
 
 
+def table_jobs(scales) -> list[tuple[str, str, float]]:
+    """The (object, side, hand scale) the table holds: every single-hand object of the catalogue."""
+    return [(n, s, float(sc)) for n, o in CATALOG.items() if o.grasp != "bimanual" for s in ("right", "left")
+            for sc in scales]
+
+
 def build_table(scales, workers: int = 2) -> dict:
     """Search every (object, side, scale) and return the disk-cache entries as one table."""
     from ...workers import process_pool
 
-    jobs = [(n, s, float(sc)) for n, o in CATALOG.items() if o.grasp != "bimanual"
-            for s in ("right", "left") for sc in scales]
+    jobs = table_jobs(scales)
     with process_pool(workers) as pool:
         list(pool.map(_search, jobs))
     table = {}
