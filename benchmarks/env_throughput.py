@@ -1,7 +1,7 @@
 """Env steps/s of the full pipeline (physics, transforms, reward) vs raw physics of the same model.
 
     python benchmarks/env_throughput.py [--worlds 64 256 1024] [--steps 100] [--repeats 3] [--root <dataset>]
-    python benchmarks/env_throughput.py --backend warp --device cuda:0 --worlds 1024 4096 8192
+    python benchmarks/env_throughput.py --backend warp --device cuda:0 --worlds 1024 4096 8192 [--robot inspire]
 
 Raw physics is a plain single-threaded Python loop of ``mj_step(m, d, nstep=substeps)`` started from the
 pipeline's own initial states and fed the controls and wrist targets the pipeline applied; the pipeline is
@@ -59,22 +59,27 @@ def raw_warp(backend, steps: int) -> float:
     return backend.num_envs * steps / (time.perf_counter() - t)
 
 
-def pipeline(env, steps: int):
-    """Full env steps/s from frame 0; also returns the initial states and the per-step controls it applied."""
+def pipeline(env, steps: int, record: bool = True):
+    """Full env steps/s from frame 0; also returns the initial states and the per-step controls it applied
+    (``record``: the CPU raw loop replays them; the device path records nothing, which would copy to the host)."""
     base = env.base_env
     td = env.reset()
     for _ in range(3):
         td["action"] = base.base_action()
         td = env.step_mdp(env.step(td))
     be = base.backend
-    states = [(be.state[i].copy(), be.xfrc[i].copy()) for i in range(base.num_envs)]
+    states = [(be.state[i].copy(), be.xfrc[i].copy()) for i in range(base.num_envs)] if record else None
     controls = []
+    sync = torch.cuda.synchronize if env.device.type == "cuda" else (lambda: None)
+    sync()
     t = time.perf_counter()
     for _ in range(steps):
         td["action"] = base.base_action()
         td = env.step(td)
-        controls.append((be.ctrl.copy(), be.mocap_pos.copy(), be.mocap_quat.copy()))
+        if record:
+            controls.append((be.ctrl.copy(), be.mocap_pos.copy(), be.mocap_quat.copy()))
         td = env.step_mdp(td)
+    sync()
     rate = base.num_envs * steps / (time.perf_counter() - t)
     return rate, states, controls
 
@@ -88,10 +93,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per figure; the best is printed")
     ap.add_argument("--backend", choices=("mujoco", "warp"), default="mujoco")
     ap.add_argument("--device", default="cpu", help="--backend warp: the Warp device (cuda:0, cpu)")
+    ap.add_argument("--robot", nargs="+", default=["inspire", "inspire_bimanual"])
     args = ap.parse_args()
     torch.set_num_threads(1)
     print(f"{'robot':<18}{'N':>6}{'pipeline env-steps/s':>22}{'raw physics steps/s':>21}{'ratio':>7}")
-    for robot in ("inspire", "inspire_bimanual"):
+    for robot in args.robot:
         # no terminations and a start at frame 0, so that the raw loop replays exactly the same motion
         ov = [f"robot={robot}", f"dataset.max_sequences={args.max_sequences}", "dataset.split=null",
               "env.terminate_on_hand=false", "env.terminate_on_object=false", "env.missed_contact=false",
@@ -101,7 +107,7 @@ def main() -> None:
         cfg = compose_config(ov)
         for n in args.worlds:
             env = make_env(cfg=cfg, num_envs=n, eval_mode=True)
-            runs = [pipeline(env, args.steps) for _ in range(args.repeats)]  # each restarts at frame 0
+            runs = [pipeline(env, args.steps, args.backend != "warp") for _ in range(args.repeats)]  # each from frame 0
             fast, states, controls = max(runs, key=lambda r: r[0])
             if args.backend == "warp":
                 raw = max(raw_warp(env.base_env.backend, args.steps) for _ in range(args.repeats))

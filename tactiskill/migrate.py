@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 3
+CONFIG_VERSION = 4
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -65,7 +65,19 @@ def _v2_to_v3(c: dict) -> None:
         _node(c, path).setdefault(path[-1], value)
 
 
-STEPS = {1: _v1_to_v2, 2: _v2_to_v3}
+def _v3_to_v4(c: dict) -> None:
+    """The training device (``device``; every run before ran on the CPU) and MuJoCo Warp's per-world
+    buffer sizes (``env.warp_nconmax``, ``env.warp_njmax``) came in. A ``backend=warp`` run had MuJoCo
+    Warp's own defaults (None); on the CPU backend they do nothing and get today's defaults, so that a
+    relaunched sweep still recognises its runs."""
+    c.setdefault("device", "cpu")
+    env = c.setdefault("env", {})
+    warp = env.get("backend") == "warp"
+    env.setdefault("warp_nconmax", None if warp else 128)
+    env.setdefault("warp_njmax", None if warp else 512)
+
+
+STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4}
 
 
 def migrate_config(config: dict) -> dict:

@@ -38,10 +38,14 @@ STAGES = ("residual", "imitator")
 
 def _collector(cfg: DictConfig, env, policy, frames_per_batch: int):
     workers = int(cfg.algo.collector.workers)
+    device = torch.device(cfg.device)  # the policy and the stored batch (the PPO update's); the env stays on its own
     # the policy is feed-forward (no recurrent state): the collector must not add env transforms
     if workers <= 1:
         return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                         exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+                         exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
+                         env_device=env.device, policy_device=device, storing_device=device)
+    if device.type != "cpu":
+        raise ValueError(f"algo.collector.workers={workers} collects in CPU processes; with device={cfg.device} keep 1")
     n = int(cfg.env.num_envs)
     if n % workers:
         raise ValueError(f"env.num_envs={n} must be divisible by algo.collector.workers={workers}")
@@ -86,6 +90,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     prepare_splits(cfg, [None, *cfg.experiment.eval_splits])
     env = make_env(cfg=cfg, seed=seed)
     policy, actor, compose = build_policy(cfg, env, load_imitator(cfg))
+    policy.to(cfg.device)  # the actor (and the base's bank tensors) where the update runs
     learner = make_learner(cfg, env, actor, compose)
     critic, optim = learner.critic, learner.optim
     sched = LRSchedule(optim, str(cfg.algo.lr_schedule), float(cfg.algo.lr), float(cfg.algo.kl_target))
@@ -156,6 +161,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         train_stats = learner.update(data, gen)
         torch.set_num_threads(collect_threads)
         update_norms(data)  # after the update: the batch's log-probs were computed with the old statistics
+        env.base_env.reward.check()  # an accelerator env defers its per-step finiteness check to here
         t_update = time.perf_counter() - t0
         collector.update_policy_weights_()
         frames += data.numel()

@@ -13,9 +13,17 @@ def _current() -> dict:
     return OmegaConf.to_container(compose_config(), resolve=True)
 
 
+def _as_version_3(c: dict) -> dict:
+    """The current default config as a run before config_version 4 saved it."""
+    old = copy.deepcopy(c)
+    old["config_version"] = 3
+    del old["device"], old["env"]["warp_nconmax"], old["env"]["warp_njmax"]
+    return old
+
+
 def _as_version_2(c: dict) -> dict:
     """The current default config as a run before config_version 3 saved it."""
-    old = copy.deepcopy(c)
+    old = _as_version_3(c)
     old["config_version"] = 2
     for section, key in (("env", "backend"), ("env", "warp_device"), ("dataset", "holdout"), ("dataset", "balance")):
         del old[section][key]
@@ -36,10 +44,21 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_3_and_migrates_to_itself():
+def test_the_current_config_is_version_4_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 3
+    assert c["config_version"] == CONFIG_VERSION == 4
     assert migrate_config(c) == c
+
+
+def test_a_version_3_config_becomes_todays_and_a_warp_run_keeps_mujoco_warps_buffers():
+    """Before the device and buffer options every run trained on the CPU; a CPU-backend run compares
+    equal to today's default (a relaunched sweep continues it), a Warp run gets MuJoCo Warp's own sizes."""
+    c = _current()
+    assert migrate_config(_as_version_3(c)) == c
+    old = _as_version_3(c)
+    old["env"]["backend"] = "warp"
+    new = migrate_config(old)
+    assert new["device"] == "cpu" and new["env"]["warp_nconmax"] is None and new["env"]["warp_njmax"] is None
 
 
 def test_a_version_2_config_becomes_todays():
@@ -86,5 +105,5 @@ def test_a_batch_that_is_not_whole_steps_and_a_newer_schema_are_refused():
     old["algo"]["frames_per_batch"] = 2000
     with pytest.raises(ValueError, match="algo.frames_per_batch=2000"):
         migrate_config(old)
-    with pytest.raises(ValueError, match="config_version 4 is newer"):
-        migrate_config({**_current(), "config_version": 4})
+    with pytest.raises(ValueError, match="config_version 5 is newer"):
+        migrate_config({**_current(), "config_version": 5})

@@ -137,6 +137,23 @@ def test_composer_names_a_non_finite_term():
         comp(ctx)
 
 
+def test_a_deferred_composer_names_the_non_finite_term_at_its_check():
+    """The device path (``deferred``) keeps the finiteness flags on the device at each call and raises,
+    naming the term, when ``check()`` reads them; a clean check resets them."""
+    comp = RewardComposer({"a": {"kernel": "wrist_pos", "weight": 1.0, "k": 40.0},
+                           "v": {"kernel": "wrist_linvel", "weight": 0.1, "k": 1.0}})
+    comp.deferred = True
+    comp(_ctx())
+    comp.check()
+    ctx = _ctx()
+    ctx["wrist_linvel"][1, 0, 0] = float("nan")
+    comp(ctx)  # no raise yet
+    comp(_ctx())
+    with pytest.raises(FloatingPointError, match=r"\['v'\]"):
+        comp.check()
+    comp.check()  # the flags restarted
+
+
 def test_reward_context_memoises_shared_errors_and_plain_mappings_do_not():
     ctx = _ctx()
     ctx["tip_pos"][0, 0, 1, 0] = 0.03

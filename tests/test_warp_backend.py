@@ -2,9 +2,13 @@
 backend: the same env, the same actions, through a grasp; the env's spec check; divergence flags and
 model edits."""
 
+import collections
+import contextlib
+
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs, step_mdp
 
 pytest.importorskip("mujoco_warp", reason="MuJoCo Warp is not installed (pip install -e '.[gpu]')")
@@ -74,7 +78,7 @@ def test_the_env_spec_check_passes_on_warp(pair):
 def test_a_diverged_world_is_flagged_and_the_others_step_on(pair):
     be = pair[1]["warp"].base_env.backend
     be.reset(np.arange(2))
-    be.qvel[1] = 1e12  # beyond MuJoCo's mjMAXVAL
+    be.t.qvel[1] = 1e12  # beyond MuJoCo's mjMAXVAL (the device state; be.qvel is a host snapshot)
     bad = be.step()
     assert bad.tolist() == [False, True] and be.bad_reason[1]  # MuJoCo Warp turns it into NaN: "non-finite state"
     assert np.isfinite(be.qpos[0]).all()
@@ -95,3 +99,53 @@ def test_model_edits_reach_the_device(pair):
     finally:
         m.opt.gravity[:], m.geom_friction[:] = g0, fr0
         be.sync_model()
+
+
+HOST_READS = ("numpy", "cpu", "item", "tolist", "__bool__", "__float__", "__int__")
+
+
+@contextlib.contextmanager
+def host_reads():
+    """Counts, by name, every device-to-host read made while it is open: the tensor methods that copy a
+    tensor's data to the host or wait for it (``HOST_READS``) and Warp's ``array.numpy``."""
+    import warp as wp
+
+    calls = collections.Counter()
+    saved = [(torch.Tensor, n, getattr(torch.Tensor, n)) for n in HOST_READS] + [(wp.array, "numpy", wp.array.numpy)]
+
+    def counting(name, fn):
+        def f(self, *a, **k):
+            calls[name] += 1
+            return fn(self, *a, **k)
+        return f
+
+    for owner, name, fn in saved:
+        setattr(owner, name, counting(f"{owner.__name__}.{name}", fn))
+    try:
+        yield calls
+    finally:
+        for owner, name, fn in saved:
+            setattr(owner, name, fn)
+
+
+def test_the_device_path_reads_nothing_back_to_the_host(pair):
+    """With ``env.backend=warp`` the env's state, inputs and sensors stay on the Warp device: an env step
+    (inputs written, physics, observation, transforms, reward kernels, terminations, curricula) and a
+    partial reset make no device-to-host read. Counted on Warp's CPU device, which runs the same code
+    path as cuda:0; the counter itself is checked on the host backend, whose step reads numpy arrays."""
+    cfgs, envs = pair
+    for backend in BACKENDS:
+        env = envs[backend]
+        td = env.reset()
+        policy = base_only(build_policy(cfgs[backend], env, load_imitator(cfgs[backend]))[0])
+        td = step_mdp(env.step(policy(td)))  # warm up (first-call caches)
+        with host_reads() as calls:
+            for _ in range(5):
+                td = step_mdp(env.step(policy(td)))
+            env.base_env._reset(TensorDict({"_reset": torch.tensor([[True], [False]])}, batch_size=[2]))
+        if backend == "warp":
+            assert not calls, f"host reads on the device path: {dict(calls)}"
+        else:
+            assert calls["Tensor.numpy"] >= 5, dict(calls)  # the rollout backend takes its inputs as numpy
+    env = envs["warp"].base_env
+    env.reward.check()  # the deferred finiteness check still fires when asked

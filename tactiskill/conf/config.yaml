@@ -12,8 +12,9 @@ defaults:
   - _self_
   - sweep: null            # sweep=ablation|tactile_weights|smoke (with -m): a sweep's grid or Optuna search
 
-config_version: 3   # the config schema (tactiskill/migrate.py upgrades saved configs of older runs)
+config_version: 4   # the config schema (tactiskill/migrate.py upgrades saved configs of older runs)
 seed: 0
+device: cpu           # the policy, the critic and the PPO update: cpu | cuda (the env follows its physics: env.backend, env.warp_device)
 task: train           # train: PPO + final evaluation (the quickstart) | demo: a short batched-physics demo
 resume: null          # a run directory to continue from its last checkpoint (its saved config is used)
 

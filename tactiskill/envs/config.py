@@ -49,6 +49,8 @@ class EnvConfig:
     object_friction: float | None = None  # sliding friction of every object (None: each its manifest's, else 1.0)
     backend: str = "mujoco"  # mujoco: mujoco.rollout on CPU threads | warp: MuJoCo Warp (.[gpu])
     warp_device: str = "cpu"  # the Warp device of backend=warp: cuda:0 | cpu
+    warp_nconmax: int | None = 128  # backend=warp: contacts per world (more: the world is flagged bad; None: MuJoCo Warp's)
+    warp_njmax: int | None = 512  # backend=warp: constraint rows per world (likewise)
     wrist: WristServo = field(default_factory=WristServo)
 
     def __post_init__(self):

@@ -5,6 +5,7 @@ runs at full gravity and friction with the loosest thresholds."""
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 
 def physics_scales(env) -> tuple[float, float]:
@@ -28,9 +29,10 @@ def apply_curricula(env) -> None:
     m.opt.gravity[:] = env._g0 * g
     m.geom_friction[env._obj_geoms, 0] = env._friction0 * f
     env.backend.sync_model()  # a device copy of the model (backend=warp) takes the edits
-    xfrc = np.zeros_like(env.backend.xfrc)  # parked objects keep floating: compensation follows gravity
-    xfrc[..., 2] = np.where(env._parked, m.body_mass[None, :] * -m.opt.gravity[2], 0.0)
-    env.backend.set_xfrc(xfrc)
+    xfrc = env.backend.t.xfrc  # parked objects keep floating: compensation follows gravity (on the device)
+    lift = torch.where(env._parked_t, env._body_mass[None, :] * -float(m.opt.gravity[2]), 0.0)
+    xfrc.zero_()
+    xfrc[..., 2] = lift.to(xfrc.dtype)
     env._physics_scales = scales
 
 

@@ -11,6 +11,7 @@ row (:meth:`DemoBank.field`) instead of gathering each field separately.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -73,6 +74,19 @@ class DemoBank:
             a += x.shape[-1]
         for k in PACKED_FIELDS:
             setattr(self, k, self.field(self.packed, k))
+
+    def to(self, device) -> DemoBank:
+        """The bank with every tensor on ``device`` (itself when they are there already); the packed fields
+        stay views of the one moved table."""
+        dev = torch.device(device)
+        if self.packed.device == dev:
+            return self
+        moved = {f.name: getattr(self, f.name).to(dev) for f in dataclasses.fields(self)
+                 if f.name not in PACKED_FIELDS and isinstance(getattr(self, f.name), torch.Tensor)}
+        out = dataclasses.replace(self, **moved)
+        for k in PACKED_FIELDS:
+            setattr(out, k, out.field(out.packed, k))
+        return out
 
     def rows(self, demo: torch.Tensor, frame: torch.Tensor, offset: int = 0) -> torch.Tensor:
         """Packed reference rows of each demo at frame + offset (clamped to its last frame), [M, H, F]."""

@@ -16,6 +16,8 @@ low-passes the residual, :class:`tactiskill.policies.compose.ResidualLowPass`). 
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -26,8 +28,8 @@ from .. import keys as K
 from ..retarget.kinematics import HAND_BODIES
 from ..rewards.composer import RewardComposer
 from ..rewards.kernels import RewardContext
-from ..sim.geometry import quat_from_rotvec, quat_mul, quat_rotate, world_to_body
-from ..sim.physics import MujocoBackend, net_contact_force
+from ..sim.geometry import quat_conj, quat_from_rotvec, quat_mul, quat_rotate
+from ..sim.physics import MujocoBackend
 from .config import EnvConfig
 from .curricula import apply_curricula, curriculum_scale, physics_scales
 from .demos import DemoBank
@@ -38,8 +40,12 @@ from .terminations import failures
 class HandObjectTrackingEnv(EnvBase):
     def __init__(self, bank: DemoBank, num_envs: int, reward: RewardComposer, cfg: EnvConfig | None = None,
                  seed: int = 0, num_threads: int | None = None):
-        super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
-        self.bank, self.cfg, self.reward = bank, cfg or EnvConfig(), reward
+        cfg = cfg or EnvConfig()
+        # the env lives where its physics does: the Warp device for backend=warp, else the host
+        dev = torch.device(cfg.warp_device if cfg.backend == "warp" else "cpu")
+        super().__init__(batch_size=torch.Size([num_envs]), device=dev)
+        self.bank, self.cfg, self.reward = bank.to(dev), cfg, reward.to(dev)
+        reward.deferred = cfg.backend == "warp"  # device-resident physics: no host sync for the reward check per step
         self._reward_keys = {t: K.reward_key(t) for t in reward.active_terms}
         self.sides = bank.sides
         self.num_hands = h = len(self.sides)
@@ -48,23 +54,25 @@ class HandObjectTrackingEnv(EnvBase):
         if self.cfg.backend == "warp":
             from ..sim.warp_backend import WarpBackend
 
-            self.backend = WarpBackend(self.mj_model, num_envs, self.cfg.substeps, self.cfg.warp_device)
+            self.backend = WarpBackend(self.mj_model, num_envs, self.cfg.substeps, self.cfg.warp_device,
+                                       nconmax=self.cfg.warp_nconmax, njmax=self.cfg.warp_njmax)
         elif self.cfg.backend == "mujoco":
             self.backend = MujocoBackend(self.mj_model, num_envs, self.cfg.substeps, num_threads)
         else:
             raise ValueError(f"env.backend: unknown {self.cfg.backend!r}; choose mujoco or warp")
-        self.demo_idx = torch.arange(num_envs) % bank.num_demos
-        self.frame = torch.zeros(num_envs, dtype=torch.long)
+        self.demo_idx = torch.arange(num_envs, device=dev) % bank.num_demos
+        self.frame = torch.zeros(num_envs, dtype=torch.long, device=dev)
         self._ref_rows = {}  # offset -> packed reference rows of every world (cleared when frames change)
-        self.steps = torch.zeros(num_envs, dtype=torch.long)
-        self.missed = torch.zeros(num_envs, h, 5, dtype=torch.long)
+        self.steps = torch.zeros(num_envs, dtype=torch.long, device=dev)
+        self.missed = torch.zeros(num_envs, h, 5, dtype=torch.long, device=dev)
         self._prev_body = None
         self.env_steps = 0
         self.eval_mode = not self.cfg.rsi
         self.start_frame: torch.Tensor | None = None  # [N] evaluation episodes start here instead of frame 0
         assign_objects(self)
         object_table(self)
-        self._rng = torch.Generator().manual_seed(seed)
+        self._on_device(dev)
+        self._rng = torch.Generator(device=dev).manual_seed(seed)
         self._g0 = self.mj_model.opt.gravity.copy()
         m, obj_bodies = self.mj_model, set(self._obj_body.values())  # the objects' collision geoms
         self._obj_geoms = np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] in obj_bodies
@@ -72,30 +80,49 @@ class HandObjectTrackingEnv(EnvBase):
         self._friction0 = self.mj_model.geom_friction[self._obj_geoms, 0].copy()
         self._physics_scales = None
         lim = self.cfg.finger_force_limit
-        self._force_limit = None if lim is None else torch.tensor([float(v) for v in lim])
-        self._backoff = torch.zeros(num_envs, h, 5)  # FORCE_SET's pull-back of each finger (rad)
+        self._force_limit = None if lim is None else torch.tensor([float(v) for v in lim], device=dev)
+        self._backoff = torch.zeros(num_envs, h, 5, device=dev)  # FORCE_SET's pull-back of each finger (rad)
         self._apply_curricula()
         self._make_specs()
+
+    def _on_device(self, dev: torch.device) -> None:
+        """The per-step index and constant tensors on the env's device (model.py builds them on the host;
+        its numpy index arrays stay for host-side tools), so that a step makes no host transfer."""
+        for name in ("_i_points", "_i_tips", "_i_tau", "_i_wrench", "_i_wp", "_i_wq", "_i_wv", "_i_ww", "_i_fq",
+                     "_i_fv", "_i_pads", "q_lower", "q_upper", "_tip_threshold", "joint_finger", "flex_mask",
+                     "_w_obj_mass", "_w_obj_ipos", "_last_frame", "_rows", "_i_obj_q", "_i_obj_v"):
+            setattr(self, name, getattr(self, name).to(dev))
+        long = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long, device=dev)
+        self._ix = SimpleNamespace(free_q=long(self._free_q), free_v=long(self._free_v), finger_q=long(self._finger_q),
+                                   finger_v=long(self._finger_v), finger_act=long(self._finger_act), mocap=long(self._mocap),
+                                   obj_cols=long(self._obj_cols), w_obj_v=long(self._w_obj_v),
+                                   distal=long(self._distal_force_adr[..., None] + np.arange(3)))
+        self._obj_qpos_t = torch.from_numpy(self._obj_qpos_table).to(dev)  # [D, T, cols] float64
+        self._qpos0 = torch.from_numpy(self.mj_model.qpos0.copy()).to(dev)
+        self._parked_t = torch.from_numpy(self._parked).to(dev)
+        self._body_mass = torch.from_numpy(self.mj_model.body_mass.copy()).to(dev)
 
     # -- specs -------------------------------------------------------------------------------
     def _make_specs(self):
         n, h = self.num_envs, self.num_hands
-        u = lambda *shape: Unbounded(shape=(n, *shape), dtype=torch.float32)
+        dev = self.device
+        u = lambda *shape: Unbounded(shape=(n, *shape), dtype=torch.float32, device=dev)
         self.observation_spec = Composite(
             {K.JOINT_POS: u(12 * h), K.JOINT_VEL: u(12 * h), K.WRIST_QUAT: u(4 * h), K.WRIST_LINVEL: u(3 * h),
              K.WRIST_ANGVEL: u(3 * h), K.WRIST_POS: u(3 * h), K.TIP_POS: u(h, 5, 3), K.BODY_POS: u(h, len(HAND_BODIES), 3),
              K.BODY_VEL: u(h, len(HAND_BODIES), 3),
              K.OBJ_POS: u(3 * h), K.OBJ_QUAT: u(4 * h), K.OBJ_LINVEL: u(3 * h), K.OBJ_ANGVEL: u(3 * h),
              K.OBJ_COM: u(3 * h), K.OBJ_WEIGHT: u(h), K.F_SIM: u(5 * h), K.TIP_FORCE: u(h, 5, 3),
-             K.DEMO_INDEX: Unbounded(shape=(n,), dtype=torch.int64), K.FRAME: Unbounded(shape=(n,), dtype=torch.int64),
-             K.SUCCESS: Unbounded(shape=(n, 1), dtype=torch.bool),
-             K.FAILURE_CAUSE: Unbounded(shape=(n,), dtype=torch.int64)},
-            shape=(n,))
-        b = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool)
-        self.full_done_spec = Composite({K.DONE: b(), K.TERMINATED: b(), K.TRUNCATED: b()}, shape=(n,))
-        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, 18 * h), dtype=torch.float32)
+             K.DEMO_INDEX: Unbounded(shape=(n,), dtype=torch.int64, device=dev),
+             K.FRAME: Unbounded(shape=(n,), dtype=torch.int64, device=dev),
+             K.SUCCESS: Unbounded(shape=(n, 1), dtype=torch.bool, device=dev),
+             K.FAILURE_CAUSE: Unbounded(shape=(n,), dtype=torch.int64, device=dev)},
+            shape=(n,), device=dev)
+        b = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev)
+        self.full_done_spec = Composite({K.DONE: b(), K.TERMINATED: b(), K.TRUNCATED: b()}, shape=(n,), device=dev)
+        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, 18 * h), dtype=torch.float32, device=dev)
         self.reward_spec = Composite({K.REWARD: u(1), **{K.reward_key(t): u(1) for t in self.reward.active_terms}},
-                                     shape=(n,))
+                                     shape=(n,), device=dev)
 
     # -- reference access ------------------------------------------------------------------
     def ref(self, name: str, offset: int = 0, idx=None):
@@ -121,63 +148,72 @@ class HandObjectTrackingEnv(EnvBase):
         self._rng.manual_seed(int(seed) if seed is not None else 0)
 
     def _reset(self, tensordict=None, **kwargs):
-        n = self.num_envs
-        mask = torch.ones(n, dtype=torch.bool)
+        n, dev = self.num_envs, self.device
+        mask = torch.ones(n, dtype=torch.bool, device=dev)
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(n)
         idx = torch.nonzero(mask).flatten()
         if len(idx):
             self._reset_worlds(idx)
         obs = self._observe(reset=idx)
-        no = torch.zeros(n, 1, dtype=torch.bool)
-        obs.update({K.SUCCESS: no, K.FAILURE_CAUSE: torch.zeros(n, dtype=torch.long), K.DONE: no.clone(),
+        no = torch.zeros(n, 1, dtype=torch.bool, device=dev)
+        obs.update({K.SUCCESS: no, K.FAILURE_CAUSE: torch.zeros(n, dtype=torch.long, device=dev), K.DONE: no.clone(),
                     K.TERMINATED: no.clone(), K.TRUNCATED: no.clone()})
-        return TensorDict(obs, batch_size=[n])
+        return TensorDict(obs, batch_size=[n], device=dev)
 
     def _reset_worlds(self, idx: torch.Tensor):
-        b, m = self.bank, self.mj_model
+        b, m, dev, ix = self.bank, self.mj_model, self.device, self._ix
         length = b.length[self.demo_idx[idx]]
         if not self.eval_mode:
             hi = (length.float() * self.cfg.rsi_max_fraction).clamp(min=1).long()
-            start = (torch.rand(len(idx), generator=self._rng) * hi.float()).long()
+            start = (torch.rand(len(idx), generator=self._rng, device=dev) * hi.float()).long()
         else:  # frame 0, or the frames a caller asked for (benchmarks, tests)
-            start = torch.zeros(len(idx), dtype=torch.long) if self.start_frame is None else self.start_frame[idx]
+            start = (torch.zeros(len(idx), dtype=torch.long, device=dev) if self.start_frame is None
+                     else self.start_frame.to(dev)[idx])
         self.frame[idx] = start
         self._ref_rows.clear()
         self.steps[idx] = 0
         self.missed[idx] = 0
         self._backoff[idx] = 0.0
-        qpos = self.reference_qpos(idx)
-        qvel = np.zeros((len(idx), m.nv))
-        ctrl = np.zeros((len(idx), m.nu))
-        mpos = self.backend.mocap_pos[idx.numpy()].copy()
-        mquat = self.backend.mocap_quat[idx.numpy()].copy()
-        wp, wq = self.ref("wrist_pos", 0, idx).numpy(), self.ref("wrist_quat", 0, idx).numpy()
-        wv, ww = self.ref("wrist_linvel", 0, idx).numpy(), self.ref("wrist_angvel", 0, idx).numpy()
-        q, dq = self.ref("q", 0, idx).numpy(), self.ref("dq", 0, idx).numpy()
-        for hi in range(self.num_hands):
-            qvel[:, self._free_v[hi]] = np.concatenate([wv[:, hi], world_to_body(wq[:, hi], ww[:, hi])], 1)
-            qvel[:, self._finger_v[hi]] = dq[:, hi]
-            ctrl[:, self._finger_act[hi]] = q[:, hi]
-            mpos[:, self._mocap[hi]] = wp[:, hi]
-            mquat[:, self._mocap[hi]] = wq[:, hi]
-        ov = self.ref("obj_linvel", 0, idx).numpy()  # object velocity of each hand's object
+        k, f64 = len(idx), torch.float64  # the rows are built in double precision, as MuJoCo's state
+        qpos = self._reference_qpos(idx)
+        qvel = torch.zeros(k, m.nv, dtype=f64, device=dev)
+        ctrl = torch.zeros(k, m.nu, dtype=f64, device=dev)
+        mpos = self.backend.t.mocap_pos[idx].to(f64, copy=True)
+        mquat = self.backend.t.mocap_quat[idx].to(f64, copy=True)
+        wp, wq = self.ref("wrist_pos", 0, idx).double(), self.ref("wrist_quat", 0, idx).double()
+        wv, ww = self.ref("wrist_linvel", 0, idx).double(), self.ref("wrist_angvel", 0, idx).double()
+        q, dq = self.ref("q", 0, idx).double(), self.ref("dq", 0, idx).double()
+        for hi in range(self.num_hands):  # the free joint's angular velocity is in the body frame
+            qvel[:, ix.free_v[hi]] = torch.cat([wv[:, hi], quat_rotate(quat_conj(wq[:, hi]), ww[:, hi])], 1)
+            qvel[:, ix.finger_v[hi]] = dq[:, hi]
+            ctrl[:, ix.finger_act[hi]] = q[:, hi]
+            mpos[:, ix.mocap[hi]] = wp[:, hi]
+            mquat[:, ix.mocap[hi]] = wq[:, hi]
+        ov = self.ref("obj_linvel", 0, idx).double()  # object velocity of each hand's object
+        rows = torch.arange(k, device=dev)[:, None]
         for hi in range(self.num_hands if not self.cfg.hand_only else 0):
-            qvel[np.arange(len(idx)), self._w_obj_v[idx.numpy(), hi, :3].T] = ov[:, hi].T
-        self.backend.reset(idx.numpy(), qpos=qpos, qvel=qvel, ctrl=ctrl, mocap_pos=mpos, mocap_quat=mquat)
+            qvel[rows, ix.w_obj_v[idx, hi, :3]] = ov[:, hi]
+        self.backend.reset_torch(idx, qpos=qpos, qvel=qvel, ctrl=ctrl, mocap_pos=mpos, mocap_quat=mquat)
 
     def reference_qpos(self, idx: torch.Tensor | None = None) -> np.ndarray:
-        """qpos of the reference at each world's current frame: hands on the retargeted wrist pose and
-        joints, objects on their demo trajectories (or parked). Used for resets and reference renders."""
-        idx = torch.arange(self.num_envs) if idx is None else idx
-        qpos = np.tile(self.mj_model.qpos0, (len(idx), 1))
-        wp, wq = self.ref("wrist_pos", 0, idx).numpy(), self.ref("wrist_quat", 0, idx).numpy()
-        q = self.ref("q", 0, idx).numpy()
+        """qpos of the reference at each world's current frame (numpy, for renders and tools): hands on the
+        retargeted wrist pose and joints, objects on their demo trajectories (or parked)."""
+        idx = None if idx is None else torch.as_tensor(idx, device=self.device)
+        return self._reference_qpos(idx).cpu().numpy()
+
+    def _reference_qpos(self, idx: torch.Tensor | None = None) -> torch.Tensor:
+        """:meth:`reference_qpos` as a float64 tensor on the env's device (the resets' rows)."""
+        idx = torch.arange(self.num_envs, device=self.device) if idx is None else idx
+        ix = self._ix
+        qpos = self._qpos0.repeat(len(idx), 1)
+        wp, wq = self.ref("wrist_pos", 0, idx).double(), self.ref("wrist_quat", 0, idx).double()
+        q = self.ref("q", 0, idx).double()
         for hi in range(self.num_hands):
-            qpos[:, self._free_q[hi]] = np.concatenate([wp[:, hi], wq[:, hi]], 1)
-            qpos[:, self._finger_q[hi]] = q[:, hi]
+            qpos[:, ix.free_q[hi]] = torch.cat([wp[:, hi], wq[:, hi]], 1)
+            qpos[:, ix.finger_q[hi]] = q[:, hi]
         frame = torch.minimum(self.frame[idx], self.bank.length[self.demo_idx[idx]] - 1)
-        qpos[:, self._obj_cols] = self._obj_qpos_table[self.demo_idx[idx].numpy(), frame.numpy()]
+        qpos[:, ix.obj_cols] = self._obj_qpos_t[self.demo_idx[idx], frame]
         return qpos
 
     def _step(self, tensordict):
@@ -193,14 +229,14 @@ class HandObjectTrackingEnv(EnvBase):
             tgt_q = quat_mul(quat_mul(dq[1], dq[0]), ref_q)
         else:
             tgt_q = quat_mul(quat_from_rotvec(cfg.wrist_rot_range * a[..., 15:18]), ref_q)
-        be = self.backend  # the inputs are written in place; the wrist servos' ctrl stays 0 (they track mocap)
+        t, ix = self.backend.t, self._ix  # the inputs are written in place; the wrist servos' ctrl stays 0 (they track mocap)
         if cfg.finger_force_limit is not None:
             q_target = self._force_set(q_target)
-        be.ctrl[:, self._finger_act] = q_target.numpy()
-        be.mocap_pos[:, self._mocap] = tgt_p.numpy()
-        be.mocap_quat[:, self._mocap] = tgt_q.numpy()
+        t.ctrl[:, ix.finger_act] = q_target.to(t.ctrl.dtype)
+        t.mocap_pos[:, ix.mocap] = tgt_p.to(t.mocap_pos.dtype)
+        t.mocap_quat[:, ix.mocap] = tgt_q.to(t.mocap_quat.dtype)
         self._apply_curricula()
-        bad = torch.as_tensor(be.step())
+        bad = self.backend.step_torch()
         self.frame += 1
         self._ref_rows.clear()
         self.steps += 1
@@ -216,7 +252,7 @@ class HandObjectTrackingEnv(EnvBase):
             obs[self._reward_keys[name]] = val.unsqueeze(-1)
         obs.update({K.SUCCESS: truncated, K.FAILURE_CAUSE: cause, K.TERMINATED: terminated, K.TRUNCATED: truncated,
                     K.DONE: terminated | truncated})
-        return TensorDict(obs, batch_size=[n])
+        return TensorDict(obs, batch_size=[n], device=self.device)
 
     def _force_set(self, q_target: torch.Tensor) -> torch.Tensor:
         """The real hand's FORCE_SET (``env.finger_force_limit``): each finger's flexion targets are pulled
@@ -236,9 +272,9 @@ class HandObjectTrackingEnv(EnvBase):
     # -- observation and reward context -----------------------------------------------------
     def _observe(self, reset: torch.Tensor | None = None) -> dict:
         """The raw observation leaves of every world (a dict; the step adds reward and done keys)."""
-        be, n = self.backend, self.num_envs
-        f32 = lambda a: torch.from_numpy(a).float()
-        qpos, qvel, sens = f32(be.qpos), f32(be.qvel), f32(be.sensordata)
+        t, n = self.backend.t, self.num_envs
+        f32 = lambda a: a.to(torch.float32, copy=True)  # a copy: the backend's arrays change with the next step
+        qpos, qvel, sens = f32(t.qpos), f32(t.qvel), f32(t.sensordata)
         self._sens = sens  # float32 sensordata of this step, also read by _reward_context
         wq, wv = qpos[:, self._i_wq], qvel[:, self._i_wv]  # [n, h, 4], [n, h, 3]
         ww = quat_rotate(wq, qvel[:, self._i_ww])  # the free joint's angular velocity is in the body frame
@@ -256,7 +292,7 @@ class HandObjectTrackingEnv(EnvBase):
         obj_w = quat_rotate(obj_quat, vq[..., 3:])
         obj_com = obj_pos + quat_rotate(obj_quat, self._w_obj_ipos)
         f_sim = sens[:, self._i_pads].sum(-1)  # [n, h, 5]
-        tip_force = net_contact_force(sens, self._distal_force_adr)  # [n, h, 5, 3]
+        tip_force = -sens[:, self._ix.distal]  # [n, h, 5, 3]: the contact sensors report body1's force on the others
         return {
             K.JOINT_POS: qpos[:, self._i_fq], K.JOINT_VEL: qvel[:, self._i_fv],
             K.WRIST_QUAT: wq.reshape(n, -1), K.WRIST_LINVEL: wv.reshape(n, -1), K.WRIST_ANGVEL: ww.reshape(n, -1),

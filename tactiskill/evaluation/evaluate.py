@@ -10,6 +10,8 @@ the frames it executed (:mod:`tactiskill.evaluation.metrics`). Writes ``<run>/ev
 
 from __future__ import annotations
 
+import copy
+
 import csv
 import json
 import logging
@@ -39,7 +41,8 @@ def evaluate_policy(cfg: DictConfig, actor, splits, with_base: bool = True, keep
     for split in splits:
         env = make_env(cfg=cfg, split=split, eval_mode=True, per_demo=True, seed=int(cfg.seed))
         tasks = {e["id"]: e.get("task", "") for e in split_ids(cfg, split)[0].entries}
-        policy, _, _ = build_policy(cfg, env, imitator, actor=actor)
+        on_env = actor if next(actor.parameters()).device == env.device else copy.deepcopy(actor).to(env.device)
+        policy, _, _ = build_policy(cfg, env, imitator, actor=on_env)
         runs = [("policy", policy)] + ([("base", base_only(policy))] if with_base else [])
         split_eps = {}
         for name, pol in runs:

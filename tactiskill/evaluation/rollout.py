@@ -56,7 +56,7 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
         for _ in range(horizon):
             td = policy(td)
             td = env.step(td)
-            nxt = td["next"]
+            nxt = td["next"].cpu()  # the bookkeeping is on the host whatever the env's device
             _record(rec, nxt, be, h)
             done = nxt[K.DONE].reshape(n)
             steps += alive.long()
@@ -70,6 +70,7 @@ def rollout(env, policy, max_steps: int | None = None) -> list[Episode]:
             if not alive.any():
                 break
             td = _step_mdp(td)
+    be.reward.check()
     data = {k: np.stack(v, 1) for k, v in rec.items()}  # [n, T, ...]
     out = []
     for w in range(n):
@@ -94,19 +95,20 @@ def _step_mdp(td: TensorDictBase) -> TensorDictBase:
 
 def _record(rec: dict, nxt: TensorDictBase, be, h: int) -> None:
     n = be.num_envs
+    host = lambda x: x.cpu().numpy()
     hand = lambda key, d: nxt[key].reshape(n, h, d).numpy().copy()
     rec["obj_pos"].append(hand(K.OBJ_POS, 3))
     rec["obj_quat"].append(hand(K.OBJ_QUAT, 4))
     rec["body_pos"].append(nxt[K.BODY_POS].numpy().copy())
     rec["tip_pos"].append(nxt[K.TIP_POS].numpy().copy())
     rec["f_sim"].append(hand(K.F_SIM, 5))
-    rec["ref_obj_pos"].append(be.ref("obj_pos").numpy())
-    rec["ref_obj_quat"].append(be.ref("obj_quat").numpy())
-    rec["ref_bodies"].append(be.ref("bodies").numpy())
-    rec["ref_tips"].append(be.ref("tips").numpy())
-    rec["f_human"].append(be.ref("f_human").numpy())
-    rec["human_bodies"].append(be.bank.at("human_bodies", be.demo_idx, be.frame).numpy())
-    rec["human_tips"].append(be.bank.at("human_tips", be.demo_idx, be.frame).numpy())
+    rec["ref_obj_pos"].append(host(be.ref("obj_pos")))
+    rec["ref_obj_quat"].append(host(be.ref("obj_quat")))
+    rec["ref_bodies"].append(host(be.ref("bodies")))
+    rec["ref_tips"].append(host(be.ref("tips")))
+    rec["f_human"].append(host(be.ref("f_human")))
+    rec["human_bodies"].append(host(be.bank.at("human_bodies", be.demo_idx, be.frame)))
+    rec["human_tips"].append(host(be.bank.at("human_tips", be.demo_idx, be.frame)))
     rec["qpos"].append(np.asarray(be.backend.qpos, dtype=np.float32).copy())
     rec["ref_qpos"].append(be.reference_qpos().astype(np.float32))
 

@@ -39,9 +39,9 @@ class Learner:
 
 def make_learner(cfg: DictConfig, env, actor, compose: ComposeAction) -> Learner:
     algo, be = cfg.algo, env.base_env
-    critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], algo.critic_cells)
+    critic = make_critic(env.observation_spec[K.CRITIC_OBSERVATION].shape[-1], algo.critic_cells).to(cfg.device)
     loss, gae = make_loss(actor, critic, algo)
     bounds = BoundsLoss(compose, float(algo.bounds_loss_coef))
     prior = ResidualPrior(be.joint_finger, be.num_hands, bool(algo.residual.wrist), str(algo.residual_l2_gate),
-                          float(cfg.reward.tau), float(algo.residual_l2_coef))
+                          float(cfg.reward.tau), float(algo.residual_l2_coef)).to(cfg.device)
     return Learner(critic, loss, gae, make_optimizer(loss, algo), bounds, prior, algo)

@@ -17,15 +17,29 @@ from .networks import ResidualNet
 BASE_KINDS = ("replay", "force", "imitator", "zero")
 
 
-class ReplayBase(nn.Module):
+class _BankModule(nn.Module):
+    """A base that reads the demo bank: its tensors are plain attributes (``TENSORS``), neither in the state
+    dict nor in the weights a collector syncs, and move with the module (``.to(device)``)."""
+
+    TENSORS: tuple[str, ...] = ()
+
+    def _apply(self, fn, *args, **kwargs):
+        for name in self.TENSORS:
+            setattr(self, name, fn(getattr(self, name)))
+        return super()._apply(fn, *args, **kwargs)
+
+
+class ReplayBase(_BankModule):
     """PD replay of the retargeted reference (fingers = the command reference of the next frame, wrist 0),
     computed from the ``demo_index`` and ``frame`` keys alone, so it runs in any process. The command
     reference is the posture plus the commanded depth (``dataset.retarget.depth_gain``; 0: the posture)."""
 
+    TENSORS = ("q", "length", "lower", "upper")
+
     def __init__(self, env: HandObjectTrackingEnv):
         super().__init__()
         b = env.bank
-        self.q, self.length = b.q_cmd, b.length  # plain attributes: not in the state dict
+        self.q, self.length = b.q_cmd, b.length
         self.lower, self.upper = env.q_lower, env.q_upper
 
     def forward(self, demo_index: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
@@ -33,7 +47,7 @@ class ReplayBase(nn.Module):
         return replay_command(self.q[demo_index, nxt], self.lower, self.upper)
 
 
-class ForceBase(nn.Module):
+class ForceBase(_BankModule):
     """PD replay whose fingers seek the human's force (``base=force``). The reference posture stops at the
     object's surface, so a position servo replaying it squeezes with almost nothing; here each finger's
     flexion joints get an offset o_i (rad) that integrates the force error while the human presses with
@@ -50,6 +64,8 @@ class ForceBase(nn.Module):
     restarts at every reset (``is_init``); it is
     collection state, one row per world."""
 
+    TENSORS = ("q", "f_human", "joint_finger", "flex_mask", "ceiling")
+
     def __init__(self, env: HandObjectTrackingEnv, gain: float, ceiling: float, thumb_ceiling: float, tau: float,
                  max_offset: float, release: float, min_offset: float = 0.0):
         super().__init__()
@@ -65,7 +81,7 @@ class ForceBase(nn.Module):
         self.q = b.q  # the posture, not the command reference: the loop supplies the force
         self.f_human, self.h = b.f_human, env.num_hands
         self.joint_finger, self.flex_mask = env.joint_finger, env.flex_mask
-        self.ceiling = torch.tensor([float(thumb_ceiling)] + [float(ceiling)] * 4)
+        self.ceiling = torch.tensor([float(thumb_ceiling)] + [float(ceiling)] * 4, device=b.q.device)
         self.gain, self.tau = float(gain), float(tau)
         self.min_offset, self.max_offset = float(min_offset), float(max_offset)
         self.release = float(release) * float(max_offset)

@@ -3,7 +3,6 @@ gate, residual low-pass) and the export a deployed or re-evaluated policy is reb
 
 from __future__ import annotations
 
-import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.modules import ProbabilisticActor
@@ -111,7 +110,7 @@ def base_only(policy: TensorDictSequential) -> TensorDictSequential:
     moves nothing, gate and low-pass alike, so their inputs are irrelevant)."""
     base = policy.module[0]
     compose = next(m.module for m in policy.module if isinstance(getattr(m, "module", None), ComposeAction))
-    zero = TensorDictModule(lambda b: torch.zeros(*b.shape[:-1], compose.dim), in_keys=[K.BASE_ACTION],
+    zero = TensorDictModule(lambda b: b.new_zeros(*b.shape[:-1], compose.dim), in_keys=[K.BASE_ACTION],
                             out_keys=[K.RESIDUAL])
     act = TensorDictModule(lambda b, r: compose.unclamped(b, r).clamp(-1.0, 1.0), in_keys=[K.BASE_ACTION, K.RESIDUAL],
                            out_keys=[K.ACTION])

@@ -41,6 +41,13 @@ class RewardComposer:
         self._neg_k = torch.tensor([-float(self.terms[n][2]["k"]) for n in self._exp])
         self._w_exp = torch.tensor([self.terms[n][1] for n in self._exp])
         self._other = [(n, *self.terms[n]) for n in self.terms if n not in self._exp]
+        self.deferred = False  # True (the env on a device-resident backend): the finiteness check waits for check()
+        self._finite = None  # each term's finiteness since the last check() (deferred only)
+
+    def to(self, device) -> RewardComposer:
+        """Put the composer's constants on ``device`` (the env's)."""
+        self._neg_k, self._w_exp = self._neg_k.to(device), self._w_exp.to(device)
+        return self
 
     @property
     def active_terms(self) -> list[str]:
@@ -60,11 +67,25 @@ class RewardComposer:
             out[name] = w * fn(ctx, **kw)
             total = out[name] if total is None else total + out[name]
         out = {name: out[name] for name in self.terms}  # config order
-        # a sum of finite terms is finite, and a non-finite term makes the sum non-finite: one check
-        if not bool(torch.isfinite(total).all()):
-            bad = [n for n, v in out.items() if not bool(torch.isfinite(v).all())] or ["(sum overflow)"]
-            raise FloatingPointError(f"reward term(s) {bad} not finite")
+        if not self.deferred:  # a sum of finite terms is finite, a non-finite term makes it not: one check
+            if not bool(torch.isfinite(total).all()):
+                self._raise([bool(torch.isfinite(v).all()) for v in out.values()])
+        else:  # on the device path the flags stay on the device (no host sync per step) until check() reads them
+            finite = torch.stack([torch.isfinite(v).all() for v in out.values()])
+            self._finite = finite if self._finite is None else self._finite & finite
         return total, out
+
+    def check(self) -> None:
+        """Raise if a term was not finite since the last check (``deferred``: the device path's per-step
+        check waits for this; the trainer calls it once per collected batch, the evaluation per rollout)."""
+        if self._finite is not None:
+            finite, self._finite = self._finite, None
+            if not bool(finite.all()):
+                self._raise(finite.tolist())
+
+    def _raise(self, finite: list[bool]):
+        bad = [n for n, ok in zip(self.terms, finite) if not ok] or ["(sum overflow)"]
+        raise FloatingPointError(f"reward term(s) {bad} not finite")
 
     def table(self) -> str:
         rows = [f"{'term':<16}{'kernel':<16}{'weight':>8}  params"]

@@ -12,6 +12,7 @@ just computes.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import torch
@@ -103,7 +104,13 @@ LEVEL_INDEX = {"level1": torch.tensor([HAND_BODIES.index(n) for n in LEVEL1]),
 
 def level_error(ctx, level: str) -> torch.Tensor:
     """Mean position error of the level-1 or level-2 tracked bodies, [N, H]."""
-    return error(ctx, "body_pos").index_select(-1, LEVEL_INDEX[level]).mean(-1)
+    err = error(ctx, "body_pos")
+    return err.index_select(-1, _level_index(level, err.device)).mean(-1)
+
+
+@functools.cache
+def _level_index(level: str, device: torch.device) -> torch.Tensor:
+    return LEVEL_INDEX[level].to(device)
 
 
 @exp_kernel("joints_level1")

@@ -30,8 +30,11 @@ from __future__ import annotations
 
 import os
 
+from types import SimpleNamespace
+
 import mujoco
 import numpy as np
+import torch
 from mujoco import rollout
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -78,9 +81,30 @@ def net_contact_force(sensordata, adr):
 
 
 class HostRows:
-    """What both backends share: the worlds' state rows, inputs and ``sensordata`` as host numpy arrays
-    (``state``, ``qpos``, ``qvel``, ``sensordata``, ``ctrl``, ``mocap_pos``, ``mocap_quat``, ``xfrc``,
-    ``bad``, ``model``, ``_reset_data``), reset and inspected on the host with MuJoCo itself."""
+    """The worlds' state rows, inputs and ``sensordata`` as host numpy arrays (``state``, ``qpos``,
+    ``qvel``, ``sensordata``, ``ctrl``, ``mocap_pos``, ``mocap_quat``, ``xfrc``, ``bad``, ``model``,
+    ``_reset_data``), reset and inspected on the host with MuJoCo itself; :attr:`t` holds torch views of
+    the same memory (float64, CPU), the interface the env uses on every backend (see
+    :class:`~tactiskill.sim.warp_backend.WarpBackend`)."""
+
+    torch_device = torch.device("cpu")
+
+    def _torch_views(self) -> None:
+        v = torch.from_numpy
+        m = self.model
+        self.t = SimpleNamespace(time=v(self.state[:, 0]), qpos=v(self.qpos), qvel=v(self.qvel),
+                                 act=v(self.state[:, 1 + m.nq + m.nv:]) if m.na else None, ctrl=v(self.ctrl),
+                                 mocap_pos=v(self.mocap_pos), mocap_quat=v(self.mocap_quat), xfrc=v(self.xfrc),
+                                 sensordata=v(self.sensordata))
+
+    def step_torch(self) -> torch.Tensor:
+        """:meth:`step` with the inputs already written into :attr:`t`; the bad-world mask as a tensor."""
+        return torch.from_numpy(self.step())
+
+    def reset_torch(self, idx: torch.Tensor, qpos=None, qvel=None, ctrl=None, mocap_pos=None, mocap_quat=None) -> None:
+        """:meth:`reset` with index and row tensors (CPU)."""
+        h = lambda x: None if x is None else x.numpy()
+        self.reset(idx.numpy(), qpos=h(qpos), qvel=h(qvel), ctrl=h(ctrl), mocap_pos=h(mocap_pos), mocap_quat=h(mocap_quat))
 
     def _set_inputs(self, ctrl, mocap_pos, mocap_quat) -> None:
         """The step's new inputs (None: keep the last)."""
@@ -183,6 +207,7 @@ class MujocoBackend(HostRows):
         self._out_sens = np.zeros((n, self.substeps, m.nsensordata))
         self.bad = np.zeros(n, dtype=bool)
         self.bad_reason = [""] * n
+        self._torch_views()
         self.reset(np.arange(n))
 
     # -- public API --------------------------------------------------------------------------

@@ -36,6 +36,8 @@ force_set_gain: 0.005              # rad of pull-back per N above the limit and 
 object_friction: null              # every object's sliding friction (null: each object's manifest friction, else 1.0; the hand's is 1.0, MuJoCo uses the max)
 backend: mujoco                    # physics: mujoco (mujoco.rollout, CPU threads) | warp (MuJoCo Warp, pip install -e '.[gpu]')
 warp_device: cpu                   # backend=warp: the Warp device, cuda:0 (speed) or cpu (development, tests)
+warp_nconmax: 128                  # backend=warp: contacts allocated per world; a world needing more ends as a physics failure
+warp_njmax: 512                    # backend=warp: constraint rows allocated per world (likewise)
 wrist:                       # bounded Cartesian PD of the floating wrist toward its mocap target
   kp_pos: 2000.0             # N/m
   kv_pos: 40.0               # N·s/m
