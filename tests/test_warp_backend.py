@@ -149,3 +149,30 @@ def test_the_device_path_reads_nothing_back_to_the_host(pair):
             assert calls["Tensor.numpy"] >= 5, dict(calls)  # the rollout backend takes its inputs as numpy
     env = envs["warp"].base_env
     env.reward.check()  # the deferred finiteness check still fires when asked
+
+
+def test_a_world_whose_constraint_buffer_overflows_is_flagged_with_the_option_to_raise(pair):
+    """MuJoCo Warp drops the constraint rows beyond ``njmax``: a world in a grasp with too small a buffer
+    is flagged bad, naming ``env.warp_njmax``; the same states with the env's buffers are not."""
+    from tactiskill.sim.warp_backend import WarpBackend
+
+    cpu = pair[1]["mujoco"].base_env
+    bank = cpu.bank
+    f_human = bank.f_human.sum(-1).sum(-1)
+    cpu.start_frame = torch.tensor([int(np.flatnonzero(f_human[d].numpy() > 1.0)[0]) + 10 for d in range(2)])
+    cpu._reset(None)
+    for _ in range(3):
+        cpu.backend.step()
+    state = cpu.backend.state
+    m = cpu.mj_model
+    results = {}
+    for njmax in (8, cpu.cfg.warp_njmax):
+        be = WarpBackend(m, 2, cpu.cfg.substeps, "cpu", nconmax=cpu.cfg.warp_nconmax, njmax=njmax)
+        be.reset(np.arange(2), qpos=state[:, 1:1 + m.nq], qvel=state[:, 1 + m.nq:1 + m.nq + m.nv],
+                 ctrl=cpu.backend.ctrl, mocap_pos=cpu.backend.mocap_pos, mocap_quat=cpu.backend.mocap_quat)
+        be.set_xfrc(cpu.backend.xfrc)
+        results[njmax] = (be.step().tolist(), be.bad_reason)
+    cpu.start_frame = None
+    assert results[8][0] == [True, True], results[8]
+    assert all("env.warp_njmax" in r for r in results[8][1])
+    assert results[cpu.cfg.warp_njmax][0] == [False, False], results
