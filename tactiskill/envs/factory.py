@@ -124,7 +124,8 @@ def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None
     base = HandObjectTrackingEnv(bank, n, reward, ecfg, seed=int(cfg.seed if seed is None else seed),
                                  num_threads=cfg.env.num_threads)
     obs = cfg.obs
-    env = TransformedEnv(base, Compose(*observation_transforms(bank, obs.actor, obs.critic, int(obs.future_horizon)),
+    # the transforms read the env's bank: on the env's device
+    env = TransformedEnv(base, Compose(*observation_transforms(base.bank, obs.actor, obs.critic, int(obs.future_horizon)),
                                                InitTracker(init_key=K.IS_INIT)))
     env.mj_model = base.mj_model
     return env

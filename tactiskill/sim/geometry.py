@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import torch
 
@@ -109,13 +111,19 @@ def _hamilton_table() -> torch.Tensor:
 _HAMILTON = _hamilton_table()
 
 
+@functools.cache
+def _constant(name: str, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """A module constant in the dtype and on the device of the env's tensors (made there once)."""
+    return {"conj": _CONJ, "hamilton": _HAMILTON}[name].to(dtype=dtype, device=device)
+
+
 def quat_conj(q):
-    return q * _CONJ.to(q.dtype)
+    return q * _constant("conj", q.dtype, q.device)
 
 
 def quat_mul(a, b):
     """Hamilton product a ⊗ b (w, x, y, z), as two small matmuls (a few ops instead of ~25)."""
-    left = (a @ _HAMILTON.to(a.dtype)).unflatten(-1, (4, 4))  # the left-multiplication matrix of a
+    left = (a @ _constant("hamilton", a.dtype, a.device)).unflatten(-1, (4, 4))  # the left-multiplication matrix of a
     return (left @ b.unsqueeze(-1)).squeeze(-1)
 
 
