@@ -4,12 +4,12 @@
 
 For every sequence of the split (``null``: all) whose reference object rises at least 3 cm off its start,
 the base alone (``base=<kind>``; Hydra-style overrides accepted, e.g. ``env.wrist.kp_rot=100``) is rolled
-out from frame 0 with the terminations off. Per sequence: the object, its peak rise achieved against the
-reference's, the largest deviation from the reference object position over the lift (the frames where
-the reference is at least half its peak rise), and the summed finger forces simulated vs human at the
-first lift frame. A sequence counts as lifted when the object rises at least half the reference's peak
-rise and the physics never blew up; ``within 3 cm`` also needs it to stay within 3 cm of the reference over
-the lift. The last line:
+out from frame 0 with the terminations off. Per sequence: the object, its rise over the lift (the median
+over the frames where the reference is at least half its peak rise, so that an object tossed up and dropped
+does not count) against the reference's peak rise, the largest deviation from the reference object
+position over the lift, and the summed finger forces simulated vs human at the first lift frame. A
+sequence counts as lifted when that rise is at least half the reference's peak rise and the physics never
+blew up; ``within 3 cm`` also needs the object to stay within 3 cm of the reference over the lift. The last line:
 ``lifted K/N (within 3 cm: M/N)``.
 """
 
@@ -80,9 +80,10 @@ def lifts(overrides: list[str]) -> tuple[int, int, int]:
             lift = rise_ref >= 0.5 * peak_ref
             dev = float(np.linalg.norm(obj[w, :t, hi] - ref[w, :t, hi], axis=-1)[lift].max())
             first = int(np.argmax(lift))
-            ok = float(rise.max()) >= 0.5 * peak_ref and not bool(blown[w])
+            held = float(np.median(rise[lift]))  # the object's rise over the lift: a toss does not count
+            ok = held >= 0.5 * peak_ref and not bool(blown[w])
             total, lifted, within = total + 1, lifted + ok, within + (ok and dev <= WITHIN)
-            print(f"{be.bank.ids[w]:<22} {name:<14} rise {100 * rise.max():5.1f} / {100 * peak_ref:5.1f} cm  "
+            print(f"{be.bank.ids[w]:<22} {name:<14} rise {100 * held:5.1f} / {100 * peak_ref:5.1f} cm  "
                   f"max dev {100 * dev:5.1f} cm  sum F sim {fs[w, first, hi]:5.1f} N vs human {fh[w, first, hi]:5.1f} N"
                   f"  {'physics blow-up' if blown[w] else 'lifted' if ok else 'dropped'}"
                   f"{' (within 3 cm)' if ok and dev <= WITHIN else ''}", flush=True)
