@@ -80,6 +80,31 @@ def net_contact_force(sensordata, adr):
     return -sensordata[..., adr[..., None] + np.arange(3)]
 
 
+def reset_rows(model: mujoco.MjModel, idx, qpos=None, qvel=None, ctrl=None) -> np.ndarray:
+    """The worlds ``idx`` (index array or bool mask) of a reset as indices, its given rows checked: shape
+    ``[len(idx), width]`` and finite."""
+    idx = np.flatnonzero(idx) if np.asarray(idx).dtype == bool else np.asarray(idx, dtype=int).ravel()
+    for name, arr, width in (("qpos", qpos, model.nq), ("qvel", qvel, model.nv), ("ctrl", ctrl, model.nu)):
+        if arr is not None:
+            arr = np.asarray(arr)
+            if arr.shape != (len(idx), width):
+                raise ValueError(f"reset: {name} must have shape {(len(idx), width)}, got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"reset: {name} contains NaN or inf")
+    return idx
+
+
+def host_data(model: mujoco.MjModel, state, ctrl, xfrc, mocap_pos, mocap_quat) -> mujoco.MjData:
+    """A fresh ``MjData`` holding one world's full physics state and inputs, forwarded."""
+    d = mujoco.MjData(model)
+    mujoco.mj_setState(model, d, state, _FULL)
+    d.ctrl[:], d.xfrc_applied[:] = ctrl, xfrc
+    if model.nmocap:
+        d.mocap_pos[:], d.mocap_quat[:] = mocap_pos, mocap_quat
+    mujoco.mj_forward(model, d)
+    return d
+
+
 class HostRows:
     """The worlds' state rows, inputs and ``sensordata`` as host numpy arrays (``state``, ``qpos``,
     ``qvel``, ``sensordata``, ``ctrl``, ``mocap_pos``, ``mocap_quat``, ``xfrc``, ``bad``, ``model``,
@@ -120,15 +145,8 @@ class HostRows:
               mocap_quat: np.ndarray | None = None) -> None:
         """Reset the worlds ``idx`` (index array or bool mask) to the given states (rows per world):
         MuJoCo's defaults for what is not given, ``mj_forward`` so that ``sensordata`` matches."""
-        idx = np.flatnonzero(idx) if np.asarray(idx).dtype == bool else np.asarray(idx, dtype=int).ravel()
+        idx = reset_rows(self.model, idx, qpos, qvel, ctrl)
         m, d = self.model, self._reset_data
-        for name, arr, width in (("qpos", qpos, m.nq), ("qvel", qvel, m.nv), ("ctrl", ctrl, m.nu)):
-            if arr is not None:
-                arr = np.asarray(arr)
-                if arr.shape != (len(idx), width):
-                    raise ValueError(f"reset: {name} must have shape {(len(idx), width)}, got {arr.shape}")
-                if not np.all(np.isfinite(arr)):
-                    raise ValueError(f"reset: {name} contains NaN or inf")
         for r, i in enumerate(idx):
             mujoco.mj_resetData(m, d)
             d.xfrc_applied[:] = self.xfrc[i]
@@ -154,13 +172,7 @@ class HostRows:
     def data(self, i: int) -> mujoco.MjData:
         """A fresh ``MjData`` holding world ``i``'s state and inputs, forwarded (for inspection and
         rendering; editing it does not change the world)."""
-        d = mujoco.MjData(self.model)
-        mujoco.mj_setState(self.model, d, self.state[i], _FULL)
-        d.ctrl[:], d.xfrc_applied[:] = self.ctrl[i], self.xfrc[i]
-        if self.model.nmocap:
-            d.mocap_pos[:], d.mocap_quat[:] = self.mocap_pos[i], self.mocap_quat[i]
-        mujoco.mj_forward(self.model, d)
-        return d
+        return host_data(self.model, self.state[i], self.ctrl[i], self.xfrc[i], self.mocap_pos[i], self.mocap_quat[i])
 
     def set_xfrc(self, xfrc: np.ndarray) -> None:
         """Per-world persistent ``xfrc_applied`` [n, nbody, 6] (applied at every substep, kept across resets)."""

@@ -42,6 +42,8 @@ import mujoco
 import numpy as np
 import torch
 
+from .physics import host_data, reset_rows
+
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 MAXVAL = 1e10  # MuJoCo's mjMAXVAL: larger qpos or qvel counts as diverged
 
@@ -156,39 +158,22 @@ class WarpBackend:
         self._m = None
 
     # -- the host interface (MujocoBackend's numpy arrays, as snapshots) ---------------------
-    @property
-    def qpos(self) -> np.ndarray:
-        return self.t.qpos.cpu().numpy().astype(np.float64)
+    def _host(self, name: str) -> np.ndarray:
+        return getattr(self.t, name).cpu().numpy().astype(np.float64)
 
-    @property
-    def qvel(self) -> np.ndarray:
-        return self.t.qvel.cpu().numpy().astype(np.float64)
+    qpos = property(lambda self: self._host("qpos"))
+    qvel = property(lambda self: self._host("qvel"))
+    sensordata = property(lambda self: self._host("sensordata"))
+    ctrl = property(lambda self: self._host("ctrl"))
+    mocap_pos = property(lambda self: self._host("mocap_pos"))
+    mocap_quat = property(lambda self: self._host("mocap_quat"))
+    xfrc = property(lambda self: self._host("xfrc"))
 
     @property
     def state(self) -> np.ndarray:
         t = self.t
         parts = [t.time[:, None], t.qpos, t.qvel] + ([t.act] if t.act is not None else [])
         return torch.cat(parts, 1).cpu().numpy().astype(np.float64)
-
-    @property
-    def sensordata(self) -> np.ndarray:
-        return self.t.sensordata.cpu().numpy().astype(np.float64)
-
-    @property
-    def ctrl(self) -> np.ndarray:
-        return self.t.ctrl.cpu().numpy().astype(np.float64)
-
-    @property
-    def mocap_pos(self) -> np.ndarray:
-        return self.t.mocap_pos.cpu().numpy().astype(np.float64)
-
-    @property
-    def mocap_quat(self) -> np.ndarray:
-        return self.t.mocap_quat.cpu().numpy().astype(np.float64)
-
-    @property
-    def xfrc(self) -> np.ndarray:
-        return self.t.xfrc.cpu().numpy().astype(np.float64)
 
     @property
     def bad(self) -> np.ndarray:
@@ -215,15 +200,7 @@ class WarpBackend:
               ctrl: np.ndarray | None = None, mocap_pos: np.ndarray | None = None,
               mocap_quat: np.ndarray | None = None) -> None:
         """:meth:`reset_torch` with host rows, checked as the CPU backend checks them."""
-        idx = np.flatnonzero(idx) if np.asarray(idx).dtype == bool else np.asarray(idx, dtype=int).ravel()
-        m = self.model
-        for name, arr, width in (("qpos", qpos, m.nq), ("qvel", qvel, m.nv), ("ctrl", ctrl, m.nu)):
-            if arr is not None:
-                arr = np.asarray(arr)
-                if arr.shape != (len(idx), width):
-                    raise ValueError(f"reset: {name} must have shape {(len(idx), width)}, got {arr.shape}")
-                if not np.all(np.isfinite(arr)):
-                    raise ValueError(f"reset: {name} contains NaN or inf")
+        idx = reset_rows(self.model, idx, qpos, qvel, ctrl)
         self.reset_torch(torch.as_tensor(idx, device=self.torch_device), qpos, qvel, ctrl, mocap_pos, mocap_quat)
 
     def set_xfrc(self, xfrc) -> None:
@@ -233,10 +210,4 @@ class WarpBackend:
     def data(self, i: int) -> mujoco.MjData:
         """A fresh host ``MjData`` holding world ``i``'s state and inputs, forwarded (for inspection and
         rendering; editing it does not change the world)."""
-        m, d = self.model, mujoco.MjData(self.model)
-        mujoco.mj_setState(m, d, self.state[i], _FULL)
-        d.ctrl[:], d.xfrc_applied[:] = self.ctrl[i], self.xfrc[i]
-        if m.nmocap:
-            d.mocap_pos[:], d.mocap_quat[:] = self.mocap_pos[i], self.mocap_quat[i]
-        mujoco.mj_forward(m, d)
-        return d
+        return host_data(self.model, self.state[i], self.ctrl[i], self.xfrc[i], self.mocap_pos[i], self.mocap_quat[i])
