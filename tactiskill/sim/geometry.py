@@ -138,9 +138,3 @@ def quat_rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     w, xyz = q[..., :1], q[..., 1:]
     t = 2.0 * torch.cross(xyz, v, dim=-1)
     return v + w * t + torch.cross(xyz, t, dim=-1)
-
-
-def world_to_body(q: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """A world-frame vector ``w`` in the body frame of orientation ``q`` (float64)."""
-    qc = q * np.array([1.0, -1.0, -1.0, -1.0])
-    return quat_rotate(torch.as_tensor(qc, dtype=torch.float64), torch.as_tensor(w, dtype=torch.float64)).numpy()
