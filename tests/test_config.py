@@ -110,3 +110,18 @@ def test_config_values_are_checked_before_any_data_is_prepared(override, message
     check_config(compose_config([]))  # the default holds
     with pytest.raises((ValueError, KeyError), match=re.escape(message)):
         check_config(compose_config([override]))
+
+
+def test_the_bimanual_robot_attracts_the_pressing_segments_and_an_override_restores_the_pads_alone():
+    """robot=inspire_bimanual refines its references with the palm and proximal links where the glove
+    presses (dataset.retarget.segment_weight / transfer_weight 1); single hands keep the paper's pads-only
+    refinement; a dataset.retarget override wins over the robot's default."""
+    r = lambda *o: OmegaConf.to_container(compose_config(list(o)).dataset.retarget, resolve=True)
+    single, both = r(), r("robot=inspire_bimanual")
+    assert (single["segment_weight"], single["transfer_weight"]) == (0.0, 0.0)
+    assert (both["segment_weight"], both["transfer_weight"]) == (1.0, 1.0)
+    assert {k: v for k, v in both.items() if k not in ("segment_weight", "transfer_weight")} == \
+        {k: v for k, v in single.items() if k not in ("segment_weight", "transfer_weight")}
+    paper = r("robot=inspire_bimanual", "dataset.retarget.segment_weight=0", "dataset.retarget.transfer_weight=0")
+    assert paper == single
+    assert r("robot=inspire_bimanual", "dataset=bench")["segment_weight"] == 1.0

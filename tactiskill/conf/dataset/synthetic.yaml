@@ -30,10 +30,12 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
   clearance: 0.004           # m: the distance non-contact hand samples keep from the object
   penetration_weight: 300.0  # weight of the penetration fix
   penetration_iters: 160     # iterations of the smooth penetration fix (converged; 40 is not)
-  segment_weight: 0.0        # attraction of the palm / proximal links where the glove says they press,
-                             # relative to the pads' (0: the pads alone, the paper's refinement)
-  transfer_weight: 0.0       # pull of each pressing pad / link onto the surface point the human presses,
-                             # relative to the pads' attraction (0: anywhere on the surface)
+  segment_weight: ${oc.select:robot.retarget.segment_weight,0.0}  # attraction of the palm / proximal links where the
+                             # glove says they press, relative to the pads' (0: the pads alone, the paper's
+                             # refinement; robot=inspire_bimanual: 1)
+  transfer_weight: ${oc.select:robot.retarget.transfer_weight,0.0}  # pull of each pressing pad / link onto the
+                             # surface point the human presses, relative to the pads' attraction (0: anywhere on
+                             # the surface; robot=inspire_bimanual: 1)
   edge_weight: 0.0           # push of the pressing pads off the object's sharp edges (> 30 degrees), relative
                              # to the pads' attraction (0: off, the paper's)
   edge_margin: 0.01          # m, a pad contact this close to a sharp edge is pushed off it
