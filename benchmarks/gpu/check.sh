@@ -21,7 +21,7 @@ PY=${PYTHON:-python3}
 t0=$(date +%s)
 if ls .whl/p*/wheels.tar.* >/dev/null 2>&1; then
   rm -rf /tmp/gpu-wheels && mkdir -p /tmp/gpu-wheels
-  cat $(ls .whl/p*/wheels.tar.* | sort -t. -k3 -n) | tar -x -C /tmp/gpu-wheels || { echo "error: the wheel pieces do not join (carry every .whl/p<k>)"; exit 1; }
+  cat $(ls .whl/p*/wheels.tar.* | sort -t. -k4 -n) | tar -x -C /tmp/gpu-wheels || { echo "error: the wheel pieces do not join (carry every .whl/p<k>)"; exit 1; }
   $PY -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/gpu-site /tmp/gpu-wheels/*.whl || exit 1
   export PYTHONPATH=/tmp/gpu-site:$PWD${PYTHONPATH:+:$PYTHONPATH}
 else
