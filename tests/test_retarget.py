@@ -484,6 +484,14 @@ def test_human_contacts_find_the_pressing_segment_and_its_surface_point():
     np.testing.assert_allclose(point[0, 6], [0.03, 0.0, 0.005], atol=1e-6)
     far, _ = human_contacts(force, kp + 0.05, box, pos, quat, threshold=0.3, distance=0.04)
     assert not far.any()
+    # a segment threshold above the region's force drops the link, not a pad pressing as hard
+    kp[:, 3], kp[:, 4] = [0.04, 0.0, -0.005], [0.04, 0.0, -0.015]  # the thumb's distal segment 1 cm off the same face
+    force[:2, L.region_taxels("thumb_tip")] = 0.5
+    region = float(force[0, L.region_taxels("thumb_proximal")].sum())  # N on the proximal segment
+    strict, _ = human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04, segment_threshold=region + 0.1)
+    loose, _ = human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04)
+    assert loose[:2, 6].all() and not strict[:, 6].any()
+    assert strict[:2, 0].all() and (strict[:, 0] == loose[:, 0]).all()  # group 0: the thumb pad
 
 
 @pytest.mark.slow

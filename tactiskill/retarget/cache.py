@@ -35,9 +35,10 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
 
 # options of the full collision model (added after the cache format's version): with the sparse model
 # they change nothing and are not hashed, so sparse caches made before they existed stay valid
-_FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight", "edge_weight", "edge_margin")
+_FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight", "edge_weight", "edge_margin",
+                       "segment_threshold")
 # options added later still, hashed only when on (non-zero), so caches made before them stay valid
-_ZERO_IS_OFF = ("segment_weight", "transfer_weight", "table_weight", "edge_weight")
+_ZERO_IS_OFF = ("segment_weight", "transfer_weight", "table_weight", "edge_weight", "segment_threshold")
 _ONLY_WITH = {"table_z": "table_weight", "edge_margin": "edge_weight"}  # hashed only where the option they qualify is on
 # options applied to a demo after it is loaded (the commanded depth): never hashed
 _POST_CACHE = ("depth_gain", "depth_max")

@@ -58,11 +58,12 @@ GROUPS = len(PAD_REGIONS) + len(SEGMENT_LINKS)  # the pads, then the links of SE
 
 
 def human_contacts(taxel_force: np.ndarray, keypoints: np.ndarray, mesh: trimesh.Trimesh, obj_pos, obj_quat,
-                   threshold: float, distance: float) -> tuple[np.ndarray, np.ndarray]:
+                   threshold: float, distance: float, segment_threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Where the human presses, per contact group (the 5 pads, then :data:`SEGMENT_LINKS`): ([T, 12]
     bool, [T, 12, 3] object-frame points). A group presses when its glove region carries more than
-    ``threshold`` N and the segment (mean of its keypoints [T, 21, 3]) lies within ``distance`` of the
-    object; its contact is the object's surface point closest to the segment."""
+    ``threshold`` N (the links of :data:`SEGMENT_LINKS`: ``segment_threshold`` where it is > 0) and the
+    segment (mean of its keypoints [T, 21, 3]) lies within ``distance`` of the object; its contact is the
+    object's surface point closest to the segment."""
     regions = [[*PAD_REGIONS[f]] for f in PAD_REGIONS] + [[(r, kps) for r in rs] for _, rs, kps in SEGMENT_LINKS]
     n_t = len(keypoints)
     force = np.zeros((n_t, GROUPS))
@@ -77,7 +78,10 @@ def human_contacts(taxel_force: np.ndarray, keypoints: np.ndarray, mesh: trimesh
     closest, dist, _ = trimesh.proximity.ProximityQuery(mesh).on_surface(local.reshape(-1, 3))
     inside = mesh.contains(local.reshape(-1, 3))
     near = np.where(inside, 0.0, dist).reshape(n_t, GROUPS) < distance
-    return (force > threshold) & near, closest.reshape(n_t, GROUPS, 3)
+    limit = np.full(GROUPS, float(threshold))
+    if segment_threshold > 0:
+        limit[len(PAD_REGIONS):] = float(segment_threshold)
+    return (force > limit) & near, closest.reshape(n_t, GROUPS, 3)
 
 
 class Contacts:

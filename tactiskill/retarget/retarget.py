@@ -71,6 +71,7 @@ class RetargetConfig:
     penetration_weight: float = 300.0
     penetration_iters: int = 160  # the full model's smooth fix converges by ~160 (at 40 pads stay mm off)
     segment_weight: float = 0.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
+    segment_threshold: float = 0.0  # N a palm / proximal glove region carries for its link to press (0: force_threshold)
     transfer_weight: float = 0.0  # pull of each pressing link onto the human's contact point, relative (0: none)
     edge_weight: float = 0.0  # push of pressing pads away from the object's sharp edges, relative to the pads' pull
     edge_margin: float = 0.01  # m, a pad contact this close to a sharp edge (>30 degrees) is pushed off it

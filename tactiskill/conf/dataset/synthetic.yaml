@@ -36,6 +36,8 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
   transfer_weight: ${oc.select:robot.retarget.transfer_weight,0.0}  # pull of each pressing pad / link onto the
                              # surface point the human presses, relative to the pads' attraction (0: anywhere on
                              # the surface; robot=inspire_bimanual: 1)
+  segment_threshold: 0.0     # N a palm / proximal glove region must carry for its link to be attracted
+                             # (0: force_threshold, as the pads)
   edge_weight: 0.0           # push of the pressing pads off the object's sharp edges (> 30 degrees), relative
                              # to the pads' attraction (0: off, the paper's)
   edge_margin: 0.01          # m, a pad contact this close to a sharp edge is pushed off it
