@@ -89,6 +89,20 @@ def _resume_config(run_dir: Path, overrides=()) -> DictConfig:
 RELAUNCH_FREE = ("logger", "env.num_threads", "dataset.workers", "resume")
 
 
+def same_run(saved: dict, cfg: DictConfig) -> bool:
+    """Whether a run's saved config (migrated to today's schema) is ``cfg`` but for ``RELAUNCH_FREE``."""
+    saved = dict(saved)
+    saved.pop("provenance", None)
+    saved, now = OmegaConf.create(migrate_config(saved)), OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+    for c in (saved, now):
+        for key in RELAUNCH_FREE:
+            head, _, leaf = key.rpartition(".")
+            node = OmegaConf.select(c, head) if head else c
+            if node is not None and leaf in node:
+                node.pop(leaf)
+    return saved == now
+
+
 def _sweep_continues(cfg: DictConfig):
     """A sweep relaunched into its own directory (``hydra.sweep.dir=<it>``) continues it: a job whose run
     directory already holds a run of the same config is skipped when evaluated (its final metrics are
@@ -102,16 +116,7 @@ def _sweep_continues(cfg: DictConfig):
     metrics = run_dir / "eval" / "metrics.json"
     if HydraConfig.get().mode != RunMode.MULTIRUN or not held(run_dir) or not (run_dir / "config.yaml").is_file():
         return None
-    saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
-    saved.pop("provenance", None)
-    saved, now = OmegaConf.create(migrate_config(saved)), OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
-    for c in (saved, now):
-        for key in RELAUNCH_FREE:
-            head, _, leaf = key.rpartition(".")
-            node = OmegaConf.select(c, head) if head else c
-            if node is not None and leaf in node:
-                node.pop(leaf)
-    if saved != now:
+    if not same_run(OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml")), cfg):
         return None  # claim() refuses it, naming the directory
     if metrics.is_file():
         m = json.loads(metrics.read_text())

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 4
+CONFIG_VERSION = 5
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -77,7 +77,13 @@ def _v3_to_v4(c: dict) -> None:
     env.setdefault("warp_njmax", None if warp else 512)
 
 
-STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4}
+def _v4_to_v5(c: dict) -> None:
+    """The segments' force threshold of the refinement (``dataset.retarget.segment_threshold``) came in;
+    before it the segments shared the pads' threshold, which 0 means."""
+    c.setdefault("dataset", {}).setdefault("retarget", {}).setdefault("segment_threshold", 0.0)
+
+
+STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5}
 
 
 def migrate_config(config: dict) -> dict:

@@ -1,6 +1,7 @@
 """Saved run configs of older schemas migrate, in one place, to the config the code reads today."""
 
 import copy
+from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
@@ -13,9 +14,17 @@ def _current() -> dict:
     return OmegaConf.to_container(compose_config(), resolve=True)
 
 
+def _as_version_4(c: dict) -> dict:
+    """The current default config as a run before config_version 5 saved it."""
+    old = copy.deepcopy(c)
+    old["config_version"] = 4
+    del old["dataset"]["retarget"]["segment_threshold"]
+    return old
+
+
 def _as_version_3(c: dict) -> dict:
     """The current default config as a run before config_version 4 saved it."""
-    old = copy.deepcopy(c)
+    old = _as_version_4(c)
     old["config_version"] = 3
     del old["device"], old["env"]["warp_nconmax"], old["env"]["warp_njmax"]
     return old
@@ -44,9 +53,9 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_4_and_migrates_to_itself():
+def test_the_current_config_is_version_5_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 4
+    assert c["config_version"] == CONFIG_VERSION == 5
     assert migrate_config(c) == c
 
 
@@ -105,5 +114,21 @@ def test_a_batch_that_is_not_whole_steps_and_a_newer_schema_are_refused():
     old["algo"]["frames_per_batch"] = 2000
     with pytest.raises(ValueError, match="algo.frames_per_batch=2000"):
         migrate_config(old)
-    with pytest.raises(ValueError, match="config_version 5 is newer"):
-        migrate_config({**_current(), "config_version": 5})
+    with pytest.raises(ValueError, match="config_version 6 is newer"):
+        migrate_config({**_current(), "config_version": 6})
+
+
+ARCHIVE = Path(__file__).resolve().parents[1] / "docs" / "results" / "ablation" / "runs"
+
+
+@pytest.mark.parametrize("run", sorted(p.name for p in ARCHIVE.iterdir()) if ARCHIVE.is_dir() else [])
+def test_the_studys_archived_runs_are_todays_config_of_their_overrides(run):
+    """A relaunched ablation sweep skips an archived run only if its saved config, migrated, equals today's
+    composition of the same overrides: a new option without its migration would make the study start over."""
+    import json
+
+    from tactiskill.__main__ import same_run
+
+    saved = OmegaConf.to_container(OmegaConf.load(ARCHIVE / run / "config.yaml"))
+    overrides = json.loads((ARCHIVE / run / "provenance.json").read_text())["overrides"]
+    assert same_run(saved, compose_config(overrides)), run
