@@ -146,7 +146,7 @@ def test_the_device_path_reads_nothing_back_to_the_host(pair):
         if backend == "warp":
             assert not calls, f"host reads on the device path: {dict(calls)}"
         else:
-            assert calls["Tensor.numpy"] >= 5, dict(calls)  # the rollout backend takes its inputs as numpy
+            assert calls["Tensor.numpy"] >= 5, dict(calls)  # the rollout backend's reset hands MuJoCo numpy rows
     env = envs["warp"].base_env
     env.reward.check()  # the deferred finiteness check still fires when asked
 

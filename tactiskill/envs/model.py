@@ -72,8 +72,9 @@ def build_model(env):
             env._distal_force_adr[hi, f] = m.sensor(f"netforce_{p}{DISTAL[finger]}").adr[0]
             for g, seg in enumerate(cfg.finger_segments):
                 env._pad_adr[hi, f, g] = m.sensor(f"{p}touch_{finger}_{seg}").adr[0]
-    # index tensors into the per-step arrays (hands along dim 0)
-    t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long)
+    # index tensors into the per-step arrays (hands along dim 0), on the env's device
+    dev = env.device
+    t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long, device=dev)
     pre = [HAND_PREFIX[s] for s in env.sides]
     xyz = np.arange(3)
     env._i_points = t(sensor_adr(m, [[f"pos_{p}{f}" for f in HAND_BODIES] for p in pre])[..., None] + xyz)
@@ -89,12 +90,13 @@ def build_model(env):
     env._obj_body = {n: m.body(n).id for n in env.bank.all_objects}
     lo = np.array([m.joint(f"{HAND_PREFIX[env.sides[0]]}{n}").range[0] for n in env.finger_joints])
     hi_ = np.array([m.joint(f"{HAND_PREFIX[env.sides[0]]}{n}").range[1] for n in env.finger_joints])
-    env.q_lower, env.q_upper = torch.tensor(lo, dtype=torch.float32), torch.tensor(hi_, dtype=torch.float32)
-    env._tip_threshold = torch.tensor(cfg.tip_threshold, dtype=torch.float32)
+    env.q_lower = torch.tensor(lo, dtype=torch.float32, device=dev)
+    env.q_upper = torch.tensor(hi_, dtype=torch.float32, device=dev)
+    env._tip_threshold = torch.tensor(cfg.tip_threshold, dtype=torch.float32, device=dev)
     env._lead = (cfg.wrist.kv_pos / cfg.wrist.kp_pos, cfg.wrist.kv_rot / cfg.wrist.kp_rot)
     # which finger each of the 12 joints belongs to, and which joints flex (all but the thumb yaw)
     finger, flex = joint_layout(env.finger_joints)
-    env.joint_finger, env.flex_mask = torch.from_numpy(finger), torch.from_numpy(flex).float()
+    env.joint_finger, env.flex_mask = torch.from_numpy(finger).to(dev), torch.from_numpy(flex).float().to(dev)
 
 
 def garage(env, k):
@@ -127,12 +129,13 @@ def assign_objects(env) -> None:
     names = [[env.bank.obj_names[d][hi] for hi in range(env.num_hands)] for d in env.demo_idx.tolist()]
     env._w_obj_body = np.array([[env._obj_body[n] for n in row] for row in names])  # [N, H]
     env._w_obj_v = np.array([[env._obj_v[n] for n in row] for row in names])  # [N, H, 6]
-    env._w_obj_mass = torch.tensor(env.mj_model.body_mass[env._w_obj_body] * 9.81, dtype=torch.float32)
-    env._w_obj_ipos = torch.tensor(env.mj_model.body_ipos[env._w_obj_body], dtype=torch.float32)
+    dev = env.device
+    env._w_obj_mass = torch.tensor(env.mj_model.body_mass[env._w_obj_body] * 9.81, dtype=torch.float32, device=dev)
+    env._w_obj_ipos = torch.tensor(env.mj_model.body_ipos[env._w_obj_body], dtype=torch.float32, device=dev)
     env._last_frame = env.bank.length[env.demo_idx] - 1  # [N]: a world's episode ends there
-    env._rows = torch.arange(env.num_envs)[:, None]
-    env._i_obj_q = torch.as_tensor(np.array([[env._obj_q[n] for n in row] for row in names]))  # [N, H, 7]
-    env._i_obj_v = torch.as_tensor(env._w_obj_v)
+    env._rows = torch.arange(env.num_envs, device=dev)[:, None]
+    env._i_obj_q = torch.as_tensor(np.array([[env._obj_q[n] for n in row] for row in names]), device=dev)  # [N, H, 7]
+    env._i_obj_v = torch.as_tensor(env._w_obj_v, device=dev)
     # objects outside a world's demo are parked; _apply_curricula floats them against gravity
     parked = np.zeros((env.num_envs, env.mj_model.nbody), dtype=bool)
     for w, d in enumerate(env.demo_idx.tolist()):

@@ -29,7 +29,7 @@ from ..retarget.kinematics import HAND_BODIES
 from ..rewards.composer import RewardComposer
 from ..rewards.kernels import RewardContext
 from ..sim.geometry import quat_conj, quat_from_rotvec, quat_mul, quat_rotate
-from ..sim.physics import MujocoBackend
+from ..sim.physics import MujocoBackend, contact_force_index, net_contact_force
 from .config import EnvConfig
 from .curricula import apply_curricula, curriculum_scale, physics_scales
 from .demos import DemoBank
@@ -86,17 +86,13 @@ class HandObjectTrackingEnv(EnvBase):
         self._make_specs()
 
     def _on_device(self, dev: torch.device) -> None:
-        """The per-step index and constant tensors on the env's device (model.py builds them on the host;
-        its numpy index arrays stay for host-side tools), so that a step makes no host transfer."""
-        for name in ("_i_points", "_i_tips", "_i_tau", "_i_wrench", "_i_wp", "_i_wq", "_i_wv", "_i_ww", "_i_fq",
-                     "_i_fv", "_i_pads", "q_lower", "q_upper", "_tip_threshold", "joint_finger", "flex_mask",
-                     "_w_obj_mass", "_w_obj_ipos", "_last_frame", "_rows", "_i_obj_q", "_i_obj_v"):
-            setattr(self, name, getattr(self, name).to(dev))
+        """Device mirrors of model.py's numpy index arrays and tables (which stay for host-side tools; its
+        tensors are made on the device), so that a step makes no host transfer."""
         long = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.long, device=dev)
         self._ix = SimpleNamespace(free_q=long(self._free_q), free_v=long(self._free_v), finger_q=long(self._finger_q),
                                    finger_v=long(self._finger_v), finger_act=long(self._finger_act), mocap=long(self._mocap),
                                    obj_cols=long(self._obj_cols), w_obj_v=long(self._w_obj_v),
-                                   distal=long(self._distal_force_adr[..., None] + np.arange(3)))
+                                   distal=long(contact_force_index(self._distal_force_adr)))
         self._obj_qpos_t = torch.from_numpy(self._obj_qpos_table).to(dev)  # [D, T, cols] float64
         self._qpos0 = torch.from_numpy(self.mj_model.qpos0.copy()).to(dev)
         self._parked_t = torch.from_numpy(self._parked).to(dev)
@@ -292,7 +288,7 @@ class HandObjectTrackingEnv(EnvBase):
         obj_w = quat_rotate(obj_quat, vq[..., 3:])
         obj_com = obj_pos + quat_rotate(obj_quat, self._w_obj_ipos)
         f_sim = sens[:, self._i_pads].sum(-1)  # [n, h, 5]
-        tip_force = -sens[:, self._ix.distal]  # [n, h, 5, 3]: the contact sensors report body1's force on the others
+        tip_force = net_contact_force(sens, index=self._ix.distal)  # [n, h, 5, 3]
         return {
             K.JOINT_POS: qpos[:, self._i_fq], K.JOINT_VEL: qvel[:, self._i_fv],
             K.WRIST_QUAT: wq.reshape(n, -1), K.WRIST_LINVEL: wv.reshape(n, -1), K.WRIST_ANGVEL: ww.reshape(n, -1),

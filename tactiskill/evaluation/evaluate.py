@@ -11,7 +11,6 @@ the frames it executed (:mod:`tactiskill.evaluation.metrics`). Writes ``<run>/ev
 from __future__ import annotations
 
 import copy
-
 import csv
 import json
 import logging

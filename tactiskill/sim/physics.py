@@ -73,11 +73,17 @@ def sensor_adr(model: mujoco.MjModel, names) -> np.ndarray:
     return np.vectorize(lambda nm: model.sensor(nm).adr[0], otypes=[int])(np.asarray(names, dtype=object))
 
 
-def net_contact_force(sensordata, adr):
-    """Net contact forces on the bodies of the sensors at addresses ``adr`` (any shape): ``[..., *adr.shape, 3]``.
-    MuJoCo reports the force body1 exerts on the others; the sign is flipped to give the force on body1."""
-    adr = np.asarray(adr)
-    return -sensordata[..., adr[..., None] + np.arange(3)]
+def contact_force_index(adr) -> np.ndarray:
+    """The ``sensordata`` columns of the 3-D contact sensors at addresses ``adr`` (any shape): ``[*adr.shape, 3]``."""
+    return np.asarray(adr)[..., None] + np.arange(3)
+
+
+def net_contact_force(sensordata, adr=None, index=None):
+    """Net contact forces on the bodies of the sensors at addresses ``adr`` (any shape), or at the columns
+    ``index`` of :func:`contact_force_index` (precomputed, e.g. as a tensor on the data's device):
+    ``[..., *adr.shape, 3]``. MuJoCo reports the force body1 exerts on the others; the sign is flipped to
+    give the force on body1."""
+    return -sensordata[..., contact_force_index(adr) if index is None else index]
 
 
 def reset_rows(model: mujoco.MjModel, idx, qpos=None, qvel=None, ctrl=None) -> np.ndarray:
