@@ -1,6 +1,7 @@
 """Does a base without learning lift what the human lifts? One line per lift sequence, then the count.
 
     python benchmarks/lifts.py [--base replay] [--hands RH LH BiH] [--split null] [overrides ...]
+    python benchmarks/lifts.py --trace lift_inspect_00046 --hands LH [--every 10] [overrides ...]
 
 For every sequence of the split (``null``: all) whose reference object rises at least 3 cm off its start,
 the base alone (``base=<kind>``; Hydra-style overrides accepted, e.g. ``env.wrist.kp_rot=100``) is rolled
@@ -11,6 +12,11 @@ position over the lift, and the summed finger forces simulated vs human at the f
 sequence counts as lifted when that rise is at least half the reference's peak rise and the physics never
 blew up; ``within 3 cm`` also needs the object to stay within 3 cm of the reference over the lift. The last line:
 ``lifted K/N (within 3 cm: M/N)``.
+
+``--trace <sequence>`` rolls out that one sequence the same way and prints, every ``--every`` frames and per
+hand, why a lift fails: the reference's and the simulated object's rise, their distance and relative
+rotation (degrees), each finger's simulated and human force (N; thumb to pinky), each fingertip's distance
+from its reference tip (mm) and the reference tip's distance from the object surface (mm, negative inside).
 """
 
 from __future__ import annotations
@@ -39,8 +45,8 @@ def lift_sequences(overrides: list[str]) -> list[str]:
     return [sid for sid in ids if any(o.pos[:, 2].max() - o.pos[0, 2] >= RISE_MIN for o in ds[sid].objects.values())]
 
 
-def lifts(overrides: list[str]) -> tuple[int, int, int]:
-    ids = lift_sequences(overrides)
+def lifts(overrides: list[str], trace: str | None = None, every: int = 10) -> tuple[int, int, int]:
+    ids = [trace] if trace else lift_sequences(overrides)
     if not ids:
         return 0, 0, 0
     cfg = compose_config(["env.terminate_on_hand=false", "env.terminate_on_object=false", *overrides,
@@ -53,10 +59,16 @@ def lifts(overrides: list[str]) -> tuple[int, int, int]:
     blown = torch.zeros(n, dtype=torch.bool)  # a physics failure (blow-up) in any step
     physics = FAILURE_CAUSES.index("physics")
     td = env.reset()
+    z0 = be.ref("obj_pos")[..., 2].clone()
+    if trace:
+        print(f"{'frame':>5} {'hand':>4} {'rise ref/sim cm':>15} {'dev cm':>6} {'turn °':>6} | {'F_sim N':^29} | "
+              f"{'F_human N':^29} | {'tip - ref tip mm':^29} | {'ref tip - surface mm':^29}")
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(t_max):
+        for f in range(t_max):
             td = env.step(policy(td))
             nxt = td["next"]
+            if trace and f % every == 0:
+                print_trace(be, nxt, f, z0)
             obj.append(nxt[K.OBJ_POS].reshape(n, h, 3).clone())
             ref.append(be.ref("obj_pos").clone())
             fs.append(nxt[K.F_SIM].reshape(n, h, 5).sum(-1))
@@ -91,12 +103,30 @@ def lifts(overrides: list[str]) -> tuple[int, int, int]:
     return lifted, within, total
 
 
+def print_trace(be, nxt, frame: int, z0: torch.Tensor) -> None:
+    """One line per hand of world 0 at this frame (see the module's docstring)."""
+    h = be.num_hands
+    op, rp = nxt[K.OBJ_POS].reshape(-1, h, 3)[0], be.ref("obj_pos")[0]
+    oq, rq = nxt[K.OBJ_QUAT].reshape(-1, h, 4)[0], be.ref("obj_quat")[0]
+    turn = torch.rad2deg(2 * torch.acos((oq * rq).sum(-1).abs().clamp(max=1.0)))
+    tip = (nxt[K.TIP_POS][0] - be.ref("tips")[0]).norm(dim=-1) * 1000
+    cols = lambda v: " ".join(f"{x:5.1f}" for x in v.tolist())
+    for hi in range(h):
+        rise = 100 * (rp[hi, 2] - z0[0, hi]), 100 * (op[hi, 2] - z0[0, hi])
+        dev = 100 * (op[hi] - rp[hi]).norm()
+        print(f"{frame:>5} {be.sides[hi][0].upper() + 'H':>4} {rise[0]:7.1f} {rise[1]:7.1f} {dev:6.1f} {turn[hi]:6.1f} | "
+              f"{cols(nxt[K.F_SIM].reshape(-1, h, 5)[0, hi])} | {cols(be.ref('f_human')[0, hi])} | "
+              f"{cols(tip[hi])} | {cols(1000 * be.ref('tip_distance')[0, hi])}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--base", default="replay", help="the base to roll out (base=<kind>)")
     ap.add_argument("--hands", nargs="+", default=["RH", "LH", "BiH"], choices=("RH", "LH", "BiH"),
                     help="which sequences: right-hand, left-hand (each with its side's hand), bimanual")
     ap.add_argument("--split", default="null", help="dataset split (null: every sequence)")
+    ap.add_argument("--trace", default=None, help="one sequence: a per-frame trace of its rollout instead of the count")
+    ap.add_argument("--every", type=int, default=10, help="--trace: frames between lines")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. env.wrist.kp_rot=100")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -106,7 +136,8 @@ def main() -> None:
     counts = {}
     for which in args.hands:
         print(f"-- {which}, base={args.base}", flush=True)
-        counts[which] = lifts([*robots[which], f"base={args.base}", f"dataset.split={args.split}", *args.overrides])
+        counts[which] = lifts([*robots[which], f"base={args.base}", f"dataset.split={args.split}", *args.overrides],
+                              args.trace, args.every)
     for which, (k, m, n) in counts.items():
         print(f"{which}: lifted {k}/{n} (within 3 cm: {m}/{n})")
     k, m, n = (sum(c[i] for c in counts.values()) for i in range(3))
