@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 5
+CONFIG_VERSION = 6
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -83,7 +83,13 @@ def _v4_to_v5(c: dict) -> None:
     c.setdefault("dataset", {}).setdefault("retarget", {}).setdefault("segment_threshold", 0.0)
 
 
-STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5}
+def _v5_to_v6(c: dict) -> None:
+    """The choice of glove regions the segment terms attract (``dataset.retarget.segment_regions``) came in;
+    before it they attracted every region's links, which None means."""
+    c.setdefault("dataset", {}).setdefault("retarget", {}).setdefault("segment_regions", None)
+
+
+STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6}
 
 
 def migrate_config(config: dict) -> dict:

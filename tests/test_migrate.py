@@ -14,9 +14,17 @@ def _current() -> dict:
     return OmegaConf.to_container(compose_config(), resolve=True)
 
 
+def _as_version_5(c: dict) -> dict:
+    """The current default config as a run before config_version 6 saved it."""
+    old = copy.deepcopy(c)
+    old["config_version"] = 5
+    del old["dataset"]["retarget"]["segment_regions"]
+    return old
+
+
 def _as_version_4(c: dict) -> dict:
     """The current default config as a run before config_version 5 saved it."""
-    old = copy.deepcopy(c)
+    old = _as_version_5(c)
     old["config_version"] = 4
     del old["dataset"]["retarget"]["segment_threshold"]
     return old
@@ -53,10 +61,16 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_5_and_migrates_to_itself():
+def test_the_current_config_is_version_6_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 5
+    assert c["config_version"] == CONFIG_VERSION == 6
     assert migrate_config(c) == c
+
+
+def test_a_version_5_config_becomes_todays():
+    """Before segment_regions the segment terms attracted every region's links: None, today's default."""
+    c = _current()
+    assert migrate_config(_as_version_5(c)) == c
 
 
 def test_a_version_3_config_becomes_todays_and_a_warp_run_keeps_mujoco_warps_buffers():
@@ -114,8 +128,8 @@ def test_a_batch_that_is_not_whole_steps_and_a_newer_schema_are_refused():
     old["algo"]["frames_per_batch"] = 2000
     with pytest.raises(ValueError, match="algo.frames_per_batch=2000"):
         migrate_config(old)
-    with pytest.raises(ValueError, match="config_version 6 is newer"):
-        migrate_config({**_current(), "config_version": 6})
+    with pytest.raises(ValueError, match=f"config_version {CONFIG_VERSION + 1} is newer"):
+        migrate_config({**_current(), "config_version": CONFIG_VERSION + 1})
 
 
 ARCHIVE = Path(__file__).resolve().parents[1] / "docs" / "results" / "ablation" / "runs"

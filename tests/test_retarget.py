@@ -492,6 +492,13 @@ def test_human_contacts_find_the_pressing_segment_and_its_surface_point():
     loose, _ = human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04)
     assert loose[:2, 6].all() and not strict[:, 6].any()
     assert strict[:2, 0].all() and (strict[:, 0] == loose[:, 0]).all()  # group 0: the thumb pad
+    # segment_regions: only the named regions' links may press (the pads always may); a wrong name is refused
+    only_palm, _ = human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04, segment_regions=["palm"])
+    only_thumb, _ = human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04, segment_regions=["thumb_proximal"])
+    assert not only_palm[:, 6].any() and (only_palm[:, 0] == loose[:, 0]).all()
+    assert (only_thumb == loose).all()
+    with pytest.raises(ValueError, match="segment_regions: unknown \\['thumb_base'\\]"):
+        human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04, segment_regions=["thumb_base"])
 
 
 @pytest.mark.slow

@@ -36,9 +36,10 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
 # options of the full collision model (added after the cache format's version): with the sparse model
 # they change nothing and are not hashed, so sparse caches made before they existed stay valid
 _FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight", "edge_weight", "edge_margin",
-                       "segment_threshold")
+                       "segment_threshold", "segment_regions")
 # options added later still, hashed only when on (non-zero), so caches made before them stay valid
 _ZERO_IS_OFF = ("segment_weight", "transfer_weight", "table_weight", "edge_weight", "segment_threshold")
+_NONE_IS_OFF = ("segment_regions",)  # hashed only when set
 _ONLY_WITH = {"table_z": "table_weight", "edge_margin": "edge_weight"}  # hashed only where the option they qualify is on
 # options applied to a demo after it is loaded (the commanded depth): never hashed
 _POST_CACHE = ("depth_gain", "depth_max")
@@ -48,6 +49,7 @@ def _key_config(cfg: RetargetConfig) -> dict:
     """The config as hashed: float options as floats (``1`` and ``1.0`` are one setting)."""
     d = {k: float(v) if isinstance(getattr(RetargetConfig, k, None), float) else v for k, v in cfg.to_dict().items()}
     d = {k: v for k, v in d.items() if not (k in _ZERO_IS_OFF and v == 0) and k not in _POST_CACHE
+         and not (k in _NONE_IS_OFF and v is None)
          and not (k in _ONLY_WITH and d[_ONLY_WITH[k]] == 0)}
     return d if cfg.collision_model != "sparse" else {k: v for k, v in d.items() if k not in _FULL_MODEL_OPTIONS}
 

@@ -58,12 +58,14 @@ GROUPS = len(PAD_REGIONS) + len(SEGMENT_LINKS)  # the pads, then the links of SE
 
 
 def human_contacts(taxel_force: np.ndarray, keypoints: np.ndarray, mesh: trimesh.Trimesh, obj_pos, obj_quat,
-                   threshold: float, distance: float, segment_threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                   threshold: float, distance: float, segment_threshold: float = 0.0,
+                   segment_regions=None) -> tuple[np.ndarray, np.ndarray]:
     """Where the human presses, per contact group (the 5 pads, then :data:`SEGMENT_LINKS`): ([T, 12]
     bool, [T, 12, 3] object-frame points). A group presses when its glove region carries more than
     ``threshold`` N (the links of :data:`SEGMENT_LINKS`: ``segment_threshold`` where it is > 0) and the
     segment (mean of its keypoints [T, 21, 3]) lies within ``distance`` of the object; its contact is the
-    object's surface point closest to the segment."""
+    object's surface point closest to the segment. ``segment_regions`` (glove region names of :data:`SEGMENT_LINKS`,
+    None: all) limits which links may press; the pads always may."""
     regions = [[*PAD_REGIONS[f]] for f in PAD_REGIONS] + [[(r, kps) for r in rs] for _, rs, kps in SEGMENT_LINKS]
     n_t = len(keypoints)
     force = np.zeros((n_t, GROUPS))
@@ -81,7 +83,14 @@ def human_contacts(taxel_force: np.ndarray, keypoints: np.ndarray, mesh: trimesh
     limit = np.full(GROUPS, float(threshold))
     if segment_threshold > 0:
         limit[len(PAD_REGIONS):] = float(segment_threshold)
-    return (force > limit) & near, closest.reshape(n_t, GROUPS, 3)
+    allowed = np.ones(GROUPS, dtype=bool)
+    if segment_regions is not None:
+        known = {r for _, rs, _ in SEGMENT_LINKS for r in rs}
+        unknown = sorted(set(segment_regions) - known)
+        if unknown:
+            raise ValueError(f"dataset.retarget.segment_regions: unknown {unknown}; choose from {sorted(known)}")
+        allowed[len(PAD_REGIONS):] = [any(r in segment_regions for r in rs) for _, rs, _ in SEGMENT_LINKS]
+    return (force > limit) & near & allowed, closest.reshape(n_t, GROUPS, 3)
 
 
 class Contacts:

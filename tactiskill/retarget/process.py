@@ -226,7 +226,8 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
         human = None
         if kin.pad_index is not None and (cfg.segment_weight > 0 or cfg.transfer_weight > 0):
             human = human_contacts(h.taxel_force, h.keypoints, meshes[obj], track.pos, track.quat,
-                                   cfg.force_threshold, cfg.contact_distance, cfg.segment_threshold)
+                                   cfg.force_threshold, cfg.contact_distance, cfg.segment_threshold,
+                                   cfg.segment_regions)
         sol = tactile_refine(kin, stage1, h.keypoints, h.wrist_pos, active, sdfs[obj], track.pos, track.quat, cfg,
                              human) if cfg.refine else stage1
         if kin.pad_index is not None:

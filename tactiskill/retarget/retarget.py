@@ -73,6 +73,7 @@ class RetargetConfig:
     segment_weight: float = 0.0  # attraction of pressing palm / proximal links, relative to the pads' (0: pads only)
     segment_threshold: float = 0.0  # N a palm / proximal glove region carries for its link to press (0: force_threshold)
     transfer_weight: float = 0.0  # pull of each pressing link onto the human's contact point, relative (0: none)
+    segment_regions: tuple[str, ...] | None = None  # the glove regions of SEGMENT_LINKS whose links may press (None: all)
     edge_weight: float = 0.0  # push of pressing pads away from the object's sharp edges, relative to the pads' pull
     edge_margin: float = 0.01  # m, a pad contact this close to a sharp edge (>30 degrees) is pushed off it
     table_weight: float = 0.0  # keeps every hand sample above the table top (z = table_z), relative to penetration's

@@ -38,6 +38,8 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
                              # the surface; robot=inspire_bimanual: 1)
   segment_threshold: 0.0     # N a palm / proximal glove region must carry for its link to be attracted
                              # (0: force_threshold, as the pads)
+  segment_regions: null      # the glove regions whose links the segment terms attract, e.g. [thumb_proximal,
+                             # thumb_middle] (null: all: palm, thumb_proximal, thumb_middle, <finger>_proximal)
   edge_weight: 0.0           # push of the pressing pads off the object's sharp edges (> 30 degrees), relative
                              # to the pads' attraction (0: off, the paper's)
   edge_margin: 0.01          # m, a pad contact this close to a sharp edge is pushed off it
