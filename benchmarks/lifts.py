@@ -16,7 +16,7 @@ blew up; ``within 3 cm`` also needs the object to stay within 3 cm of the refere
 ``--trace <sequence>`` rolls out that one sequence the same way and prints, every ``--every`` frames and per
 hand, why a lift fails: the reference's and the simulated object's rise, their distance and relative
 rotation (degrees), each finger's simulated and human force (N; thumb to pinky), each fingertip's distance
-from its reference tip (mm) and the reference tip's distance from the object surface (mm, negative inside).
+from its reference tip (mm) and the human fingertip's distance from the object surface (mm, negative inside).
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def lifts(overrides: list[str], trace: str | None = None, every: int = 10) -> tu
     z0 = be.ref("obj_pos")[..., 2].clone()
     if trace:
         print(f"{'frame':>5} {'hand':>4} {'rise ref/sim cm':>15} {'dev cm':>6} {'turn °':>6} | {'F_sim N':^29} | "
-              f"{'F_human N':^29} | {'tip - ref tip mm':^29} | {'ref tip - surface mm':^29}")
+              f"{'F_human N':^29} | {'tip - ref tip mm':^29} | {'human tip - surface mm':^29}")
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for f in range(t_max):
             td = env.step(policy(td))
