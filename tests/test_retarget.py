@@ -499,6 +499,10 @@ def test_human_contacts_find_the_pressing_segment_and_its_surface_point():
     assert (only_thumb == loose).all()
     with pytest.raises(ValueError, match="segment_regions: unknown \\['thumb_base'\\]"):
         human_contacts(force, kp, box, pos, quat, threshold=0.3, distance=0.04, segment_regions=["thumb_base"])
+    from tactiskill.retarget.retarget import RetargetConfig
+
+    with pytest.raises(ValueError, match="segment_regions: unknown \\['thumb_base'\\]"):  # at configuration already
+        RetargetConfig(segment_regions=["thumb_base"])
 
 
 @pytest.mark.slow

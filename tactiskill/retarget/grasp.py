@@ -83,6 +83,12 @@ def human_contacts(taxel_force: np.ndarray, keypoints: np.ndarray, mesh: trimesh
     limit = np.full(GROUPS, float(threshold))
     if segment_threshold > 0:
         limit[len(PAD_REGIONS):] = float(segment_threshold)
+    return (force > limit) & near & allowed_groups(segment_regions), closest.reshape(n_t, GROUPS, 3)
+
+
+def allowed_groups(segment_regions=None) -> np.ndarray:
+    """[GROUPS] bool: the pads, and the links of :data:`SEGMENT_LINKS` whose glove region is named in
+    ``segment_regions`` (None: every link); an unknown name is refused, naming the option."""
     allowed = np.ones(GROUPS, dtype=bool)
     if segment_regions is not None:
         known = {r for _, rs, _ in SEGMENT_LINKS for r in rs}
@@ -90,7 +96,7 @@ def human_contacts(taxel_force: np.ndarray, keypoints: np.ndarray, mesh: trimesh
         if unknown:
             raise ValueError(f"dataset.retarget.segment_regions: unknown {unknown}; choose from {sorted(known)}")
         allowed[len(PAD_REGIONS):] = [any(r in segment_regions for r in rs) for _, rs, _ in SEGMENT_LINKS]
-    return (force > limit) & near & allowed, closest.reshape(n_t, GROUPS, 3)
+    return allowed
 
 
 class Contacts:

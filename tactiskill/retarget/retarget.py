@@ -41,6 +41,7 @@ import torch
 
 from ..sim import geometry as G
 from .geometry import ObjectSDF
+from .grasp import allowed_groups
 from .kinematics import SEGMENT_LINKS, HandKinematics, keypoint_targets, matrix_to_rot6d, padded_index, rot6d_to_matrix
 from .surface import edge_distance, near_set, object_frame, pad_points, penetration, sharp_edges, surface_distances
 
@@ -85,6 +86,11 @@ class RetargetConfig:
     collision_model: str = "full"  # full (every collision geom of the hand from the MuJoCo model; pad = distal
     #                                 link) | sparse (hand-placed finger points, pad = tip site - depth)
     # (the defaults here are conf/dataset/synthetic.yaml's ``retarget`` node; tests/test_config.py checks both)
+
+    def __post_init__(self):
+        if self.segment_regions is not None:  # refused at configuration, not in a retargeting worker
+            allowed_groups(self.segment_regions)
+            object.__setattr__(self, "segment_regions", tuple(self.segment_regions))
 
     def to_dict(self) -> dict:
         return asdict(self)
