@@ -3,6 +3,8 @@
     python -m tactiskill.report [runs=[<run or multirun dir>,...]] [split=eval] [out=<report dir>]
 
 Without ``runs`` it reports the most recently modified multirun or sweep directory under ``outputs/``.
+Runs that logged CSV curves (``logger=csv``) add the learning-curve table (does a row still learn at the
+end of its budget? :mod:`tactiskill.evaluation.curves`), and with ``out`` its figure ``learning_curves.png``.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 
 from .cli import arg, run
 
+from .evaluation.curves import figure, late_rise
 from .evaluation.report import breakdown, by_task, collect, find_runs, latest_sweep, render
 from .io import atomic_write_text
 
@@ -39,11 +42,16 @@ def _report(a: ReportArgs) -> int:
     tasks = by_task(files, a.split)
     if tasks:
         md += "\n" + tasks
+    curves = late_rise(files)
+    if curves:
+        md += "\n" + curves
     print(md)
     if a.out:
         atomic_write_text(a.out / "report.md", md)
         atomic_write_text(a.out / "report.tex", tex)
         print(f"wrote {a.out / 'report.md'} and {a.out / 'report.tex'}")
+        if curves:
+            print(f"wrote {figure(files, a.out / 'learning_curves.png')}")
     return 0
 
 

@@ -294,3 +294,36 @@ def test_report_pools_a_seeds_configurations_weighted_by_their_sequences(tmp_pat
     shutil.rmtree(sweep / "full_inspire_left_1")  # seed 1 of Full lacks the left hand
     md, _ = render(collect(find_runs([sweep]), "eval"), "eval")
     assert "do not all cover the same configurations" in md
+
+
+def test_learning_curves_tell_a_row_that_still_learns_from_a_flat_one(tmp_path):
+    """The late rise (fourth quarter of the frames minus the second) of the logged training curves: a
+    rising row's interval lies above 0 over its seeds, a flat row's holds 0; runs without CSV curves
+    are left out; the figure is written."""
+    from tactiskill.evaluation.curves import figure, late_rise, quarters
+    from tactiskill.evaluation.report import find_runs
+
+    frames = np.arange(1, 401) * 1000.0
+    assert quarters(np.stack([frames, np.repeat([1.0, 2.0, 3.0, 4.0], 100)], 1)) == pytest.approx([1, 2, 3, 4])
+    sweep = tmp_path / "sweep"
+    for s in (0, 1, 2):
+        for reward, slope in (("full", 1e-5), ("kinematic", 0.0)):
+            run = _fake_run(sweep, f"{reward}{s}", reward, s, {}, {}, [f"reward={reward}", f"seed={s}"])
+            wiggle = 0.01 * np.sin(frames / 7e3 + s)
+            for name, v in (("reward/total", 10.0 + slope * frames + wiggle), ("episode/success_rate", 0.1 + wiggle)):
+                path = run / "logs" / "csv" / "scalars" / f"{name}.csv"
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text("".join(f"{int(f)},{x}\n" for f, x in zip(frames, v)))
+    _fake_run(sweep, "nocsv", "no_align", 0, {}, {}, ["reward=no_align", "seed=0"])  # logged elsewhere
+    files = find_runs([sweep])
+    table = late_rise(files)
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in table.splitlines() if line.startswith("| ")}
+    assert "w/o align" not in rows and rows["TactiSkill (Full)"][1] == "3"
+    # Full rises by 1e-5 / frame x 200k frames between the quarters' centres: +2.0
+    rise = rows["TactiSkill (Full)"][3]
+    lo, hi = (float(x) for x in rise.split("[")[1].rstrip("]").split(", "))
+    assert rise.startswith("+2.00") and 1.9 < lo < hi < 2.1
+    lo, hi = (float(x) for x in rows["Kinematic Base"][3].split("[")[1].rstrip("]").split(", "))
+    assert lo < 0 < hi
+    png = figure(files, tmp_path / "out" / "learning_curves.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not list(png.parent.glob(".*.tmp"))
