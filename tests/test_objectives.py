@@ -86,6 +86,16 @@ def test_kl_schedule_moves_the_actor_lr_only():
     assert optim.param_groups[0]["lr"] == pytest.approx(2e-4) and optim.param_groups[1]["lr"] == pytest.approx(1e-3)
     n_actor = sum(p.numel() for p in optim.param_groups[0]["params"])
     assert n_actor == sum(p.numel() for p in loss.actor_network_params.flatten_keys().values(True, True))
+    # a resumed run: the optimiser and the schedule built anew, then loaded in train.py's order; the
+    # optimiser's load_state_dict replaces its group dicts, and the schedule must still reach them
+    saved_optim, saved_sched = optim.state_dict(), sched.state_dict()
+    optim = make_optimizer(loss, algo)
+    sched = LRSchedule(optim, "adaptive", 3e-4, kl_target=0.01)
+    optim.load_state_dict(saved_optim)
+    sched.load_state_dict(saved_sched)
+    assert optim.param_groups[0]["lr"] == pytest.approx(2e-4)
+    sched.step(kl=1.0, progress=0.2)
+    assert optim.param_groups[0]["lr"] == pytest.approx(2e-4 / 1.5) and optim.param_groups[1]["lr"] == pytest.approx(1e-3)
     algo.critic_lr = None  # null: one schedule for both
     optim = make_optimizer(loss, algo)
     LRSchedule(optim, "adaptive", 3e-4, kl_target=0.01).step(kl=1.0, progress=0.1)

@@ -80,15 +80,20 @@ def make_optimizer(loss: ClipPPOLoss, algo) -> torch.optim.Adam:
 class LRSchedule:
     """``adaptive``: lr /= 1.5 when KL > 2 * target, *= 1.5 when KL < target / 2 (clamped to
     [1e-6, 1e-2]); ``linear``: lr0 -> 0 over the run; ``constant``. Applies to the optimiser's param
-    groups marked ``scheduled`` (all groups when none is marked)."""
+    groups marked ``scheduled`` (all groups when none is marked), looked up at each step: the optimiser's
+    ``load_state_dict`` (a resumed run) replaces its group dicts, so groups kept from before would be
+    stale and the schedule would no longer reach the optimiser."""
 
     def __init__(self, optim: torch.optim.Optimizer, kind: str, lr: float, kl_target: float = 0.008):
         if kind not in SCHEDULES:
             raise KeyError(f"algo.lr_schedule: unknown {kind!r}; choose one of {SCHEDULES}")
         self.optim, self.kind, self.lr0, self.kl_target = optim, kind, float(lr), float(kl_target)
         self.lr = float(lr)
-        groups = optim.param_groups
-        self.groups = [g for g in groups if g.get("scheduled", True)] or groups
+
+    @property
+    def groups(self) -> list[dict]:
+        groups = self.optim.param_groups
+        return [g for g in groups if g.get("scheduled", True)] or groups
 
     def step(self, kl: float, progress: float) -> float:
         if self.kind == "adaptive" and math.isfinite(kl):
