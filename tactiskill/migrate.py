@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 6
+CONFIG_VERSION = 7
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -89,7 +89,13 @@ def _v5_to_v6(c: dict) -> None:
     c.setdefault("dataset", {}).setdefault("retarget", {}).setdefault("segment_regions", None)
 
 
-STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6}
+def _v6_to_v7(c: dict) -> None:
+    """The synthetic data's version became a dataset option (``dataset.version``); every run before it
+    trained on version 3."""
+    c.setdefault("dataset", {}).setdefault("version", 3)
+
+
+STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7}
 
 
 def migrate_config(config: dict) -> dict:

@@ -242,7 +242,35 @@ def test_the_shipped_grasp_table_matches_the_code():
     table = _packaged_table()
     want = [grasp_key(*job) for job in table_jobs(SUBJECT_SCALES)]
     missing = [k for k in want if k not in table]
-    assert len(want) == 320 and not missing, (
+    assert len(want) == 340 and not missing, (
         f"{len(missing)} of {len(want)} grasps are not in the shipped table (first: {missing[:3]}): if the search "
         "behaves as before, run `python -m tactiskill.data.synthetic.grasps --rekey`; else rebuild the table "
-        "and bump GENERATOR_VERSION")
+        "and bump the data version (objects.DATA_VERSION)")
+
+
+def test_each_data_version_makes_its_own_egg_and_an_unknown_version_is_refused(tmp_path):
+    """Version 3's egg stands on its pole, which a 0.1 degree tilt (a recorded pose's mocap noise) tips
+    over; version 4's lies on its side and stays put; every other object is the same in both; a version
+    the generator cannot make is refused before anything is written."""
+    from tactiskill.data.add_object import drop_test
+    from tactiskill.data.synthetic.generate import generate_synthetic
+    from tactiskill.data.synthetic.objects import VERSIONS, catalog
+    from tactiskill.sim.geometry import from_axis_angle
+    from tactiskill.sim.objects import ObjectSpec
+
+    assert VERSIONS == (3, 4)
+    tilt = tuple(from_axis_angle(np.array([1.0, 0.0, 0.0]), np.radians(0.1)))
+    result = {}
+    for v in VERSIONS:
+        egg = catalog(v)["egg"]
+        ext = egg.mesh().extents
+        assert (ext[2] > ext[0]) == (v == 3), (v, ext)  # standing: tallest along z
+        spec = ObjectSpec("egg", egg.mesh(), mass=egg.mass, quat=tilt)
+        result[v] = drop_test(spec, seconds=1.5, timestep=1 / 480, height=0.0005)
+    assert result[3].tilt_deg > 30.0, result[3]
+    assert result[4].settled and result[4].tilt_deg < 3.0, result[4]
+    same = [n for n in catalog(4) if n != "egg"]
+    assert all(np.array_equal(catalog(3)[n].mesh().vertices, catalog(4)[n].mesh().vertices) for n in same)
+    with pytest.raises(ValueError, match="version 2 is not one this generator makes"):
+        generate_synthetic(tmp_path / "v2", 1, version=2)
+    assert not (tmp_path / "v2").exists()

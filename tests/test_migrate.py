@@ -14,9 +14,24 @@ def _current() -> dict:
     return OmegaConf.to_container(compose_config(), resolve=True)
 
 
+def _ran_on_v3(c: dict) -> dict:
+    """``c`` as a run before config_version 7 is today: it trained on synthetic data version 3."""
+    out = copy.deepcopy(c)
+    out["dataset"]["version"] = 3
+    return out
+
+
+def _as_version_6(c: dict) -> dict:
+    """The current default config as a run before config_version 7 saved it."""
+    old = copy.deepcopy(c)
+    old["config_version"] = 6
+    del old["dataset"]["version"]
+    return old
+
+
 def _as_version_5(c: dict) -> dict:
     """The current default config as a run before config_version 6 saved it."""
-    old = copy.deepcopy(c)
+    old = _as_version_6(c)
     old["config_version"] = 5
     del old["dataset"]["retarget"]["segment_regions"]
     return old
@@ -61,23 +76,30 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_6_and_migrates_to_itself():
+def test_the_current_config_is_version_7_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 6
+    assert c["config_version"] == CONFIG_VERSION == 7
     assert migrate_config(c) == c
+
+
+def test_a_version_6_config_trained_on_data_version_3():
+    """Before dataset.version every run's data was the synthetic version 3 (today's default is 4)."""
+    c = _current()
+    assert c["dataset"]["version"] == 4 and compose_config(["dataset=bench"]).dataset.version == 3
+    assert migrate_config(_as_version_6(c)) == _ran_on_v3(c)
 
 
 def test_a_version_5_config_becomes_todays():
     """Before segment_regions the segment terms attracted every region's links: None, today's default."""
     c = _current()
-    assert migrate_config(_as_version_5(c)) == c
+    assert migrate_config(_as_version_5(c)) == _ran_on_v3(c)
 
 
 def test_a_version_3_config_becomes_todays_and_a_warp_run_keeps_mujoco_warps_buffers():
     """Before the device and buffer options every run trained on the CPU; a CPU-backend run compares
     equal to today's default (a relaunched sweep continues it), a Warp run gets MuJoCo Warp's own sizes."""
     c = _current()
-    assert migrate_config(_as_version_3(c)) == c
+    assert migrate_config(_as_version_3(c)) == _ran_on_v3(c)
     old = _as_version_3(c)
     old["env"]["backend"] = "warp"
     new = migrate_config(old)
@@ -90,14 +112,14 @@ def test_a_version_2_config_becomes_todays():
     c = _current()
     old = _as_version_2(c)
     assert "backend" not in old["env"]
-    assert migrate_config(old) == c
+    assert migrate_config(old) == _ran_on_v3(c)
 
 
 def test_a_version_1_config_becomes_todays():
     c = _current()
     old = _as_version_1(c)
     assert old["algo"]["frames_per_batch"] == 2048 and old["algo"]["minibatch"] == 512
-    assert migrate_config(old) == c
+    assert migrate_config(old) == _ran_on_v3(c)
 
 
 def test_a_config_from_before_the_options_gets_what_the_code_then_assumed():

@@ -47,7 +47,7 @@ def _cmd_generate(args) -> int:
     from .synthetic.generate import generate_synthetic
 
     stats = generate_synthetic(args.root, args.num_sequences, args.seed, workers=args.workers, holdout=args.holdout,
-                               balance=args.balance)
+                               balance=args.balance, version=args.version)
     print(f"accepted {stats['accepted']} of {stats['attempts']} attempts "
           f"(rejection rate {100 * stats['rejection_rate']:.1f}%: {stats['rejected']}); "
           f"{stats['sequences_per_min']:.1f} sequences/min over {stats['wall_s']:.0f} s")
@@ -143,6 +143,7 @@ class GenerateArgs:
     workers: int | None = arg("processes (null: min(cores, 4))", None)
     holdout: int | None = arg("sequences in the eval split (null: ~10% of each of RH, LH, BiH)", None)
     balance: bool = arg("a third of the sequences from each of RH, LH, BiH (false: in the order accepted)", False)
+    version: int = arg("synthetic data version (4: the current; 3: the egg on its pole, as the benchmark was made)", 4)
 
 
 @dataclass

@@ -14,24 +14,30 @@ DEFAULT_NUM_SEQUENCES = 36
 
 
 def default_root(num_sequences: int = DEFAULT_NUM_SEQUENCES, seed: int = DEFAULT_SEED,
-                 holdout: int | None = None, balance: bool = False) -> Path:
-    from .synthetic.generate import GENERATOR_VERSION
+                 holdout: int | None = None, balance: bool = False, version: int | None = None) -> Path:
+    from .synthetic.objects import DATA_VERSION
 
     tail = ("" if holdout is None else f"-h{holdout}") + ("-balanced" if balance else "")
-    return cache_dir() / "datasets" / f"tactidex-synthetic-v{GENERATOR_VERSION}-seed{seed}-n{num_sequences}{tail}"
+    v = DATA_VERSION if version is None else int(version)
+    return cache_dir() / "datasets" / f"tactidex-synthetic-v{v}-seed{seed}-n{num_sequences}{tail}"
 
 
 def ensure_default_dataset(num_sequences: int = DEFAULT_NUM_SEQUENCES, seed: int = DEFAULT_SEED,
-                           workers: int | None = None, holdout: int | None = None, balance: bool = False) -> Path:
-    """Return the default dataset root, generating it (resumably) the first time (``holdout`` and
-    ``balance``: see :func:`~tactiskill.data.synthetic.generate.generate_synthetic`)."""
-    root = default_root(num_sequences, seed, holdout, balance)
+                           workers: int | None = None, holdout: int | None = None, balance: bool = False,
+                           version: int | None = None) -> Path:
+    """Return the default dataset root, generating it (resumably) the first time (``holdout``, ``balance``
+    and ``version`` (null: the current): see :func:`~tactiskill.data.synthetic.generate.generate_synthetic`)."""
+    from .synthetic.objects import DATA_VERSION
+
+    version = DATA_VERSION if version is None else int(version)
+    root = default_root(num_sequences, seed, holdout, balance, version)
     if not (root / "manifest.json").exists() or not (root / "generate_state.json").exists() or _incomplete(root, num_sequences):
         from .synthetic.generate import generate_synthetic
 
         log.info("generating the default synthetic dataset (%d sequences) into %s", num_sequences, root)
         with phase("data generation"):
-            stats = generate_synthetic(root, num_sequences, seed, workers=workers, holdout=holdout, balance=balance)
+            stats = generate_synthetic(root, num_sequences, seed, workers=workers, holdout=holdout, balance=balance,
+                                       version=version)
         log.info("generated: %s", stats)
     return root
 

@@ -48,7 +48,7 @@ def dataset_root(cfg: DictConfig) -> Path:
         return Path(d.root)
     holdout = d.get("holdout")
     return ensure_default_dataset(int(d.num_sequences), int(d.seed), holdout=None if holdout is None else int(holdout),
-                                  balance=bool(d.get("balance", False)))
+                                  balance=bool(d.get("balance", False)), version=d.get("version"))
 
 
 def split_ids(cfg: DictConfig, split: str | None = None) -> tuple[TactiDexDataset, list[str]]:

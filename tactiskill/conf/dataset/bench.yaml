@@ -9,3 +9,4 @@ num_sequences: 81
 holdout: 8                   # sequences of the eval split (the rest, 73, are the benchmark)
 seed: 1
 balance: true                # 27 sequences from each of RH, LH and BiH
+version: 3                   # the data version the ablation study runs on (version 4 changes the egg, 3 of 81 sequences)

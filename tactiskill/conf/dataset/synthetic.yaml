@@ -5,6 +5,7 @@ num_sequences: 36
 holdout: null                # sequences of the eval split (null: ~10% of each of RH, LH and BiH)
 balance: false               # true: a third of the sequences from each of RH, LH and BiH (false: as accepted)
 seed: 0
+version: 4                   # the synthetic data's version (3: as the ablation benchmark was made, the egg on its pole)
 split: train
 sequences: null              # null: every sequence of the split that has the robot's hands
 max_sequences: null

@@ -38,7 +38,7 @@ from ..glove import GloveModel, press_protocol
 from . import tasks as T
 from .checks import make_checker
 from .grasps import NUM_SUBJECTS, SUBJECT_SCALES
-from .objects import CATALOG
+from .objects import DATA_VERSION, catalog
 from .script import run
 from .sim import DemoSim
 
@@ -47,7 +47,7 @@ GLOVES = {"right": "glove_R01", "left": "glove_L01"}
 MOCAP_NOISE_M = 0.0003
 TACTILE_JITTER_S = 0.004
 EVAL_FRACTION = 0.1
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = DATA_VERSION  # what a dataset's manifest and default name record (see objects.catalog)
 
 
 @dataclass
@@ -81,7 +81,7 @@ def _glove(side: str, seed: int) -> GloveModel:
     return GloveModel.sample(L.NUM_CELLS, np.random.default_rng([seed, 7, 0 if side == "right" else 1]))
 
 
-def generate_one(root: Path, index: int, seed: int) -> Outcome:
+def generate_one(root: Path, index: int, seed: int, version: int = DATA_VERSION) -> Outcome:
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, index])
     task, side = task_for(index)
@@ -89,7 +89,7 @@ def generate_one(root: Path, index: int, seed: int) -> Outcome:
     scale = float(SUBJECT_SCALES[subject])
     seq_id = f"{task}_{index:05d}"
     try:
-        plan = T.plan(task, rng, scale, "right" if side == "both" else side, variant=index // 9 + seed)
+        plan = T.plan(task, rng, scale, "right" if side == "both" else side, variant=index // 9 + seed, version=version)
         sim = DemoSim(plan.sides, plan.objects, scale, plan.hand_init)
         phases, reason = run(sim, plan.program, make_checker(sim, plan))
     except LookupError:
@@ -172,11 +172,11 @@ def to_sequence(sim: DemoSim, plan: T.TaskPlan, phases, seq_id, subject, scale, 
     return Sequence(seq_id, t, hands, objects, ann, f"s{subject:02d}", scale, debug=debug)
 
 
-def write_static_files(root: Path, seed: int) -> dict:
-    """Object meshes and glove calibration presses (deterministic for the seed)."""
+def write_static_files(root: Path, seed: int, version: int = DATA_VERSION) -> dict:
+    """Object meshes (as data ``version`` makes them) and glove calibration presses (deterministic for the seed)."""
     (root / "objects").mkdir(parents=True, exist_ok=True)
     objects = {}
-    for name, obj in CATALOG.items():
+    for name, obj in catalog(version).items():
         path = root / "objects" / f"{name}.obj"
         if not path.exists():
             tmp = path.with_suffix(".tmp.obj")
@@ -227,8 +227,9 @@ def _progress(done, wanted, t0, accepted, rejected, resumed=0):
 
 def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, workers: int | None = None,
                        max_attempts: int | None = None, quiet: bool = False, indices=None,
-                       holdout: int | None = None, balance: bool = False) -> dict:
-    """Generate ``num_sequences`` accepted sequences into ``root``; returns the run statistics.
+                       holdout: int | None = None, balance: bool = False, version: int = DATA_VERSION) -> dict:
+    """Generate ``num_sequences`` accepted sequences of data ``version`` (:data:`~.objects.VERSIONS`) into
+    ``root``; returns the run statistics.
 
     ``holdout``: how many of them form the eval split (None: ~10 % of each configuration; see
     :func:`assign_splits`). ``balance``: a third of the sequences from each configuration (RH, LH, BiH;
@@ -243,15 +244,17 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
         if not indices or indices[0] < 0:
             raise ValueError(f"generate: indices must be non-negative attempt indices, got {indices}")
         num_sequences, max_attempts = len(indices), indices[-1] + 1
+    catalog(version)  # refuses a version this generator cannot make, before anything is written
     root.mkdir(parents=True, exist_ok=True)
     for stale in root.rglob(".*.tmp"):  # left by a run killed mid-write; never a finished file
         stale.unlink()
-    static = write_static_files(root, seed)
     state_path = root / "generate_state.json"
     state = json.loads(state_path.read_text()) if state_path.exists() else {}
-    if state and (state.get("seed") != seed or state.get("version") != GENERATOR_VERSION):
+    if state and (state.get("seed") != seed or state.get("version") != version):
         raise ValueError(f"{root}: already generated with seed {state.get('seed')} (version "
-                         f"{state.get('version')}); use another root or the same seed")
+                         f"{state.get('version')}), not seed {seed} version {version}; use another root or the same "
+                         "seed and version")
+    static = write_static_files(root, seed, version)
     outcomes: dict[int, dict] = {int(k): v for k, v in state.get("outcomes", {}).items()}
     max_attempts = max_attempts or 4 * num_sequences + 20
     workers = workers or min(os.cpu_count() or 1, 4)
@@ -286,7 +289,7 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
     def save():
         from ...io import atomic_write_text
 
-        atomic_write_text(state_path, json.dumps({"seed": seed, "version": GENERATOR_VERSION,
+        atomic_write_text(state_path, json.dumps({"seed": seed, "version": version,
                                                   "outcomes": {str(k): v for k, v in outcomes.items()}}))
 
     if _finished(root, outcomes):
@@ -310,8 +313,8 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
                 next_index += 1
             if not batch:
                 break
-            futs = [pool.submit(generate_one, root, i, seed) for i in batch] if pool else None
-            results = (f.result() for f in as_completed(futs)) if pool else (generate_one(root, i, seed) for i in batch)
+            futs = [pool.submit(generate_one, root, i, seed, version) for i in batch] if pool else None
+            results = (f.result() for f in as_completed(futs)) if pool else (generate_one(root, i, seed, version) for i in batch)
             for out in results:
                 outcomes[out.index] = {"entry": out.entry, "reason": out.reason, "seconds": out.seconds}
                 save()
@@ -327,7 +330,7 @@ def generate_synthetic(root: str | Path, num_sequences: int, seed: int = 0, work
     keep = kept()
     entries = [dict(outcomes[i]["entry"]) for i in keep]
     assign_splits(entries, seed, holdout)
-    write_manifest(root, {"name": "tactidex-synthetic", "generator": {"seed": seed, "version": GENERATOR_VERSION},
+    write_manifest(root, {"name": "tactidex-synthetic", "generator": {"seed": seed, "version": version},
                           "sequences": entries, **static,
                           "subjects": {f"s{i:02d}": {"hand_scale": float(s)} for i, s in enumerate(SUBJECT_SCALES)}})
     rejected: dict[str, int] = {}

@@ -25,7 +25,7 @@ import numpy as np
 from ...sim import geometry as G
 from ...sim.objects import cache_dir
 from ...io import atomic_write_text
-from .objects import CATALOG, CatalogObject
+from .objects import DATA_VERSION, VERSIONS, CatalogObject, catalog
 
 
 @dataclass(frozen=True)
@@ -166,24 +166,26 @@ def _source_bytes(name: str) -> bytes:
     return ast.dump(tree).encode()
 
 
-def grasp_key(name: str, side: str, scale: float) -> str:
-    """The grasp's cache and table key: object, side, hand scale and a hash of the mesh, the mass, the
-    friction and the hand/sim source (``tests/test_data_synthetic.py`` checks that the shipped table
-    still matches it: an edit of ``hand.py`` or ``sim.py`` that misses the table would make a fresh
-    machine search every grasp again, and possibly find others)."""
-    obj = CATALOG[name]
+def grasp_key(name: str, side: str, scale: float, version: int = DATA_VERSION) -> str:
+    """The grasp's cache and table key: object (``name@variant`` for an older version's object of that
+    name), side, hand scale and a hash of the mesh, the mass, the friction and the hand/sim source
+    (``tests/test_data_synthetic.py`` checks that the shipped table still matches it: an edit of
+    ``hand.py`` or ``sim.py`` that misses the table would make a fresh machine search every grasp again,
+    and possibly find others)."""
+    obj = catalog(version)[name]
     h = hashlib.sha256(np.ascontiguousarray(obj.mesh().vertices).tobytes() + repr((obj.mass, obj.friction)).encode())
     h.update(_source_bytes("hand.py") + _source_bytes("sim.py"))
-    return f"{name}_{side}_{round(float(scale), 3):.3f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
+    label = f"{name}@{obj.variant}" if obj.variant else name
+    return f"{label}_{side}_{round(float(scale), 3):.3f}_v{GRASP_CACHE_VERSION}_{h.hexdigest()[:12]}"
 
 
 @lru_cache(maxsize=256)
-def find_grasp(name: str, side: str, scale: float = 1.0) -> Grasp | None:
-    """The first candidate that holds in simulation (searched once per object, side and hand scale,
-    cached on disk under :func:`grasp_key`: the search is deterministic)."""
+def find_grasp(name: str, side: str, scale: float = 1.0, version: int = DATA_VERSION) -> Grasp | None:
+    """The first candidate that holds in simulation (searched once per object as data ``version`` makes it,
+    side and hand scale, cached on disk under :func:`grasp_key`: the search is deterministic)."""
     scale = round(float(scale), 3)
-    obj = CATALOG[name]
-    key = grasp_key(name, side, scale)
+    obj = catalog(version)[name]
+    key = grasp_key(name, side, scale, version)
     table = _packaged_table()
     path = cache_dir() / "grasps" / f"{key}.json"
     d = table.get(key, "missing")
@@ -210,10 +212,21 @@ def _packaged_table() -> dict:
     return json.loads(TABLE_PATH.read_text()) if TABLE_PATH.is_file() else {}
 
 
-def table_jobs(scales) -> list[tuple[str, str, float]]:
-    """The (object, side, hand scale) the table holds: every single-hand object of the catalogue."""
-    return [(n, s, float(sc)) for n, o in CATALOG.items() if o.grasp != "bimanual" for s in ("right", "left")
-            for sc in scales]
+def table_jobs(scales) -> list[tuple[str, str, float, int]]:
+    """The (object, side, hand scale, data version) the table holds: every single-hand object of every
+    version's catalogue, an object that two versions share once."""
+    jobs, keys = [], set()
+    for v in sorted(VERSIONS, reverse=True):
+        for n, o in catalog(v).items():
+            if o.grasp == "bimanual":
+                continue
+            for s in ("right", "left"):
+                for sc in scales:
+                    k = (n, o.variant, s, float(sc))
+                    if k not in keys:
+                        keys.add(k)
+                        jobs.append((n, s, float(sc), v))
+    return jobs
 
 
 def build_table(scales, workers: int = 2) -> dict:
@@ -237,10 +250,12 @@ def rekey_table(table: dict) -> dict:
     """The table under the current :func:`grasp_key` s, its grasps unchanged: after an edit of ``hand.py``
     or ``sim.py`` that leaves the search's behaviour as it was (a default made explicit, a renamed
     local), so that the grasps, hence the generated data, stay those the table was searched with."""
+    variants = {o.variant: v for v in VERSIONS for o in catalog(v).values() if o.variant}
     out = {}
     for key, grasp in table.items():
-        name, side, scale = key.rsplit("_", 2)[0].rsplit("_", 2)
-        out[grasp_key(name, side, float(scale))] = grasp
+        label, side, scale = key.rsplit("_", 2)[0].rsplit("_", 2)
+        name, _, variant = label.partition("@")
+        out[grasp_key(name, side, float(scale), variants[variant] if variant else DATA_VERSION)] = grasp
     if len(out) != len(table):
         raise ValueError(f"rekey: {len(table)} entries became {len(out)} keys")
     return out

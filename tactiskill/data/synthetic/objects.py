@@ -3,6 +3,10 @@
 Each object is a watertight mesh whose origin is on its bottom face centre (it rests on the table at
 z = 0), a mass, a category and the grasp the scripts use for it (``top``: palm down over the object;
 ``side``: palm facing it horizontally; ``press``: no grasp, index presses the top).
+
+The catalogue is versioned with the data it generates (:data:`DATA_VERSION`): :func:`catalog` gives the
+objects as a version made them (version 3's egg stood on its pole, an unstable equilibrium that a replay
+of its recorded, noisy pose tips over; since version 4 it lies on its side, as a real egg rests).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ class CatalogObject:
     grasp: str
     make: callable
     friction: float = 1.0
+    variant: str = ""  # an older version's object under the same name (its grasps are keyed apart: "egg@v3")
 
     def mesh(self) -> trimesh.Trimesh:
         m = self.make()
@@ -69,6 +74,16 @@ def _frustum():
 
 
 def _egg():
+    """Lying on its side, its long axis horizontal, with a 3 mm flat where it rests: a faceted spheroid on
+    its side rocks 10-16 degrees onto a facet from a 0.1 degree tilt; this one settles within 2 degrees."""
+    m = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    m.apply_scale([0.029, 0.022, 0.022])
+    v = m.vertices.copy()
+    v[:, 2] = np.maximum(v[:, 2], v[:, 2].min() + 0.003)
+    return trimesh.convex.convex_hull(v)
+
+
+def _egg_standing():  # data version 3: on its pole
     m = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
     m.apply_scale([0.022, 0.022, 0.029])
     return m
@@ -93,3 +108,19 @@ CATALOG: dict[str, CatalogObject] = {o.name: o for o in [
     CatalogObject("cone", "cylinder", 0.12, "side", _frustum),
     CatalogObject("big_box", "box", 0.4, "bimanual", lambda: trimesh.creation.box([0.12, 0.22, 0.1])),
 ]}
+
+DATA_VERSION = 4  # the synthetic data's version: what the generator makes (and a default dataset's name holds)
+VERSIONS = (3, 4)  # the versions it can still make
+# objects as the versions before a change made them: {first version with the change: {name: the older object}}
+_BEFORE = {4: {"egg": CatalogObject("egg", "small", 0.06, "top", _egg_standing, variant="v3")}}
+
+
+def catalog(version: int = DATA_VERSION) -> dict[str, CatalogObject]:
+    """The catalogue as data version ``version`` made it."""
+    if version not in VERSIONS:
+        raise ValueError(f"synthetic data version {version!r} is not one this generator makes; choose one of {VERSIONS}")
+    out = dict(CATALOG)
+    for since, objects in sorted(_BEFORE.items(), reverse=True):
+        if version < since:
+            out.update(objects)
+    return out

@@ -13,7 +13,7 @@ import numpy as np
 
 from ...sim import geometry as G
 from .grasps import GRASP_S, Grasp, find_grasp, grasp_center, grasp_rotation, grip_force
-from .objects import CATALOG
+from .objects import DATA_VERSION, CatalogObject, catalog
 from .script import Program, Segment
 
 SINGLE_TASKS = ("pick_place", "lift_inspect", "shake", "press", "tilt_pour", "slide")
@@ -63,15 +63,15 @@ def _pose_mul(p_a, q_a, p_b, q_b):
     return p_a + G.rotate(q_a, p_b), G.mul(q_a, q_b)
 
 
-def wrist_for(grasp: Grasp, side: str, scale: float, obj_name: str, obj_pos, obj_quat):
+def wrist_for(grasp: Grasp, side: str, scale: float, obj: CatalogObject, obj_pos, obj_quat):
     """World wrist pose of ``grasp`` for an object at (obj_pos, obj_quat)."""
-    center = grasp_center(CATALOG[obj_name])
+    center = grasp_center(obj)
     p, q = grasp.wrist(side, center, scale)
     return _pose_mul(np.asarray(obj_pos, float), np.asarray(obj_quat, float), p, q)
 
 
-def _fdes(obj_name: str, grasp: Grasp, rng) -> np.ndarray:
-    base = grip_force(CATALOG[obj_name].mass) * rng.uniform(0.9, 1.25)
+def _fdes(obj: CatalogObject, grasp: Grasp, rng) -> np.ndarray:
+    base = grip_force(obj.mass) * rng.uniform(0.9, 1.25)
     return np.array([2 * base, base, base, 0.7 * base, 0.5 * base]) * np.array(grasp.digits)
 
 
@@ -84,37 +84,40 @@ def _approach_segments(side, grasp, wrist, hold_open=0.3):
             Segment("approach", 0.15, fingers={side: "open"})], pre
 
 
-def plan(task: str, rng: np.random.Generator, scale: float, side: str = "right", variant: int | None = None) -> TaskPlan:
-    """Plan one demonstration; ``variant`` picks the task's object round-robin (else at random)."""
+def plan(task: str, rng: np.random.Generator, scale: float, side: str = "right", variant: int | None = None,
+         version: int = DATA_VERSION) -> TaskPlan:
+    """Plan one demonstration with the objects of data ``version``; ``variant`` picks the task's object
+    round-robin (else at random)."""
     if task not in SINGLE_TASKS + BIMANUAL_TASKS:
         raise ValueError(f"unknown task {task!r}; choose one of {SINGLE_TASKS + BIMANUAL_TASKS}")
     choices = TASK_OBJECTS[task]
     name = choices[variant % len(choices)] if variant is not None else str(rng.choice(choices))
+    cat = catalog(version)
     if task in SINGLE_TASKS:
-        return _plan_single(task, rng, scale, side, name)
+        return _plan_single(task, rng, scale, side, name, cat, version)
     if task == "handover":
-        return _plan_handover(rng, scale, name)
-    return {"carry": _plan_carry, "lid_on_pot": _plan_lid}[task](rng, scale)
+        return _plan_handover(rng, scale, name, cat, version)
+    return {"carry": _plan_carry, "lid_on_pot": _plan_lid}[task](rng, scale, cat, version)
 
 
 def _rand_yaw(rng):
     return G.from_axis_angle(np.array([0.0, 0.0, 1.0]), rng.uniform(-0.4, 0.4))
 
 
-def _plan_single(task, rng, scale, side, name):
-    obj = CATALOG[name]
+def _plan_single(task, rng, scale, side, name, cat, version):
+    obj = cat[name]
     y0 = -0.12 if side == "right" else 0.12
     opos = np.array([rng.uniform(-0.03, 0.03), y0 + rng.uniform(-0.03, 0.03), 0.0])
     oquat = _rand_yaw(rng)
     if task == "press":
-        return _plan_press(name, opos, oquat, rng, scale, side)
-    grasp = find_grasp(name, side, scale)
+        return _plan_press(name, opos, oquat, rng, scale, side, cat)
+    grasp = find_grasp(name, side, scale, version)
     if grasp is None:
         raise LookupError(f"no physically valid grasp found for {name} ({side}, scale {scale:.2f})")
-    wrist = wrist_for(grasp, side, scale, name, opos, oquat)
+    wrist = wrist_for(grasp, side, scale, obj, opos, oquat)
     p, q = wrist
     segs, pre = _approach_segments(side, grasp, wrist)
-    fd = _fdes(name, grasp, rng) * {"shake": 1.4, "lift_inspect": 1.4, "tilt_pour": 1.7}.get(task, 1.0)
+    fd = _fdes(obj, grasp, rng) * {"shake": 1.4, "lift_inspect": 1.4, "tilt_pour": 1.7}.get(task, 1.0)
     segs.append(Segment("grasp", GRASP_S, fingers={side: "close"}))
     up = np.array([0.0, 0.0, rng.uniform(0.08, 0.13)])
     desc_kw = {"o": name.replace("_", " ")}
@@ -173,8 +176,8 @@ def _plan_single(task, rng, scale, side, name):
                     DESCRIPTIONS[task].format(**desc_kw))
 
 
-def _plan_press(name, opos, oquat, rng, scale, side):
-    obj = CATALOG[name]
+def _plan_press(name, opos, oquat, rng, scale, side, cat):
+    obj = cat[name]
     r = grasp_rotation("top", rng.uniform(-0.3, 0.3), side)
     q = G.from_matrix(r)
     # put the extended index tip (hand frame ~(0.01, 0.028, 0.175)) over the object's top centre
@@ -194,8 +197,8 @@ def _plan_press(name, opos, oquat, rng, scale, side):
                     DESCRIPTIONS["press"].format(o=name.replace("_", " ")))
 
 
-def _plan_carry(rng, scale):
-    obj = CATALOG["big_box"]
+def _plan_carry(rng, scale, cat, version):
+    obj = cat["big_box"]
     opos = np.array([rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0])
     half_y = 0.11
     wrists, digits, fd = {}, {}, {}
@@ -228,19 +231,19 @@ def _plan_carry(rng, scale):
                     float(up[2]), DESCRIPTIONS["carry"].format(o="big box"))
 
 
-def _plan_handover(rng, scale, name):
-    obj = CATALOG[name]
+def _plan_handover(rng, scale, name, cat, version):
+    obj = cat[name]
     opos = np.array([rng.uniform(-0.02, 0.02), -0.14, 0.0])
     oquat = (1.0, 0.0, 0.0, 0.0)
-    gr = find_grasp(name, "right", scale)
-    gl = find_grasp(name, "left", scale)
+    gr = find_grasp(name, "right", scale, version)
+    gl = find_grasp(name, "left", scale, version)
     if gr is None or gl is None:
         raise LookupError(f"no physically valid grasp for handover of {name}")
-    wr = wrist_for(gr, "right", scale, name, opos, oquat)
+    wr = wrist_for(gr, "right", scale, obj, opos, oquat)
     mid = np.array([0.0, 0.0, 0.16])
     obj_mid = opos * np.array([1, 0, 0]) + mid
     wr_mid = (wr[0] - opos + obj_mid, wr[1])
-    wl_mid = wrist_for(gl, "left", scale, name, obj_mid, oquat)
+    wl_mid = wrist_for(gl, "left", scale, obj, obj_mid, oquat)
     # the left hand grasps from the other side: rotate its grasp about z by pi
     flip = G.from_axis_angle(np.array([0.0, 0.0, 1.0]), np.pi)
     wl_mid = (obj_mid + G.rotate(flip, wl_mid[0] - obj_mid), G.mul(flip, wl_mid[1]))
@@ -248,14 +251,14 @@ def _plan_handover(rng, scale, name):
     wl_place = (wl_mid[0] - obj_mid + place + [0, 0, 0.004], wl_mid[1])
     dr = grasp_rotation(gr.kind, gr.yaw, "right")[:, 0]
     dl = G.to_matrix(wl_mid[1])[:, 0]
-    fd = {"right": _fdes(name, gr, rng), "left": _fdes(name, gl, rng)}
+    fd = {"right": _fdes(obj, gr, rng), "left": _fdes(obj, gl, rng)}
     segs = [Segment("approach", 0.7, wrist={"right": (wr[0] - 0.06 * dr + [0, 0, 0.02], wr[1])},
                     fingers={"right": "open", "left": "open"}),
             Segment("approach", 0.5, wrist={"right": wr}, fingers={"right": "open", "left": "open"}),
             Segment("grasp", GRASP_S, fingers={"right": "close", "left": "open"}),
             Segment("manipulate", 1.2, wrist={"right": wr_mid, "left": (wl_mid[0] - 0.07 * dl, wl_mid[1])},
                     fingers={"right": "hold", "left": "open"}),
-            Segment("manipulate", 0.6, wrist={"left": lambda sim: _left_on_object(sim, gl, scale, name, flip)},
+            Segment("manipulate", 0.6, wrist={"left": lambda sim: _left_on_object(sim, gl, scale, obj, flip)},
                     fingers={"right": "hold", "left": "open"}),
             Segment("manipulate", 0.9, fingers={"right": "hold", "left": "close"}),
             Segment("manipulate", 0.6, fingers={"right": "open", "left": "hold"}),
@@ -272,32 +275,32 @@ def _plan_handover(rng, scale, name):
                     DESCRIPTIONS["handover"].format(o=name.replace("_", " ")))
 
 
-def _left_on_object(sim, gl, scale, name, flip):
+def _left_on_object(sim, gl, scale, obj, flip):
     """Left-hand grasp pose on the object where it is now (its yaw only), from the far side."""
-    pos, quat = sim.obj_pose(name)
+    pos, quat = sim.obj_pose(obj.name)
     yaw = np.arctan2(*G.rotate(quat, np.array([1.0, 0.0, 0.0]))[[1, 0]])
     q_yaw = G.mul(G.from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw), flip)
     base = pos - G.rotate(q_yaw, np.array([0.0, 0.0, 0.0]))
-    return wrist_for(gl, "left", scale, name, base, q_yaw)
+    return wrist_for(gl, "left", scale, obj, base, q_yaw)
 
 
-def _plan_lid(rng, scale):
-    lid, pot = CATALOG["lid"], CATALOG["pot"]
+def _plan_lid(rng, scale, cat, version):
+    lid, pot = cat["lid"], cat["pot"]
     ppos = np.array([rng.uniform(-0.02, 0.02), 0.13, 0.0])
     lpos = np.array([rng.uniform(-0.02, 0.02), -0.12, 0.0])
     q0 = (1.0, 0.0, 0.0, 0.0)
-    gl = find_grasp("pot", "left", scale)
-    gr = find_grasp("lid", "right", scale)
+    gl = find_grasp("pot", "left", scale, version)
+    gr = find_grasp("lid", "right", scale, version)
     if gl is None or gr is None:
         raise LookupError("no physically valid grasp for lid_on_pot")
-    wl = wrist_for(gl, "left", scale, "pot", ppos, q0)
-    wr = wrist_for(gr, "right", scale, "lid", lpos, q0)
+    wl = wrist_for(gl, "left", scale, pot, ppos, q0)
+    wr = wrist_for(gr, "right", scale, lid, lpos, q0)
     above = ppos + np.array([0.0, 0.0, pot.height + 0.05])
     wr_above = (wr[0] - lpos + above, wr[1])
     wr_on = (wr[0] - lpos + ppos + [0, 0, pot.height + 0.004], wr[1])
     dl = grasp_rotation(gl.kind, gl.yaw, "left")[:, 0]
     dr = grasp_rotation(gr.kind, gr.yaw, "right")[:, 0]
-    fd = {"right": _fdes("lid", gr, rng), "left": _fdes("pot", gl, rng) * 0.6}
+    fd = {"right": _fdes(lid, gr, rng), "left": _fdes(pot, gl, rng) * 0.6}
     segs = [Segment("approach", 0.7, wrist={"left": (wl[0] - 0.06 * dl + [0, 0, 0.02], wl[1]),
                                            "right": (wr[0] - 0.06 * dr + [0, 0, 0.02], wr[1])},
                     fingers={"left": "open", "right": "open"}),
