@@ -100,7 +100,9 @@ def figure(files, path: Path, smooth: int = 25) -> Path:
     fig, axes = plt.subplots(1, len(CURVES), figsize=(5.2 * len(CURVES), 3.8))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     styles = {"robot=inspire_left": "--", "robot=inspire_bimanual": ":"}
-    for i, (key, runs) in enumerate(rows.items()):
+    methods = list(dict.fromkeys(method for method, _ in rows))
+    for key, runs in rows.items():
+        i = methods.index(key[0])  # a method's colour, whatever the configuration
         style = next((s for o, s in styles.items() if o in key[1]), "-")
         for j, run in enumerate(runs):
             for ax, (name, _) in zip(axes, CURVES):
