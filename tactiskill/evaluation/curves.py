@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..provenance import read_overrides
-from .report import METHOD_NAMES, _order, condition
+from .report import _order, condition, label
 
 CURVES = (("reward/total", "training reward per step"), ("episode/success_rate", "training success rate"),
           ("episode/frame_mean", "episode length (frames)"))
@@ -52,11 +52,6 @@ def runs_by_row(files) -> dict[tuple, list[Path]]:
     return dict(sorted(rows.items(), key=lambda kv: _order(kv[0])))
 
 
-def _label(key) -> str:
-    method, cond = key
-    return METHOD_NAMES.get(method, method) + (f" [{', '.join(cond)}]" if cond else "")
-
-
 def _cell(v: np.ndarray, dec: int) -> str:
     from scipy import stats
 
@@ -77,7 +72,7 @@ def late_rise(files) -> str:
         if not len(rew):
             continue
         means = " / ".join(f"{x:.3f}" for x in rew.mean(0))
-        lines.append(f"| {_label(key)} | {len(rew)} | {means} | {_cell(rew[:, 3] - rew[:, 1], 3)} | "
+        lines.append(f"| {label(key)} | {len(rew)} | {means} | {_cell(rew[:, 3] - rew[:, 1], 3)} | "
                      + (f"{_cell(100 * (suc[:, 3] - suc[:, 1]), 1)} pp |" if len(suc) else "– |"))
     if not lines:
         return ""
@@ -112,7 +107,7 @@ def figure(files, path: Path, smooth: int = 25) -> Path:
                 k = max(1, min(smooth, len(c)))
                 v = np.convolve(c[:, 1], np.ones(k) / k, mode="valid")
                 ax.plot(c[k - 1:, 0] / 1e6, v, style, color=colors[i % len(colors)], lw=1.2,
-                        label=_label(key) if j == 0 else None)
+                        label=label(key) if j == 0 else None)
     for ax, (_, title) in zip(axes, CURVES):
         ax.set_xlabel("training frames (millions)")
         ax.set_title(title)

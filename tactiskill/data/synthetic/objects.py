@@ -75,7 +75,7 @@ def _frustum():
 
 def _egg():
     """Lying on its side, its long axis horizontal, with a 3 mm flat where it rests: a faceted spheroid on
-    its side rocks 10-16 degrees onto a facet from a 0.1 degree tilt; this one settles within 2 degrees."""
+    its side rocks 11-16 degrees onto a facet from a 0.1 degree tilt; this one settles within 2 degrees."""
     m = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
     m.apply_scale([0.029, 0.022, 0.022])
     v = m.vertices.copy()
