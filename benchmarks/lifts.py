@@ -1,7 +1,7 @@
 """Does a base without learning lift what the human lifts? One line per lift sequence, then the count.
 
     python benchmarks/lifts.py [--base replay] [--hands RH LH BiH] [--split null] [overrides ...]
-    python benchmarks/lifts.py --trace lift_inspect_00046 --hands LH [--every 10] [overrides ...]
+    python benchmarks/lifts.py --trace pick_place_00063 --hands LH [--every 10] [overrides ...]
 
 For every sequence of the split (``null``: all) whose reference object rises at least 3 cm off its start,
 the base alone (``base=<kind>``; Hydra-style overrides accepted, e.g. ``env.wrist.kp_rot=100``) is rolled
