@@ -15,8 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..provenance import read_overrides
-from .report import _order, condition, label
+from .report import _order, condition, label, run_overrides
 
 CURVES = (("reward/total", "training reward per step"), ("episode/success_rate", "training success rate"),
           ("episode/frame_mean", "episode length (frames)"))
@@ -46,9 +45,7 @@ def runs_by_row(files) -> dict[tuple, list[Path]]:
     rows: dict[tuple, list[Path]] = {}
     for f in map(Path, files):
         m = json.loads(f.read_text())
-        run = f.parent.parent
-        overrides = (m.get("provenance") or {}).get("overrides") or read_overrides(run) or []
-        rows.setdefault((m["reward"], condition(overrides, ("reward",))), []).append(run)
+        rows.setdefault((m["reward"], condition(run_overrides(f, m), ("reward",))), []).append(f.parent.parent)
     return dict(sorted(rows.items(), key=lambda kv: _order(kv[0])))
 
 

@@ -54,6 +54,13 @@ def find_runs(paths) -> list[Path]:
     return out
 
 
+def run_overrides(metrics_file: Path, m: dict) -> list[str]:
+    """A run's launch overrides: those its ``eval/metrics.json`` (``m``, read from ``metrics_file``)
+    records, else its directory's provenance or Hydra record (none: [])."""
+    overrides = (m.get("provenance") or {}).get("overrides")
+    return list(overrides) if overrides is not None else (read_overrides(Path(metrics_file).parent.parent) or [])
+
+
 def latest_sweep(root: Path = Path("outputs")) -> Path:
     """The most recently modified multirun or sweep directory under ``root`` that holds evaluated runs."""
     cands = [d for pattern in ("multirun/*/*", "sweeps/*") for d in root.glob(pattern)
@@ -91,9 +98,7 @@ def collect(files, split: str, pool: bool = True) -> dict[tuple[str, tuple[str, 
         m = json.loads(f.read_text())
         if split not in m.get("policy", {}):
             raise KeyError(f"report: {f} has no {split!r} split (has {sorted(m.get('policy', {}))})")
-        overrides = (m.get("provenance") or {}).get("overrides")
-        if overrides is None:
-            overrides = read_overrides(f.parent.parent) or []
+        overrides = run_overrides(f, m)
         robot, seed = str(m.get("robot", "inspire")), m.get("seed")
         parts = [("policy", (m["reward"], condition(overrides, ("reward",) + drop)))]
         if split in m.get("base", {}):
@@ -248,7 +253,7 @@ def by_task(files, split: str, columns=("success_kin", "success_tac")) -> str:
     per: dict[tuple, dict[tuple, dict[str, list]]] = {}  # row -> (seed, task) -> column -> values
     for f in map(Path, files):
         m = json.loads(f.read_text())
-        overrides = (m.get("provenance") or {}).get("overrides") or read_overrides(f.parent.parent) or []
+        overrides = run_overrides(f, m)
         key = (m["reward"], condition(overrides, ("reward", "robot")))
         if not (f.parent / "episodes.csv").is_file():
             continue

@@ -47,7 +47,6 @@ GLOVES = {"right": "glove_R01", "left": "glove_L01"}
 MOCAP_NOISE_M = 0.0003
 TACTILE_JITTER_S = 0.004
 EVAL_FRACTION = 0.1
-GENERATOR_VERSION = DATA_VERSION  # what a dataset's manifest and default name record (see objects.catalog)
 
 
 @dataclass
