@@ -81,6 +81,28 @@ def test_contact_intervals():
     assert contact_intervals(act) == [(2, 6), (8, 9)]
 
 
+def test_the_opposing_point_lies_across_the_object_from_the_pressing_fingers():
+    """Pads on a box's -x face: the point across is on its +x face, on the line through the pads' contacts
+    weighted by force, along their push (a pad on an adjacent face with less force is left out); an idle
+    thumb, idle fingers or a thin cut give none."""
+    from tactiskill.retarget.opposition import opposing_point
+
+    sdf = ObjectSDF(trimesh.creation.box([0.06, 0.04, 0.05]), resolution=0.002)
+    pads = np.array([[0.0, 0.03, 0.0], [-0.031, 0.0, 0.01], [-0.0305, 0.0, -0.01], [-0.03, 0.01, 0.0], [0.0, 0.0, 0.1]])
+    force = np.array([9.0, 4.0, 2.0, 2.0, 0.0])
+    active = np.array([True, True, True, True, False])
+    goal = opposing_point(sdf, pads, force, active)
+    np.testing.assert_allclose(goal, [0.03, 0.01 * 2 / 8, 0.01 * 2 / 8], atol=1e-3)
+    on_top = pads.copy()
+    on_top[1] = [-0.02, 0.0, 0.0255]  # the index on the top face, with less force than the two on the side
+    goal = opposing_point(sdf, on_top, [9.0, 3.0, 2.0, 2.0, 0.0], active)
+    np.testing.assert_allclose(goal, [0.03, 0.005, -0.005], atol=1e-3)  # across from the middle and ring alone
+    assert opposing_point(sdf, pads, force, [False, True, True, True, False]) is None  # the thumb idle
+    assert opposing_point(sdf, pads, force, [True, False, False, False, False]) is None  # no finger presses
+    thin = ObjectSDF(trimesh.creation.box([0.003, 0.04, 0.05]), resolution=0.0005)
+    assert opposing_point(thin, pads * [0.05, 1, 1], force, active) is None
+
+
 def _rh_sequence(ds):
     return next(e["id"] for e in ds.entries if e["side"] == "RH")
 
@@ -91,7 +113,8 @@ def test_the_refinement_keeps_the_hand_above_the_table(synth_root):
     hand's samples end (nearly) above it, without it they stay where the fit put them."""
     from tactiskill.data.dataset import TactiDexDataset
     from tactiskill.retarget.process import process_sequence
-    from tactiskill.retarget.retarget import _t, below_table
+    from tactiskill.retarget.retarget import _t
+    from tactiskill.retarget.surface import below_table
 
     ds = TactiDexDataset(synth_root)
     sid = _rh_sequence(ds)
@@ -109,11 +132,10 @@ def test_the_refinement_keeps_the_hand_above_the_table(synth_root):
     low_off, s_off = lowest(process_sequence(ds, sid, RetargetConfig(table_weight=0.0, table_z=table_z, **cheap)))
     low_on, s_on = lowest(process_sequence(ds, sid, RetargetConfig(table_weight=1.0, table_z=table_z, **cheap)))
     np.testing.assert_array_equal(low_off, free)  # table_z alone changes nothing
-    cfg = RetargetConfig(table_z=table_z)
     depth_off, depth_on = table_z - low_off.min(), table_z - low_on.min()
     assert depth_off > 0.003 and (low_off < table_z).mean() > 0.15
     assert depth_on < 0.2 * depth_off and (low_on < table_z - 0.001).mean() < 0.02
-    assert float(below_table(kin, s_on, cfg).sum()) < 0.05 * float(below_table(kin, s_off, cfg).sum())
+    assert float(below_table(kin, s_on, table_z).sum()) < 0.05 * float(below_table(kin, s_off, table_z).sum())
 
 
 @pytest.mark.slow
@@ -544,3 +566,4 @@ def test_segment_attraction_brings_pressing_links_to_the_human_contact_points(sy
     links = [g for g in range(5, len(gaps[0.0])) if gaps[0.0][g] is not None]
     assert links
     assert np.mean([gaps[1.0][g] for g in links]) < 0.8 * np.mean([gaps[0.0][g] for g in links])
+

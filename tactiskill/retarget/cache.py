@@ -36,9 +36,9 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
 # options of the full collision model (added after the cache format's version): with the sparse model
 # they change nothing and are not hashed, so sparse caches made before they existed stay valid
 _FULL_MODEL_OPTIONS = ("collision_model", "smooth_fix", "segment_weight", "transfer_weight", "edge_weight", "edge_margin",
-                       "segment_threshold", "segment_regions")
+                       "segment_threshold", "segment_regions", "opposition_weight")
 # options added later still, hashed only when on (non-zero), so caches made before them stay valid
-_ZERO_IS_OFF = ("segment_weight", "transfer_weight", "table_weight", "edge_weight", "segment_threshold")
+_ZERO_IS_OFF = ("segment_weight", "transfer_weight", "table_weight", "edge_weight", "segment_threshold", "opposition_weight")
 _NONE_IS_OFF = ("segment_regions",)  # hashed only when set
 _ONLY_WITH = {"table_z": "table_weight", "edge_margin": "edge_weight"}  # hashed only where the option they qualify is on
 # options applied to a demo after it is loaded (the commanded depth): never hashed

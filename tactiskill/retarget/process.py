@@ -229,7 +229,7 @@ def process_sequence(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig | Non
                                    cfg.force_threshold, cfg.contact_distance, cfg.segment_threshold,
                                    cfg.segment_regions)
         sol = tactile_refine(kin, stage1, h.keypoints, h.wrist_pos, active, sdfs[obj], track.pos, track.quat, cfg,
-                             human) if cfg.refine else stage1
+                             human, h.f_human) if cfg.refine else stage1
         if kin.pad_index is not None:
             solved.setdefault(obj, []).append((Contacts(kin, meshes[obj], sdfs[obj]), {"before": stage1, "after": sol}))
         q_after = _hand_quality(sol, human_tips, active, sdfs[obj], o_pos, o_rot, kin, cfg)

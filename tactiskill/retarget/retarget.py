@@ -17,10 +17,8 @@ it with per-finger weights: active fingers' pads are pulled onto the surface (ph
 inactive fingers are down-weighted and pushed off it; (b) express the refined fingertips in the object
 frame, carry them along the interval with the object, and solve a warm-started temporal IK; frames
 outside intervals keep stage 1. (c) Finally every frame is nudged out of residual penetration of the
-object's signed distance field. With ``table_weight`` (opt-in; 0, the default, is the paper's refinement,
-which knows no table) steps (a)-(c) also keep every hand sample above the table top at ``table_z``.
-Steps (b) and (c) look up only the surface samples that can matter (:class:`~.surface._NearSet`; the same
-solution as looking up all of them).
+object's signed distance field (steps (b) and (c) look up only the samples that can matter: :class:`~.surface._NearSet`).
+With ``table_weight`` (opt-in; 0, the paper's, knows no table) (a)-(c) keep the hand above ``table_z``.
 
 Opt-in (``segment_weight``, ``transfer_weight``; 0, the default, is the paper's pads-only refinement):
 where the glove says the human presses with the palm or a proximal segment (the links of
@@ -28,7 +26,8 @@ where the glove says the human presses with the palm or a proximal segment (the 
 Inspire link to the surface as they do a pressing pad, since most of the human's lift force sits off the
 fingertips; ``transfer_weight`` pulls each pressing pad or link onto the surface point the human presses.
 ``edge_weight`` (opt-in) pushes the pressing pads' contacts off the object's sharp edges (faces meeting at
-more than 30 degrees: a box's edges, a can's rims) by ``edge_margin``, where a press has no face to push on.
+more than 30 degrees) by ``edge_margin``. ``opposition_weight`` (opt-in) pulls the thumb's pad in (a) and (b)
+across the object from the fingers' (:mod:`.opposition`): a pinch, not an L.
 """
 
 from __future__ import annotations
@@ -43,7 +42,9 @@ from ..sim import geometry as G
 from .geometry import ObjectSDF
 from .grasp import allowed_groups
 from .kinematics import SEGMENT_LINKS, HandKinematics, keypoint_targets, matrix_to_rot6d, padded_index, rot6d_to_matrix
-from .surface import edge_distance, near_set, object_frame, pad_points, penetration, sharp_edges, surface_distances
+from .opposition import oppose, thumb_pull
+from .surface import (below_table, edge_distance, near_set, object_frame, pad_points, penetration, sharp_edges,
+                      surface_distances)
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +80,7 @@ class RetargetConfig:
     edge_margin: float = 0.01  # m, a pad contact this close to a sharp edge (>30 degrees) is pushed off it
     table_weight: float = 0.0  # keeps every hand sample above the table top (z = table_z), relative to penetration's
     table_z: float = 0.0  # m, the table top in the world frame (the scene's and the synthetic data's)
+    opposition_weight: float = 0.0  # pull of the thumb's pad across the object from the fingers, relative (0: off)
     depth_gain: float = 0.04  # rad of flexion per N the human presses with, in the command reference (0: q_cmd = q)
     depth_max: float = 0.25  # rad, the largest commanded depth
     consistency_distance: float = 0.005
@@ -179,12 +181,6 @@ def kinematic_retarget(kin: HandKinematics, keypoints, wrist_pos, wrist_quat, cf
     return _solution(params)
 
 
-def below_table(kin: HandKinematics, samples: torch.Tensor, cfg: RetargetConfig) -> torch.Tensor:
-    """Squared depth of the hand's samples [T, S, 3] (world) under the table top, summed per frame [T]
-    (a sample's sphere must clear ``table_z``)."""
-    return torch.relu(cfg.table_z - (samples[..., 2] - kin.sample_radius)).pow(2).sum(-1)
-
-
 def contact_intervals(active: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs [a, b) of frames where any finger is in tactile contact."""
     any_c = active.any(1).astype(int)
@@ -193,11 +189,12 @@ def contact_intervals(active: np.ndarray) -> list[tuple[int, int]]:
 
 
 def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_pos, active: np.ndarray,
-                   sdf: ObjectSDF, obj_pos, obj_quat, cfg: RetargetConfig, human=None) -> HandSolution:
+                   sdf: ObjectSDF, obj_pos, obj_quat, cfg: RetargetConfig, human=None, force=None) -> HandSolution:
     """Stage 2: contact intervals -> reference grasp -> propagation -> penetration removal. ``active``
     [T, 5]: pressing fingers near the object; ``human`` (full model): :func:`~.grasp.human_contacts`'
     ([T, 12] pressing groups: the pads, then the links of :data:`~.kinematics.SEGMENT_LINKS`; [T, 12, 3]
-    their contact points, object frame), or None (the pads alone)."""
+    their contact points, object frame), or None (the pads alone); ``force`` [T, 5]: the human's finger
+    forces (N), which weight the fingers for ``opposition_weight`` (None: equal weights)."""
     target = _t(keypoint_targets(scaled_keypoints(keypoints, wrist_pos, cfg.keypoint_scale)))
     o_pos, o_rot = _t(obj_pos), _t(G.to_matrix(obj_quat))
     w = kin.keypoint_weights.clone()
@@ -217,6 +214,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
     w_goal = cfg.surface_weight * 100 * cfg.transfer_weight
     w_table = cfg.penetration_weight * 100 * cfg.table_weight
     w_edge = cfg.surface_weight * 100 * cfg.edge_weight if kin.pad_index is not None else 0.0
+    w_opp = cfg.surface_weight * 100 * cfg.opposition_weight if kin.pad_index is not None else 0.0
     edges = sharp_edges(sdf) if w_edge > 0 else None
 
     def on_edges(samples, surface, o_p, o_r, act):
@@ -264,17 +262,18 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             fit = (((kp - target[ref:ref + 1]) ** 2).sum(-1) * wk).sum(-1).mean()
             attract = (act_ref * (phi + cfg.pad_squeeze) ** 2).sum()
             repel = ((1 - act_ref) * torch.relu(cfg.clearance - phi) ** 2).sum()
-            if kin.pad_index is None:  # sparse: the samples may not enter, pads are attracted or repelled
-                pen = torch.relu(-surface).pow(2).sum()
-            else:
-                pen = penetration(kin, surface, phi, cfg.pad_squeeze).sum()
+            pen = (torch.relu(-surface).pow(2).sum() if kin.pad_index is None  # sparse: no sample may enter
+                   else penetration(kin, surface, phi, cfg.pad_squeeze).sum())
             segs = w_seg * (seg_ref * (link_phi(surface) + cfg.pad_squeeze) ** 2).sum()
             segs = segs + w_goal * transfer(samples, o_pos[ref:ref + 1], o_rot[ref:ref + 1], press_ref, goal_ref)
-            extra = w_table * below_table(kin, samples, cfg).sum() if w_table > 0 else 0.0
+            extra = w_table * below_table(kin, samples, cfg.table_z).sum() if w_table > 0 else 0.0
             extra = extra + w_edge * on_edges(samples, surface, o_pos[ref:ref + 1], o_rot[ref:ref + 1], act_ref)
             return fit + cfg.surface_weight * 100 * (attract + repel) + cfg.penetration_weight * 100 * pen + segs + extra
 
         _optimise(prm, ref_loss, cfg.refine_iters, cfg.lr)
+        across = None if w_opp <= 0 else oppose(  # the thumb's pad across the object from the fingers' (:mod:`.opposition`)
+            kin, sdf, prm.points, ref_loss, lambda f: _optimise(prm, f, cfg.refine_iters, cfg.lr), o_pos[ref:ref + 1],
+            o_rot[ref:ref + 1], active[ref], None if force is None else force[ref], w_opp)
         with torch.no_grad():
             _, tips_ref, _ = prm.points()
             anchor = object_frame(tips_ref, o_pos[ref:ref + 1], o_rot[ref:ref + 1])[0]  # [5, 3]
@@ -301,8 +300,11 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
             if kin.pad_index is not None:  # full model: the propagated grasp must not enter the object either
                 stick = stick + cfg.penetration_weight * 100 * penetration(kin, surface, phi, cfg.pad_squeeze).mean()
             if w_table > 0:
-                stick = stick + w_table * below_table(kin, samples, cfg).mean()
+                stick = stick + w_table * below_table(kin, samples, cfg.table_z).mean()
             stick = stick + w_edge * on_edges(samples, surface, o_pos[seg], o_rot[seg], act_i)
+            if across is not None:  # the thumb stays across while it presses
+                pull = thumb_pull(kin, object_frame(samples, o_pos[seg], o_rot[seg]), across)
+                stick = stick + w_opp * (act_i[:, 0] * pull).mean()
             return fit + follow + stick + smooth
 
         _optimise(prm_i, prop_loss, cfg.refine_iters, cfg.lr)
@@ -326,7 +328,7 @@ def tactile_refine(kin: HandKinematics, stage1: HandSolution, keypoints, wrist_p
         stick = stick + cfg.segment_weight * (seg_all * (link_phi(phi_s) + cfg.pad_squeeze) ** 2).sum(-1).mean()
         loss = cfg.penetration_weight * 100 * pen + keep_q + cfg.surface_weight * 10 * stick
         if w_table > 0:
-            loss = loss + w_table * below_table(kin, samples, cfg).mean()
+            loss = loss + w_table * below_table(kin, samples, cfg.table_z).mean()
         if kin.pad_index is not None:  # full model: larger corrections, kept smooth in time
             q, (p, r) = prm.q(), prm.pose()
             loss = loss + cfg.smooth_fix * (((q[1:] - q[:-1]) ** 2).sum(-1).mean() + 100 * ((p[1:] - p[:-1]) ** 2).sum(-1).mean()

@@ -92,6 +92,12 @@ def penetration(kin: HandKinematics, surface: torch.Tensor, pads: torch.Tensor, 
     return torch.relu(-surface).pow(2).sum(-1) + torch.relu(-pads - squeeze).pow(2).sum(-1)
 
 
+def below_table(kin: HandKinematics, samples: torch.Tensor, table_z: float) -> torch.Tensor:
+    """Squared depth of the hand's samples [T, S, 3] (world) under the table top at ``table_z``, summed per
+    frame [T] (a sample's sphere must clear it)."""
+    return torch.relu(table_z - (samples[..., 2] - kin.sample_radius)).pow(2).sum(-1)
+
+
 SHARP_DEG = 30.0  # an edge between faces this far from coplanar is a sharp edge (a box's, a can's rims)
 
 

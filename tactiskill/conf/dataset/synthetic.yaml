@@ -47,6 +47,8 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
   table_weight: 0.0          # keeps the hand above the table top, relative to the object penetration term
                              # (0: the refinement knows no table, the paper's)
   table_z: 0.0               # m, the table top's height in the world frame
+  opposition_weight: 0.0     # pull of the thumb's pad onto the surface point across the object from the pressing
+                             # fingers, relative to the pads' attraction (0: off, the paper's)
   depth_gain: 0.04           # rad of flexion per N the human presses with, added to the command the replay
                              # bases send (q_cmd; the posture q stays the tracked reference; 0: q_cmd = q)
   depth_max: 0.25            # rad, the largest commanded depth
