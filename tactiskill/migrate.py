@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 7
+CONFIG_VERSION = 8
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -95,7 +95,13 @@ def _v6_to_v7(c: dict) -> None:
     c.setdefault("dataset", {}).setdefault("version", 3)
 
 
-STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7}
+def _v7_to_v8(c: dict) -> None:
+    """The refinement's opposition term (``dataset.retarget.opposition_weight``) came in; before it there
+    was none, which 0 means."""
+    c.setdefault("dataset", {}).setdefault("retarget", {}).setdefault("opposition_weight", 0.0)
+
+
+STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7, 7: _v7_to_v8}
 
 
 def migrate_config(config: dict) -> dict:

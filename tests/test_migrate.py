@@ -21,9 +21,17 @@ def _ran_on_v3(c: dict) -> dict:
     return out
 
 
+def _as_version_7(c: dict) -> dict:
+    """The current default config as a run before config_version 8 saved it."""
+    old = copy.deepcopy(c)
+    old["config_version"] = 7
+    del old["dataset"]["retarget"]["opposition_weight"]
+    return old
+
+
 def _as_version_6(c: dict) -> dict:
     """The current default config as a run before config_version 7 saved it."""
-    old = copy.deepcopy(c)
+    old = _as_version_7(c)
     old["config_version"] = 6
     del old["dataset"]["version"]
     return old
@@ -76,10 +84,17 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_7_and_migrates_to_itself():
+def test_the_current_config_is_version_8_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 7
+    assert c["config_version"] == CONFIG_VERSION == 8
     assert migrate_config(c) == c
+
+
+def test_a_version_7_config_had_no_opposition_term():
+    """Before dataset.retarget.opposition_weight the refinement had no opposition term: 0, today's default."""
+    c = _current()
+    assert c["dataset"]["retarget"]["opposition_weight"] == 0.0
+    assert migrate_config(_as_version_7(c)) == c
 
 
 def test_a_version_6_config_trained_on_data_version_3():

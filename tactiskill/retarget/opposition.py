@@ -6,12 +6,12 @@ degrees from the fingers': an L, not a pinch), since the human presses with the 
 robot has no matching surface. An L squeezes the object against nothing; a pinch holds it by friction.
 
 At a contact interval's reference frame, once the pads are on the surface, :func:`opposing_point` finds
-the surface point across the object from the pressing fingers (a ray from their contacts' centroid,
-weighted by the human's finger forces, along their mean inward normal, to where it leaves the object; the
-fingers on the face most of the force presses on),
-and :func:`oppose` pulls the thumb's pad onto it while the fingers' tips stay where they press (the
-propagation then keeps the thumb there while it presses). The fingers' squeeze then meets the thumb's on
-one line, which friction can turn into lift (:mod:`.grasp` measures that).
+the surface point across the object from the pressing fingers (a ray from the centroid of the contacts
+on the face most of the force presses on, weighted by the human's finger forces, along their mean inward
+normal, to where it leaves the object), and :func:`oppose` pulls the thumb's pad onto it while the
+fingers' tips stay where they press (the propagation then keeps the thumb there while it presses), so that
+the fingers' squeeze meets the thumb's on one line. Measured on the default data it lifts fewer objects
+than the pads-only refinement (``docs/experiments/lifts.md``), so it is off by default.
 """
 
 from __future__ import annotations
