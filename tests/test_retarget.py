@@ -567,3 +567,33 @@ def test_segment_attraction_brings_pressing_links_to_the_human_contact_points(sy
     assert links
     assert np.mean([gaps[1.0][g] for g in links]) < 0.8 * np.mean([gaps[0.0][g] for g in links])
 
+
+
+def test_oppose_pulls_the_thumb_pad_across_and_holds_the_fingers():
+    """The opposition step on the real hand model: a box among the fingertips of a half-closed hand; the
+    thumb's pad ends much nearer the point across from the pressing fingers, which barely move."""
+    from tactiskill.retarget.opposition import across_goal, oppose, thumb_pull
+    from tactiskill.retarget.retarget import _optimise, _Params
+    from tactiskill.retarget.surface import object_frame
+
+    kin = hand_kinematics("right", "full")
+    prm = _Params(kin, torch.zeros(1, 3), torch.eye(3)[None], (kin.lower + 0.5 * (kin.upper - kin.lower))[None])
+    with torch.no_grad():
+        _, tips, samples = prm.points()
+    o_p, o_r = tips[0].mean(0)[None], torch.eye(3)[None]
+    sdf = ObjectSDF(trimesh.creation.box([0.03, 0.03, 0.03]), resolution=0.002)
+    active, force = np.array([True, True, True, True, False]), np.array([8.0, 4.0, 4.0, 3.0, 0.0])
+    goal = across_goal(kin, sdf, samples, o_p, o_r, active, force)
+    before = float(thumb_pull(kin, object_frame(samples, o_p, o_r), goal).sqrt())
+    out = oppose(kin, sdf, prm.points, lambda: torch.zeros(()), lambda f: _optimise(prm, f, 80, 0.02), o_p, o_r,
+                 active, force, 1.0)
+    assert torch.equal(out, goal)
+    with torch.no_grad():
+        _, tips_after, samples_after = prm.points()
+    after = float(thumb_pull(kin, object_frame(samples_after, o_p, o_r), goal).sqrt())
+    moved = torch.linalg.norm(tips_after - tips, dim=-1)[0]
+    assert before > 0.04 and after < 0.4 * before, (before, after)
+    assert float(moved[1:4].max()) < 0.01 < float(moved[0]), moved  # the pressing fingers held, the thumb moved
+    inactive = active.copy()
+    inactive[0] = False  # an idle thumb: no opposition, nothing optimised
+    assert oppose(kin, sdf, prm.points, lambda: torch.zeros(()), lambda f: 1 / 0, o_p, o_r, inactive, force, 1.0) is None
