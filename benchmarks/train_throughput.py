@@ -24,6 +24,7 @@ import argparse
 import os
 import resource
 import time
+from pathlib import Path
 
 import torch
 
@@ -33,7 +34,7 @@ from tactiskill.envs.factory import make_env
 from tactiskill.objectives import ppo
 from tactiskill.objectives.learner import make_learner
 from tactiskill.policies.factory import build_policy
-from tactiskill.train import _collector
+from tactiskill.collect import make_collector
 
 
 def env_only(env, steps: int) -> float:
@@ -101,8 +102,10 @@ def training(cfg, env, iterations: int, profile: bool = False) -> dict:
     learner = make_learner(cfg, env, actor, compose)
     gen = torch.Generator().manual_seed(0)
     threads = torch.get_num_threads()
+    if cfg.algo.collector.overlap:  # as train.py: the collection process owns the physics threads
+        threads = max(1, threads - 1)
     timer = PhaseTimer(learner) if profile else None
-    col = _collector(cfg, env, policy, env.base_env.num_envs * int(cfg.algo.horizon))
+    col = make_collector(cfg, env, policy, env.base_env.num_envs * int(cfg.algo.horizon), actor)
     frames, t_update, t0, cpu0 = 0, 0.0, None, None
     try:
         for i, data in enumerate(col):
@@ -114,6 +117,7 @@ def training(cfg, env, iterations: int, profile: bool = False) -> dict:
             torch.set_num_threads(threads)
             learner.update(data, gen)
             torch.set_num_threads(1)
+            col.update_policy_weights_()
             t_update += time.perf_counter() - tu
             frames += data.numel()
             if i == iterations:
@@ -124,7 +128,7 @@ def training(cfg, env, iterations: int, profile: bool = False) -> dict:
         if timer is not None:
             timer.restore()
     out = {"fps": frames / wall, "update_share": t_update / wall, "wall": wall, "cpu": cpu / wall, "frames": frames,
-           "update_s": t_update}
+           "update_s": t_update, "overlap": bool(cfg.algo.collector.overlap)}
     if timer is not None:
         out["phases"] = dict(timer.t)
         epochs = int(cfg.algo.epochs)
@@ -134,14 +138,31 @@ def training(cfg, env, iterations: int, profile: bool = False) -> dict:
 
 
 def _cpu() -> float:
-    """CPU seconds (user + system) of this process and its finished children."""
+    """CPU seconds (user + system) of this process, its finished children and its live ones (the collection
+    processes of ``algo.collector.workers`` / ``overlap``, read from /proc where there is one)."""
     s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime + _live_children_cpu(os.getpid())
+
+
+def _live_children_cpu(pid: int) -> float:
+    tick, total = os.sysconf("SC_CLK_TCK"), 0.0
+    try:
+        kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return 0.0
+    for kid in kids:
+        try:
+            fields = Path(f"/proc/{kid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:  # ended meanwhile: counted in RUSAGE_CHILDREN once reaped
+            continue
+        total += (int(fields[11]) + int(fields[12])) / tick + _live_children_cpu(int(kid))
+    return total
 
 
 def print_profile(p: dict) -> None:
     wall, ph = p["wall"], p["phases"]
-    rows = [("collection (physics, transforms, policy)", wall - p["update_s"]), ("update: GAE", ph["gae"]),
+    wait = "waiting for the collection process" if p["overlap"] else "collection (physics, transforms, policy)"
+    rows = [(wait, wall - p["update_s"]), ("update: GAE", ph["gae"]),
             ("update: minibatch forward (loss)", ph["forward"]), ("update: backward", ph["backward"]),
             ("update: gradient clipping", ph["clip"]), ("update: optimiser step", ph["optimiser"]),
             ("update: other (batching, statistics)", p["update_s"] - sum(ph.values()))]

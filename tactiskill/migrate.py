@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 8
+CONFIG_VERSION = 9
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -101,7 +101,14 @@ def _v7_to_v8(c: dict) -> None:
     c.setdefault("dataset", {}).setdefault("retarget", {}).setdefault("opposition_weight", 0.0)
 
 
-STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7, 7: _v7_to_v8}
+def _v8_to_v9(c: dict) -> None:
+    """Collection overlapping the update (``algo.collector.overlap``) came in; before it collection and
+    update ran in turn, which false means."""
+    c.setdefault("algo", {}).setdefault("collector", {}).setdefault("overlap", False)
+
+
+STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7, 7: _v7_to_v8,
+         8: _v8_to_v9}
 
 
 def migrate_config(config: dict) -> dict:

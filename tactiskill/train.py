@@ -16,12 +16,11 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torchrl.collectors import Collector, MultiSyncCollector
-from torchrl.envs import EnvCreator, ExplorationType
 from tqdm import tqdm
 
 from . import checkpoint as C
 from . import keys as K
+from .collect import make_collector
 from .envs.factory import make_env, prepare_splits
 from .envs.config import FAILURE_CAUSES
 from .loggers import RunLogger
@@ -34,24 +33,6 @@ from .timing import phase
 
 log = logging.getLogger(__name__)
 STAGES = ("residual", "imitator")
-
-
-def _collector(cfg: DictConfig, env, policy, frames_per_batch: int):
-    workers = int(cfg.algo.collector.workers)
-    device = torch.device(cfg.device)  # the policy and the stored batch (the PPO update's); the env stays on its own
-    # the policy is feed-forward (no recurrent state): the collector must not add env transforms
-    if workers <= 1:
-        return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                         exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
-                         env_device=env.device, policy_device=device, storing_device=device)
-    if device.type != "cpu":
-        raise ValueError(f"algo.collector.workers={workers} collects in CPU processes; with device={cfg.device} keep 1")
-    n = int(cfg.env.num_envs)
-    if n % workers:
-        raise ValueError(f"env.num_envs={n} must be divisible by algo.collector.workers={workers}")
-    make = EnvCreator(lambda: make_env(cfg=cfg, num_envs=n // workers, seed=int(cfg.seed)))
-    return MultiSyncCollector([make] * workers, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                              exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
 
 
 def batch_stats(data, terms: list[str]) -> dict[str, float]:
@@ -80,7 +61,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     seed = int(cfg.seed)
     # one torch thread while collecting (the physics thread pool owns the cores; small tensor ops with
     # several OpenMP threads spin against it and run ~4x slower), all of them for the update
+    # (with algo.collector.overlap the collection process owns the physics threads and the update one core less)
     collect_threads, update_threads = 1, torch.get_num_threads()
+    if cfg.algo.collector.overlap:
+        update_threads = max(1, update_threads - 1)
     torch.set_num_threads(collect_threads)
     torch.manual_seed(seed)
     np.random.seed(seed)
@@ -124,7 +108,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     total = int(cfg.experiment.total_frames)
     terms = env.base_env.reward.active_terms
     log.info("reward terms:\n%s", env.base_env.reward.table())
-    collector = _collector(cfg, env, policy, fpb)
+    collector = make_collector(cfg, env, policy, fpb, actor)
 
     def save_checkpoint():
         C.save(ckpt_path, {"actor": actor.state_dict(), "critic": critic.state_dict(), "optim": optim.state_dict(),

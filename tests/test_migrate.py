@@ -21,9 +21,17 @@ def _ran_on_v3(c: dict) -> dict:
     return out
 
 
+def _as_version_8(c: dict) -> dict:
+    """The current default config as a run before config_version 9 saved it."""
+    old = copy.deepcopy(c)
+    old["config_version"] = 8
+    del old["algo"]["collector"]["overlap"]
+    return old
+
+
 def _as_version_7(c: dict) -> dict:
     """The current default config as a run before config_version 8 saved it."""
-    old = copy.deepcopy(c)
+    old = _as_version_8(c)
     old["config_version"] = 7
     del old["dataset"]["retarget"]["opposition_weight"]
     return old
@@ -84,10 +92,17 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_8_and_migrates_to_itself():
+def test_the_current_config_is_version_9_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 8
+    assert c["config_version"] == CONFIG_VERSION == 9
     assert migrate_config(c) == c
+
+
+def test_a_version_8_config_collected_and_updated_in_turn():
+    """Before algo.collector.overlap collection and update ran in turn: false, today's default."""
+    c = _current()
+    assert c["algo"]["collector"]["overlap"] is False
+    assert migrate_config(_as_version_8(c)) == c
 
 
 def test_a_version_7_config_had_no_opposition_term():

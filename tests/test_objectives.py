@@ -154,7 +154,7 @@ def test_minibatches_carry_every_key_the_loss_and_penalties_read(synth_root, ext
     from tactiskill.objectives.ppo import minibatch_keys, minibatch_loss
     from tactiskill.objectives.learner import make_learner
     from tactiskill.policies.factory import build_policy
-    from tactiskill.train import _collector
+    from tactiskill.collect import make_collector
 
     torch.manual_seed(0)
     cfg = compose_config([f"dataset.root={synth_root}", "dataset.split=null", "env.num_envs=4",
@@ -162,7 +162,7 @@ def test_minibatches_carry_every_key_the_loss_and_penalties_read(synth_root, ext
     env = make_env(cfg=cfg, seed=0)
     policy, actor, compose = build_policy(cfg, env)
     learner = make_learner(cfg, env, actor, compose)
-    col = _collector(cfg, env, policy, 64)
+    col = make_collector(cfg, env, policy, 64)
     batch = next(iter(col)).clone()
     col.shutdown()
     with torch.no_grad():

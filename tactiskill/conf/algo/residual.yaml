@@ -42,3 +42,5 @@ residual:
   init_gain: 0.01          # last actor layer: the policy starts as its base
 collector:
   workers: 1               # > 1: a TorchRL MultiSyncCollector over that many env processes
+  overlap: false           # true: one env process collects the next batch while this one updates (CPU only;
+                           # a policy lag of one update, deterministic: tactiskill/collect.py)
