@@ -28,9 +28,10 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import EnvCreator, ExplorationType
 
 
-def make_collector(cfg: DictConfig, env, policy, frames_per_batch: int, actor=None):
+def make_collector(cfg: DictConfig, env, policy, frames_per_batch: int, actor=None, started=None):
     """The collector ``algo.collector`` asks for (module docstring); ``actor``: the module whose weights the
-    update changes, which an overlapping collector copies into its own process."""
+    update changes, which an overlapping collector copies into its own process; ``started``: an
+    :class:`OverlapCollector` started earlier (:func:`start_overlap`) to attach instead of a new one."""
     workers, overlap = int(cfg.algo.collector.workers), bool(cfg.algo.collector.overlap)
     device = torch.device(cfg.device)  # the policy and the stored batch (the PPO update's); the env stays on its own
     if (workers > 1 or overlap) and (device.type != "cpu" or env.device.type != "cpu"):
@@ -43,7 +44,12 @@ def make_collector(cfg: DictConfig, env, policy, frames_per_batch: int, actor=No
                              " (set workers=1)")
         if actor is None:
             raise ValueError("an overlapping collector needs the actor whose weights it copies")
-        return OverlapCollector(cfg, env, actor, frames_per_batch)
+        col = started if started is not None else OverlapCollector(cfg, frames_per_batch)
+        if col.frames_per_batch != int(frames_per_batch):
+            raise ValueError(f"the collection process was started for {col.frames_per_batch} frames a batch, "
+                             f"not {frames_per_batch}")
+        col.attach(env, actor)
+        return col
     # the policy is feed-forward (no recurrent state): the collector must not add env transforms
     if workers <= 1:
         return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
@@ -73,8 +79,17 @@ def _set_env_state(env, state: dict) -> None:
     torch.set_rng_state(state["torch_rng"])
 
 
-def _worker(cfg: dict, frames_per_batch: int, state: dict, commands, results) -> None:
-    """The collection process: the training process's env and policy rebuilt from its config, then one batch
+def start_overlap(cfg: DictConfig) -> OverlapCollector | None:
+    """With ``algo.collector.overlap``, the collection process started now (it builds its env while this
+    process builds its own), for :func:`make_collector` to attach; else None."""
+    if not bool(cfg.algo.collector.overlap):
+        return None
+    return OverlapCollector(cfg, int(cfg.env.num_envs) * int(cfg.algo.horizon))
+
+
+def _worker(cfg: dict, frames_per_batch: int, commands, results) -> None:
+    """The collection process: the training process's env and policy rebuilt from its config; the first
+    command is the training side's env state (:func:`_env_state`) at the point it attaches, then one batch
     per command (the actor's weights to collect with; None ends it)."""
     try:
         from .envs.factory import make_env
@@ -84,6 +99,8 @@ def _worker(cfg: dict, frames_per_batch: int, state: dict, commands, results) ->
         c = OmegaConf.create(cfg)
         env = make_env(cfg=c, seed=int(c.seed))
         policy, actor, _ = build_policy(c, env, load_imitator(c))
+        if (state := commands.get()) is None:
+            return
         _set_env_state(env, state)  # where the training process would have made its collector
         col = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
                         exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
@@ -107,15 +124,22 @@ class OverlapCollector:
     collecting env's state (:func:`_env_state`), so checkpoints and the curriculum read it as without
     overlap."""
 
-    def __init__(self, cfg: DictConfig, env, actor, frames_per_batch: int, timeout_s: float = 600.0):
-        self.env, self.actor, self.timeout_s = env, actor, float(timeout_s)
+    def __init__(self, cfg: DictConfig, frames_per_batch: int, timeout_s: float = 600.0):
+        self.env = self.actor = None
+        self.frames_per_batch, self.timeout_s = int(frames_per_batch), float(timeout_s)
         ctx = mp.get_context("spawn")  # a fresh interpreter: a fork would inherit this process's thread pools
         self._commands, self._results = ctx.Queue(), ctx.Queue()
         self._proc = ctx.Process(target=_worker, daemon=True, name="tactiskill-collector",
                                  args=(OmegaConf.to_container(cfg, resolve=True), int(frames_per_batch),
-                                       _env_state(env), self._commands, self._results))
+                                       self._commands, self._results))
         self._proc.start()
         self._in_flight = self._overlap = False
+
+    def attach(self, env, actor) -> None:
+        """Collect from here on with ``actor``'s weights, continuing ``env``'s state as it is now (the
+        collection process's env takes it), and mirror the state back into ``env`` after each batch."""
+        self.env, self.actor = env, actor
+        self._commands.put(_env_state(env))
 
     def __iter__(self):
         while True:

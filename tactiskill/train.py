@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from . import checkpoint as C
 from . import keys as K
-from .collect import make_collector
+from .collect import make_collector, start_overlap
 from .envs.factory import make_env, prepare_splits
 from .envs.config import FAILURE_CAUSES
 from .loggers import RunLogger
@@ -72,6 +72,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
     # env, modules, loss (the training and evaluation splits retargeted first, in parallel)
     prepare_splits(cfg, [None, *cfg.experiment.eval_splits])
+    started = start_overlap(cfg)  # (algo.collector.overlap) its process builds its env beside this one's
     env = make_env(cfg=cfg, seed=seed)
     policy, actor, compose = build_policy(cfg, env, load_imitator(cfg))
     policy.to(cfg.device)  # the actor (and the base's bank tensors) where the update runs
@@ -108,7 +109,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     total = int(cfg.experiment.total_frames)
     terms = env.base_env.reward.active_terms
     log.info("reward terms:\n%s", env.base_env.reward.table())
-    collector = make_collector(cfg, env, policy, fpb, actor)
+    collector = make_collector(cfg, env, policy, fpb, actor, started)
 
     def save_checkpoint():
         C.save(ckpt_path, {"actor": actor.state_dict(), "critic": critic.state_dict(), "optim": optim.state_dict(),

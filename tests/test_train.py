@@ -216,3 +216,21 @@ def test_wandb_runs_are_named_by_their_overrides_and_tagged():
     assert run_name(cfg, []) == "quickstart-no_safety-inspire-s2"
     assert run_tags(cfg, "ablation-2026") == ["robot=inspire", "reward=no_safety", "base=replay", "sweep=ablation-2026",
                                               "trial=7"]
+
+
+def test_overlapping_collection_trains_the_same_run_twice_and_keeps_the_env_state(tmp_path, synth_root):
+    """``algo.collector.overlap=true``: two launches of one seed end with the same weights (the collection
+    process gets the weights at fixed points), and the checkpoint holds the collecting env's step count
+    (the normaliser's batch and two iterations of 16 steps), not the idle training-side env's 0."""
+    ckpts = []
+    for name in ("a", "b"):
+        run = tmp_path / name
+        proc = _run([f"dataset.root={synth_root}", "logger=csv", "experiment.total_frames=256", *TINY,
+                     "algo.collector.overlap=true", f"hydra.run.dir={run}"])
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        ckpts.append(C.load(run / C.CHECKPOINT))
+    a, b = ckpts
+    assert a["frames"] == 256 and a["env_steps"] == b["env_steps"] == 3 * 16
+    assert a["actor"].keys() == b["actor"].keys()
+    assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
+    assert [s for s, _ in _csv(tmp_path / "a", "train/curriculum")] == [128, 256]
