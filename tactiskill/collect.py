@@ -18,6 +18,7 @@ collected in turn, as without overlap.
 
 from __future__ import annotations
 
+import os
 import queue
 import traceback
 
@@ -87,7 +88,18 @@ def start_overlap(cfg: DictConfig) -> OverlapCollector | None:
     return OverlapCollector(cfg, int(cfg.env.num_envs) * int(cfg.algo.horizon))
 
 
-def _worker(cfg: dict, frames_per_batch: int, commands, results) -> None:
+def _command(commands, parent: int):
+    """The next command; None (stop) also when the training process is gone (killed: this process, no
+    longer its child, would otherwise wait for ever)."""
+    while True:
+        try:
+            return commands.get(timeout=2.0)
+        except queue.Empty:
+            if os.getppid() != parent:
+                return None
+
+
+def _worker(cfg: dict, frames_per_batch: int, parent: int, commands, results) -> None:
     """The collection process: the training process's env and policy rebuilt from its config; the first
     command is the training side's env state (:func:`_env_state`) at the point it attaches, then one batch
     per command (the actor's weights to collect with; None ends it)."""
@@ -99,14 +111,14 @@ def _worker(cfg: dict, frames_per_batch: int, commands, results) -> None:
         c = OmegaConf.create(cfg)
         env = make_env(cfg=c, seed=int(c.seed))
         policy, actor, _ = build_policy(c, env, load_imitator(c))
-        if (state := commands.get()) is None:
+        if (state := _command(commands, parent)) is None:
             return
         _set_env_state(env, state)  # where the training process would have made its collector
         col = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
                         exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
                         env_device=env.device, policy_device=torch.device("cpu"), storing_device=torch.device("cpu"))
         batches = iter(col)
-        while (weights := commands.get()) is not None:
+        while (weights := _command(commands, parent)) is not None:
             actor.load_state_dict(weights)
             data = next(batches)
             results.put(("batch", data.clone(), _env_state(env)))
@@ -131,7 +143,7 @@ class OverlapCollector:
         self._commands, self._results = ctx.Queue(), ctx.Queue()
         self._proc = ctx.Process(target=_worker, daemon=True, name="tactiskill-collector",
                                  args=(OmegaConf.to_container(cfg, resolve=True), int(frames_per_batch),
-                                       self._commands, self._results))
+                                       os.getpid(), self._commands, self._results))
         self._proc.start()
         self._in_flight = self._overlap = False
 
