@@ -1,6 +1,8 @@
 """Collection overlapping the update (``algo.collector.overlap``): the batches a TorchRL collector gives
 in turn with the update, one update late, deterministically; a collection process that dies is an error."""
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -79,3 +81,47 @@ def test_overlap_needs_one_cpu_collection_process(synth_root):
     with pytest.raises(ValueError, match="overlap=true runs one collection process"):
         make_collector(cfg, env, policy, 32, actor)
     env.close()
+
+
+def test_the_collection_process_ends_when_the_training_process_is_killed(synth_root, tmp_path):
+    """A SIGKILLed training process cannot stop its collection process; that one notices and ends itself."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "train_side.py"
+    script.write_text(f"""
+import sys, time, torch
+sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
+from tests.test_collect import _setup
+from tactiskill.collect import make_collector
+if __name__ == "__main__":  # the collection process is spawned: it imports this file
+    cfg, env, policy, actor = _setup({str(synth_root)!r}, True)
+    col = make_collector(cfg, env, policy, 32, actor)
+    next(iter(col))
+    print("collector pid", col._proc.pid, flush=True)
+    time.sleep(600)
+""")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    line = ""
+    while not line.startswith("collector pid"):  # (retargeting progress may come first)
+        line = proc.stdout.readline()
+        assert line, "the training side ended before starting its collector"
+    child = int(line.split()[-1])
+    assert os.path.exists(f"/proc/{child}")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 20
+    while time.time() < deadline and _running(child):
+        time.sleep(0.5)
+    assert not _running(child), "the collection process outlived the killed training process"
+
+
+def _running(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
