@@ -12,7 +12,7 @@ LAYERS = (
     ("rewards",),  # unweighted reward kernels and the YAML-weighted composer (the env calls them)
     ("envs",),  # the batched TorchRL env, terminations, curricula, the demo bank, observation transforms
     ("policies",),  # bases, residual actor, critic, action composition, building them from a config
-    ("objectives",),  # PPO loss, penalties, the update
+    ("objectives", "collect"),  # PPO loss, penalties, the update; collecting its batches (in turn or overlapping)
     ("evaluation",),  # rollouts from frame 0, the paper's metrics, evaluation runs, the report, plots
     ("deploy",),  # 12 -> 6 retargeting, Inspire commands, the serial protocol, the player, export
     # run logging, Optuna studies and their plots, the physics demo, config checks
