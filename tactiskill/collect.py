@@ -35,10 +35,11 @@ def make_collector(cfg: DictConfig, env, policy, frames_per_batch: int, actor=No
     :class:`OverlapCollector` started earlier (:func:`start_overlap`) to attach instead of a new one."""
     workers, overlap = int(cfg.algo.collector.workers), bool(cfg.algo.collector.overlap)
     device = torch.device(cfg.device)  # the policy and the stored batch (the PPO update's); the env stays on its own
-    if (workers > 1 or overlap) and (device.type != "cpu" or env.device.type != "cpu"):
-        what = f"algo.collector.workers={workers}" if workers > 1 else "algo.collector.overlap=true"
-        raise ValueError(f"{what} collects in CPU processes; with device={cfg.device} and env.backend={cfg.env.backend} "
-                         "keep algo.collector.workers=1 and algo.collector.overlap=false")
+    if workers > 1 and device.type != "cpu":
+        raise ValueError(f"algo.collector.workers={workers} collects in CPU processes; with device={cfg.device} keep 1")
+    if overlap and (device.type != "cpu" or env.device.type != "cpu"):
+        raise ValueError(f"algo.collector.overlap=true collects in a CPU process; with device={cfg.device} and "
+                         f"env.backend={cfg.env.backend} keep it false")
     if overlap:
         if workers > 1:
             raise ValueError(f"algo.collector.overlap=true runs one collection process; got algo.collector.workers={workers}"
