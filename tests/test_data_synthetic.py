@@ -250,8 +250,9 @@ def test_the_shipped_grasp_table_matches_the_code():
 
 def test_each_data_version_makes_its_own_egg_and_an_unknown_version_is_refused(tmp_path):
     """Version 3's egg stands on its pole, which a 0.1 degree tilt (a recorded pose's mocap noise) tips
-    over; version 4's lies on its side and stays put; every other object is the same in both; a version
-    the generator cannot make is refused before anything is written."""
+    over and rolls away; version 4's lies on its side and stays put (within 1 mm and 3 degrees); every
+    other object is the same in both; a version the generator cannot make is refused before anything is
+    written."""
     from tactiskill.data.add_object import drop_test
     from tactiskill.data.synthetic.generate import generate_synthetic
     from tactiskill.data.synthetic.objects import VERSIONS, catalog
@@ -267,8 +268,8 @@ def test_each_data_version_makes_its_own_egg_and_an_unknown_version_is_refused(t
         assert (ext[2] > ext[0]) == (v == 3), (v, ext)  # standing: tallest along z
         spec = ObjectSpec("egg", egg.mesh(), mass=egg.mass, quat=tilt)
         result[v] = drop_test(spec, seconds=1.5, timestep=1 / 480, height=0.0005)
-    assert result[3].tilt_deg > 30.0, result[3]
-    assert result[4].settled and result[4].tilt_deg < 3.0, result[4]
+    assert result[3].tilt_deg > 30.0 and result[3].drift > 0.005, result[3]
+    assert result[4].settled and result[4].tilt_deg < 3.0 and result[4].drift < 0.001, result[4]
     same = [n for n in catalog(4) if n != "egg"]
     assert all(np.array_equal(catalog(3)[n].mesh().vertices, catalog(4)[n].mesh().vertices) for n in same)
     with pytest.raises(ValueError, match="version 2 is not one this generator makes"):

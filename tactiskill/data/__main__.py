@@ -107,7 +107,8 @@ def _cmd_add_object(args) -> int:
     print(f"{rep['name']}: {ext[0]:.1f} x {ext[1]:.1f} x {ext[2]:.1f} mm, {rep['volume_cm3']:.2f} cm^3, "
           f"{1000 * rep['mass_kg']:.1f} g, {rep['convex_parts']} convex parts")
     print(f"drop test: settled after {d['seconds']:.1f} s ({100 * d['speed']:.2f} cm/s, {d['spin']:.3f} rad/s, "
-          f"{1000 * d['lowest']:+.1f} mm from the table top, tilted {d['tilt_deg']:.1f} deg)")
+          f"{1000 * d['lowest']:+.1f} mm from the table top, tilted {d['tilt_deg']:.1f} deg, "
+          f"{1000 * d['drift']:.1f} mm from where it was dropped)")
     print(f"wrote {args.root / rep['entry']['mesh']}, the manifest entry {rep['entry']} and {rep['preview']}")
     return 0
 

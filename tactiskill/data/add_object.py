@@ -33,6 +33,7 @@ class DropResult:
     spin: float  # rad/s at the end
     lowest: float  # m, the lowest mesh point above the table top at the end
     tilt_deg: float  # rotation from the drop pose
+    drift: float  # m, how far it moved horizontally from where it was dropped
     why: str  # what is wrong when not settled
 
 
@@ -50,7 +51,7 @@ def drop_test(spec_obj: ObjectSpec, seconds: float = 2.0, timestep: float = 0.00
     for _ in range(steps):
         mujoco.mj_step(model, data)
         if not np.all(np.isfinite(data.qpos)):
-            return DropResult(False, seconds, float("nan"), float("nan"), float("nan"), float("nan"),
+            return DropResult(False, seconds, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"),
                               "the simulation blew up (non-finite state)")
     pos, quat = data.qpos[:3].copy(), data.qpos[3:7].copy()
     rot = np.zeros(9)
@@ -59,6 +60,7 @@ def drop_test(spec_obj: ObjectSpec, seconds: float = 2.0, timestep: float = 0.00
     lowest = float(verts[:, 2].min())
     speed, spin = float(np.linalg.norm(data.qvel[:3])), float(np.linalg.norm(data.qvel[3:6]))
     tilt = float(np.degrees(2 * np.arccos(min(1.0, abs(quat[0])))))
+    drift = float(np.hypot(pos[0] - obj.pos[0], pos[1] - obj.pos[1]))
     why = []
     if lowest < -0.003:
         why.append(f"it sank {1000 * -lowest:.1f} mm into the table")
@@ -66,7 +68,7 @@ def drop_test(spec_obj: ObjectSpec, seconds: float = 2.0, timestep: float = 0.00
         why.append(f"it is {1000 * lowest:.1f} mm above the table (off the table's edge, or still falling)")
     if speed >= 0.01 or spin >= 0.2:
         why.append(f"it still moves ({100 * speed:.1f} cm/s, {spin:.2f} rad/s): it rolls, rocks or slides")
-    return DropResult(not why, seconds, speed, spin, lowest, tilt, "; ".join(why))
+    return DropResult(not why, seconds, speed, spin, lowest, tilt, drift, "; ".join(why))
 
 
 def preview(mesh, hulls, path: Path, title: str) -> Path:
