@@ -34,7 +34,7 @@ from tactiskill.envs.factory import make_env
 from tactiskill.objectives import ppo
 from tactiskill.objectives.learner import make_learner
 from tactiskill.policies.factory import build_policy
-from tactiskill.collect import make_collector
+from tactiskill.collect import make_collector, update_threads
 
 
 def env_only(env, steps: int) -> float:
@@ -101,9 +101,7 @@ def training(cfg, env, iterations: int, profile: bool = False) -> dict:
     policy, actor, compose = build_policy(cfg, env)
     learner = make_learner(cfg, env, actor, compose)
     gen = torch.Generator().manual_seed(0)
-    threads = torch.get_num_threads()
-    if cfg.algo.collector.overlap:  # as train.py: the collection process owns the physics threads
-        threads = max(1, threads - 1)
+    threads = update_threads(cfg, torch.get_num_threads())  # as train.py
     timer = PhaseTimer(learner) if profile else None
     col = make_collector(cfg, env, policy, env.base_env.num_envs * int(cfg.algo.horizon), actor)
     frames, t_update, t0, cpu0 = 0, 0.0, None, None

@@ -52,11 +52,8 @@ def make_collector(cfg: DictConfig, env, policy, frames_per_batch: int, actor=No
                              f"not {frames_per_batch}")
         col.attach(env, actor)
         return col
-    # the policy is feed-forward (no recurrent state): the collector must not add env transforms
     if workers <= 1:
-        return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                         exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
-                         env_device=env.device, policy_device=device, storing_device=device)
+        return _in_turn(env, policy, frames_per_batch, device)
     n = int(cfg.env.num_envs)
     if n % workers:
         raise ValueError(f"env.num_envs={n} must be divisible by algo.collector.workers={workers}")
@@ -65,6 +62,20 @@ def make_collector(cfg: DictConfig, env, policy, frames_per_batch: int, actor=No
     make = EnvCreator(lambda: make_env(cfg=cfg, num_envs=n // workers, seed=int(cfg.seed)))
     return MultiSyncCollector([make] * workers, policy, frames_per_batch=frames_per_batch, total_frames=-1,
                               exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+
+
+def _in_turn(env, policy, frames_per_batch: int, device: torch.device) -> Collector:
+    """TorchRL's collector in this process (the policy is feed-forward, with no recurrent state: the
+    collector must not add env transforms)."""
+    return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
+                     exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
+                     env_device=env.device, policy_device=device, storing_device=device)
+
+
+def update_threads(cfg: DictConfig, threads: int) -> int:
+    """The update's torch threads out of ``threads``: one fewer with ``algo.collector.overlap`` (the
+    collection process's physics threads run beside it)."""
+    return max(1, threads - 1) if bool(cfg.algo.collector.overlap) else threads
 
 
 def _env_state(env) -> dict:
@@ -115,9 +126,7 @@ def _worker(cfg: dict, frames_per_batch: int, parent: int, commands, results) ->
         if (state := _command(commands, parent)) is None:
             return
         _set_env_state(env, state)  # where the training process would have made its collector
-        col = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                        exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
-                        env_device=env.device, policy_device=torch.device("cpu"), storing_device=torch.device("cpu"))
+        col = _in_turn(env, policy, frames_per_batch, torch.device("cpu"))
         batches = iter(col)
         while (weights := _command(commands, parent)) is not None:
             actor.load_state_dict(weights)

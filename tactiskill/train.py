@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from . import checkpoint as C
 from . import keys as K
-from .collect import make_collector, start_overlap
+from .collect import make_collector, start_overlap, update_threads
 from .envs.factory import make_env, prepare_splits
 from .envs.config import FAILURE_CAUSES
 from .loggers import RunLogger
@@ -60,11 +60,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     state = C.load(ckpt_path) if (cfg.resume and ckpt_path.is_file()) else None
     seed = int(cfg.seed)
     # one torch thread while collecting (the physics thread pool owns the cores; small tensor ops with
-    # several OpenMP threads spin against it and run ~4x slower), all of them for the update
-    # (with algo.collector.overlap the collection process owns the physics threads and the update one core less)
-    collect_threads, update_threads = 1, torch.get_num_threads()
-    if cfg.algo.collector.overlap:
-        update_threads = max(1, update_threads - 1)
+    # several OpenMP threads spin against it and run ~4x slower), all of them for the update (one fewer
+    # beside an overlapping collection process: collect.update_threads)
+    collect_threads, n_update = 1, update_threads(cfg, torch.get_num_threads())
     torch.set_num_threads(collect_threads)
     torch.manual_seed(seed)
     np.random.seed(seed)
@@ -142,7 +140,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
             break
         t_collect = time.perf_counter() - t_last
         t0 = time.perf_counter()
-        torch.set_num_threads(update_threads)
+        torch.set_num_threads(n_update)
         train_stats = learner.update(data, gen)
         torch.set_num_threads(collect_threads)
         update_norms(data)  # after the update: the batch's log-probs were computed with the old statistics

@@ -21,66 +21,29 @@ def _ran_on_v3(c: dict) -> dict:
     return out
 
 
-def _as_version_8(c: dict) -> dict:
-    """The current default config as a run before config_version 9 saved it."""
+# the options each config_version added, which a config saved before it lacks
+ADDED_IN = {9: [("algo", "collector", "overlap")], 8: [("dataset", "retarget", "opposition_weight")],
+            7: [("dataset", "version")], 6: [("dataset", "retarget", "segment_regions")],
+            5: [("dataset", "retarget", "segment_threshold")], 4: [("device",), ("env", "warp_nconmax"), ("env", "warp_njmax")],
+            3: [("env", "backend"), ("env", "warp_device"), ("dataset", "holdout"), ("dataset", "balance")]}
+
+
+def _as_version(c: dict, version: int) -> dict:
+    """The current default config as a run at config_version ``version`` (>= 2) saved it."""
     old = copy.deepcopy(c)
-    old["config_version"] = 8
-    del old["algo"]["collector"]["overlap"]
-    return old
-
-
-def _as_version_7(c: dict) -> dict:
-    """The current default config as a run before config_version 8 saved it."""
-    old = _as_version_8(c)
-    old["config_version"] = 7
-    del old["dataset"]["retarget"]["opposition_weight"]
-    return old
-
-
-def _as_version_6(c: dict) -> dict:
-    """The current default config as a run before config_version 7 saved it."""
-    old = _as_version_7(c)
-    old["config_version"] = 6
-    del old["dataset"]["version"]
-    return old
-
-
-def _as_version_5(c: dict) -> dict:
-    """The current default config as a run before config_version 6 saved it."""
-    old = _as_version_6(c)
-    old["config_version"] = 5
-    del old["dataset"]["retarget"]["segment_regions"]
-    return old
-
-
-def _as_version_4(c: dict) -> dict:
-    """The current default config as a run before config_version 5 saved it."""
-    old = _as_version_5(c)
-    old["config_version"] = 4
-    del old["dataset"]["retarget"]["segment_threshold"]
-    return old
-
-
-def _as_version_3(c: dict) -> dict:
-    """The current default config as a run before config_version 4 saved it."""
-    old = _as_version_4(c)
-    old["config_version"] = 3
-    del old["device"], old["env"]["warp_nconmax"], old["env"]["warp_njmax"]
-    return old
-
-
-def _as_version_2(c: dict) -> dict:
-    """The current default config as a run before config_version 3 saved it."""
-    old = _as_version_3(c)
-    old["config_version"] = 2
-    for section, key in (("env", "backend"), ("env", "warp_device"), ("dataset", "holdout"), ("dataset", "balance")):
-        del old[section][key]
+    old["config_version"] = version
+    for added in range(CONFIG_VERSION, version, -1):
+        for path in ADDED_IN[added]:
+            node = old
+            for k in path[:-1]:
+                node = node[k]
+            del node[path[-1]]
     return old
 
 
 def _as_version_1(c: dict) -> dict:
     """The current default config as a run before config_version 2 saved it."""
-    old = _as_version_2(c)
+    old = _as_version(c, 2)
     del old["config_version"]
     r = old["algo"]["residual"]
     old["env"]["residual_smoothing"] = r.pop("smoothing")
@@ -102,35 +65,35 @@ def test_a_version_8_config_collected_and_updated_in_turn():
     """Before algo.collector.overlap collection and update ran in turn: false, today's default."""
     c = _current()
     assert c["algo"]["collector"]["overlap"] is False
-    assert migrate_config(_as_version_8(c)) == c
+    assert migrate_config(_as_version(c, 8)) == c
 
 
 def test_a_version_7_config_had_no_opposition_term():
     """Before dataset.retarget.opposition_weight the refinement had no opposition term: 0, today's default."""
     c = _current()
     assert c["dataset"]["retarget"]["opposition_weight"] == 0.0
-    assert migrate_config(_as_version_7(c)) == c
+    assert migrate_config(_as_version(c, 7)) == c
 
 
 def test_a_version_6_config_trained_on_data_version_3():
     """Before dataset.version every run's data was the synthetic version 3 (today's default is 4)."""
     c = _current()
     assert c["dataset"]["version"] == 4 and compose_config(["dataset=bench"]).dataset.version == 3
-    assert migrate_config(_as_version_6(c)) == _ran_on_v3(c)
+    assert migrate_config(_as_version(c, 6)) == _ran_on_v3(c)
 
 
 def test_a_version_5_config_becomes_todays():
     """Before segment_regions the segment terms attracted every region's links: None, today's default."""
     c = _current()
-    assert migrate_config(_as_version_5(c)) == _ran_on_v3(c)
+    assert migrate_config(_as_version(c, 5)) == _ran_on_v3(c)
 
 
 def test_a_version_3_config_becomes_todays_and_a_warp_run_keeps_mujoco_warps_buffers():
     """Before the device and buffer options every run trained on the CPU; a CPU-backend run compares
     equal to today's default (a relaunched sweep continues it), a Warp run gets MuJoCo Warp's own sizes."""
     c = _current()
-    assert migrate_config(_as_version_3(c)) == _ran_on_v3(c)
-    old = _as_version_3(c)
+    assert migrate_config(_as_version(c, 3)) == _ran_on_v3(c)
+    old = _as_version(c, 3)
     old["env"]["backend"] = "warp"
     new = migrate_config(old)
     assert new["device"] == "cpu" and new["env"]["warp_nconmax"] is None and new["env"]["warp_njmax"] is None
@@ -140,7 +103,7 @@ def test_a_version_2_config_becomes_todays():
     """A run from before the backend and data options compares equal to today's default (a relaunched
     sweep continues it) and rebuilds as it ran: the rollout backend, the ~10 % split, no balance."""
     c = _current()
-    old = _as_version_2(c)
+    old = _as_version(c, 2)
     assert "backend" not in old["env"]
     assert migrate_config(old) == _ran_on_v3(c)
 
