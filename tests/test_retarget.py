@@ -568,7 +568,6 @@ def test_segment_attraction_brings_pressing_links_to_the_human_contact_points(sy
     assert np.mean([gaps[1.0][g] for g in links]) < 0.8 * np.mean([gaps[0.0][g] for g in links])
 
 
-
 def test_oppose_pulls_the_thumb_pad_across_and_holds_the_fingers():
     """The opposition step on the real hand model: a box among the fingertips of a half-closed hand; the
     thumb's pad ends much nearer the point across from the pressing fingers, which barely move."""
