@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 9
+CONFIG_VERSION = 10
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -107,8 +107,21 @@ def _v8_to_v9(c: dict) -> None:
     c.setdefault("algo", {}).setdefault("collector", {}).setdefault("overlap", False)
 
 
+GRASP_SEARCH_V10 = {"iters": 0, "samples": 32, "elites": 6, "pos_std": 0.015, "rot_std": 0.15, "depth_std": 0.1,
+                    "pos_max": 0.04, "rot_max": 0.35, "depth_min": -0.15, "depth_max": 0.3, "ramp_s": 0.25, "prior": 0.1,
+                    "force_weight": 1.0, "seed": 0}
+
+
+def _v9_to_v10(c: dict) -> None:
+    """The grasp search in the physics (``dataset.grasp_search``) came in; before it the references were
+    used as retargeted, which ``iters: 0`` means (the node as version 10 introduced it)."""
+    node = c.setdefault("dataset", {}).setdefault("grasp_search", {})
+    for k, v in GRASP_SEARCH_V10.items():
+        node.setdefault(k, v)
+
+
 STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7, 7: _v7_to_v8,
-         8: _v8_to_v9}
+         8: _v8_to_v9, 9: _v9_to_v10}
 
 
 def migrate_config(config: dict) -> dict:

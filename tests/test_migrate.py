@@ -22,7 +22,7 @@ def _ran_on_v3(c: dict) -> dict:
 
 
 # the options each config_version added, which a config saved before it lacks
-ADDED_IN = {9: [("algo", "collector", "overlap")], 8: [("dataset", "retarget", "opposition_weight")],
+ADDED_IN = {10: [("dataset", "grasp_search")], 9: [("algo", "collector", "overlap")], 8: [("dataset", "retarget", "opposition_weight")],
             7: [("dataset", "version")], 6: [("dataset", "retarget", "segment_regions")],
             5: [("dataset", "retarget", "segment_threshold")], 4: [("device",), ("env", "warp_nconmax"), ("env", "warp_njmax")],
             3: [("env", "backend"), ("env", "warp_device"), ("dataset", "holdout"), ("dataset", "balance")]}
@@ -55,9 +55,9 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_9_and_migrates_to_itself():
+def test_the_current_config_is_version_10_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 9
+    assert c["config_version"] == CONFIG_VERSION == 10
     assert migrate_config(c) == c
 
 

@@ -9,6 +9,7 @@ import logging
 from dataclasses import fields
 from pathlib import Path
 
+import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import Compose, InitTracker, TransformedEnv
 
@@ -16,11 +17,15 @@ from .. import keys as K
 from ..config import compose_config
 from ..data.dataset import TactiDexDataset
 from ..data.default import ensure_default_dataset
+from ..retarget.cache import cache_key
+from ..retarget.depth import joint_layout
 from ..retarget.process import default_workers, process_dataset, process_missing
 from ..retarget.retarget import RetargetConfig
 from ..rewards.composer import RewardComposer
 from .demos import build_bank
+from .grasp_search import SearchConfig, apply_searched, search_env_config, search_key
 from ..sim.inspire import joint_names
+from ..sim.objects import cache_dir
 from ..sim.scene import WristServo
 from .config import EnvConfig
 from .tracking_env import HandObjectTrackingEnv
@@ -105,6 +110,31 @@ def manifest_objects(bank, ds) -> None:
         bank.obj_friction[name] = None if entry.get("friction") is None else float(entry["friction"])
 
 
+def searched_grasps(cfg: DictConfig, ds, demos, bank, ecfg: EnvConfig, reward) -> None:
+    """With ``dataset.grasp_search.iters > 0``, every demo's reference in ``bank`` moved by its offset searched
+    in the physics (:mod:`.grasp_search`; cached next to the processed demos)."""
+    raw = OmegaConf.to_container(cfg.dataset.get("grasp_search") or {}, resolve=True)
+    unknown = set(raw) - {f.name for f in fields(SearchConfig)}
+    if unknown:
+        raise KeyError(f"dataset.grasp_search: unknown option(s) {sorted(unknown)}")
+    scfg = SearchConfig(**raw)
+    if not scfg.iters:
+        return
+    rcfg, _ = _retarget(cfg)
+    secfg = search_env_config(ecfg)
+    extra = {"retarget": rcfg.to_dict(), "mass": bank.obj_mass, "friction": bank.obj_friction}
+    keys = [search_key(cache_key(ds, d.sequence_id, rcfg), scfg, secfg, extra) for d in demos]
+
+    def make_search_env(d: int) -> HandObjectTrackingEnv:
+        b = build_bank([demos[d]] * scfg.samples, bank.sides, joint_names(), mesh_root=ds.root)
+        manifest_objects(b, ds)
+        return HandObjectTrackingEnv(b, scfg.samples, reward, secfg, seed=scfg.seed, num_threads=cfg.env.num_threads)
+
+    finger, flex = joint_layout(joint_names())
+    apply_searched(bank, scfg, keys, make_search_env, torch.from_numpy(finger), torch.from_numpy(flex).float(),
+                   float(demos[0].rate_hz), cache_dir() / "grasp_search")
+
+
 def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None = None, split: str | None = None,
              eval_mode: bool = False, seed: int | None = None, per_demo: bool = False) -> TransformedEnv:
     """Build the transformed env from the composed config (``overrides`` are Hydra override strings).
@@ -117,6 +147,7 @@ def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None
     manifest_objects(bank, ds)
     reward = RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True))
     ecfg = env_config(cfg)
+    searched_grasps(cfg, ds, demos, bank, ecfg, reward)
     if eval_mode:  # frame 0; missed contact is a training-shaping rule, not an evaluation failure
         ecfg.rsi = False
         ecfg.missed_contact = False

@@ -56,3 +56,19 @@ retarget:                    # human hand -> Inspire (tactiskill.retarget.retarg
   smooth_fix: 1.0            # temporal smoothness of the penetration fix (joints; wrist x100, rotation)
   collision_model: full      # full: every collision geom of the MuJoCo hand (pads = the distal links);
                              # dataset=synthetic_sparse: hand-placed finger points
+grasp_search:                # a wrist and finger offset per sequence, searched in the physics so that the PD replay
+                             # of the command reference tracks the object (tactiskill.envs.grasp_search)
+  iters: 0                   # cross-entropy iterations (0: off, the references as retargeted, the paper's)
+  samples: 32                # candidates per iteration, one simulated world each
+  elites: 6                  # the best candidates each iteration's distribution is fitted to
+  pos_std: 0.015             # m, initial spread of the wrist translation (wrist frame)
+  rot_std: 0.15              # rad, initial spread of the wrist rotation (wrist frame)
+  depth_std: 0.1             # rad, initial spread of each finger's extra flexion (command reference only)
+  pos_max: 0.04              # m, bound of each translation component
+  rot_max: 0.35              # rad, bound of each rotation component
+  depth_min: -0.15           # rad, bounds of the extra flexion
+  depth_max: 0.3
+  ramp_s: 0.25               # s, the offset's ramp before a hand's first contact and after its last
+  prior: 0.1                 # weight of the offset's size (mean square, in spreads) in the search's cost
+  force_weight: 1.0          # weight of the fingers' force error against the human's (in 3 N, SR_tac's MTFE bound) in the cost
+  seed: 0                    # the search's random generator

@@ -1,0 +1,125 @@
+"""The grasp search in the physics (``dataset.grasp_search``): its weights, its rigid wrist offset, and a
+real search over the test dataset, cached and applied to the env's reference."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from tactiskill.envs import grasp_search as GS
+from tactiskill.envs.factory import make_env
+from tactiskill.sim import geometry as G
+from tactiskill.sim.objects import cache_dir
+
+from .conftest import env_cfg, joint_finger
+
+
+def test_the_weight_ramps_up_before_the_first_contact_and_down_after_the_last():
+    contact = np.zeros((120, 5), dtype=bool)
+    contact[30:60, 1] = True
+    w = GS.blend(contact, rate_hz=60.0, ramp_s=0.25)  # a 15-frame ramp
+    assert w[:15].max() == 0.0 and w[15] == 0.0
+    assert w[22] == pytest.approx(7 / 15)
+    assert (w[30:60] == 1.0).all()
+    assert w[67] == pytest.approx(7 / 15) and (w[74:] == 0.0).all()
+    assert (GS.blend(np.zeros((50, 5), dtype=bool), 60.0, 0.25) == 0).all()
+
+
+def _bank(t=20, h=1, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    quat = torch.nn.functional.normalize(torch.randn(1, t, h, 4, generator=g), dim=-1)
+    return SimpleNamespace(wrist_pos=torch.randn(1, t, h, 3, generator=g), wrist_quat=quat,
+                           tips=torch.randn(1, t, h, 5, 3, generator=g), bodies=torch.randn(1, t, h, 17, 3, generator=g),
+                           q_cmd=torch.randn(1, t, h, 12, generator=g))
+
+
+def test_the_offset_moves_the_wrist_in_its_own_frame_and_the_hand_rigidly_with_it():
+    bank = _bank()
+    base = {k: getattr(bank, k)[0].clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
+    w = torch.zeros(20, 1)
+    w[10:] = 1.0
+    theta = torch.tensor([0.01, -0.02, 0.03, 0.1, -0.2, 0.15, 0.05, 0.1, -0.1, 0.0, 0.2], dtype=torch.float64)
+    flex = torch.tensor([0.0] + [1.0] * 11)
+    GS.apply_offset(bank, 0, base, theta, w, joint_finger(), flex)
+    for k, v in base.items():  # weight 0: untouched
+        assert torch.equal(getattr(bank, k)[0, :10], v[:10]), k
+    q0 = base["wrist_quat"][10:, 0].numpy().astype(np.float64)
+    dp_world = G.rotate(q0, np.broadcast_to(theta[:3].numpy(), (10, 3)))
+    np.testing.assert_allclose(bank.wrist_pos[0, 10:, 0].numpy(), base["wrist_pos"][10:, 0].numpy() + dp_world, atol=1e-5)
+    turn = G.from_axis_angle(np.broadcast_to(theta[3:6].numpy() / np.linalg.norm(theta[3:6].numpy()), (10, 3)),
+                             np.full(10, np.linalg.norm(theta[3:6].numpy())))
+    np.testing.assert_allclose(np.abs((bank.wrist_quat[0, 10:, 0].numpy() * G.mul(q0, turn)).sum(-1)), 1.0, atol=1e-5)
+
+    def local(pos, quat, pts):  # the points in the wrist's frame
+        return G.rotate(np.repeat(G.conj(quat.numpy())[:, :, None], pts.shape[2], 2), (pts - pos[:, :, None]).numpy())
+
+    for k in ("tips", "bodies"):
+        np.testing.assert_allclose(local(bank.wrist_pos[0], bank.wrist_quat[0], getattr(bank, k)[0]),
+                                   local(base["wrist_pos"], base["wrist_quat"], base[k]), atol=1e-5)
+    extra = (bank.q_cmd[0, 10:, 0] - base["q_cmd"][10:, 0]).numpy()
+    want = theta[6:].numpy()[joint_finger().numpy()] * flex.numpy()
+    np.testing.assert_allclose(extra, np.broadcast_to(want, extra.shape), atol=1e-6)
+    assert extra[:, 0].max() == 0.0  # the thumb's yaw is not a flexion joint
+
+
+def test_a_search_config_out_of_range_is_refused_naming_the_node():
+    with pytest.raises(ValueError, match="dataset.grasp_search"):
+        GS.SearchConfig(iters=1, samples=4, elites=4)
+    with pytest.raises(ValueError, match="dataset.grasp_search"):
+        GS.SearchConfig(pos_std=0.0)
+
+
+def test_an_unknown_search_option_is_refused(synth_root):
+    with pytest.raises(KeyError, match="dataset.grasp_search.*nonsense"):
+        make_env(cfg=env_cfg(synth_root, "inspire", "+dataset.grasp_search.nonsense=1"), num_envs=2)
+
+
+def test_the_search_runs_in_the_physics_is_cached_and_moves_the_reference(synth_root, monkeypatch):
+    search = ["dataset.grasp_search.iters=2", "dataset.grasp_search.samples=4", "dataset.grasp_search.elites=2"]
+    cfg = lambda: env_cfg(synth_root, "inspire", "dataset.max_sequences=1", *search)
+    plain = make_env(cfg=env_cfg(synth_root, "inspire", "dataset.max_sequences=1"), eval_mode=True, per_demo=True).base_env
+    real, replayed = GS.search, {}
+
+    def search_and_replay(env, scfg, contact, rate_hz, label=""):  # the recorded costs are the physics' own
+        res = real(env, scfg, contact, rate_hz, label)
+        base = {k: getattr(env.bank, k)[0, : int(env.bank.length[0])].clone()
+                for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
+        w = torch.from_numpy(np.stack([GS.blend(contact[:, i], rate_hz, scfg.ramp_s) for i in range(env.num_hands)], 1)).float()
+        thetas = torch.tensor(res["theta"], dtype=torch.float64).expand(scfg.samples, -1).clone()
+        thetas[0] = 0.0
+        start = int(np.flatnonzero(contact.any((1, 2)))[0])
+        replayed["cost"] = GS._rollout_cost(env, base, thetas, w, env.cfg, start, scfg.force_weight)
+        replayed["prior"] = scfg.prior * float(((thetas[1] / scfg.spread(env.num_hands)) ** 2).mean())
+        return res
+
+    monkeypatch.setattr(GS, "search", search_and_replay)
+    folder = cache_dir() / "grasp_search"
+    before = set(folder.glob("*.json")) if folder.is_dir() else set()
+    env = make_env(cfg=cfg(), eval_mode=True, per_demo=True).base_env
+    new = set(folder.glob("*.json")) - before
+    assert len(new) == 1
+    res = json.loads(next(iter(new)).read_text())
+    assert np.isfinite(res["cost"]) and res["cost"] <= res["cost_none"]
+    assert float(replayed["cost"][0]) == pytest.approx(res["cost_none"], rel=1e-9)
+    assert float(replayed["cost"][1]) + replayed["prior"] == pytest.approx(res["cost"], rel=1e-9)
+    # the env's reference is the plain one moved by the recorded offset, the posture and the object untouched
+    want = SimpleNamespace(**{k: getattr(plain.bank, k).clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")})
+    t = int(plain.bank.length[0])
+    contact = plain.bank.contact[0, :t].numpy()
+    w = torch.from_numpy(np.stack([GS.blend(contact[:, 0], 60.0, 0.25)], 1)).float()
+    base = {k: getattr(want, k)[0, :t].clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
+    GS.apply_offset(want, 0, base, torch.tensor(res["theta"], dtype=torch.float64), w, plain.joint_finger, plain.flex_mask)
+    for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd"):
+        assert torch.equal(getattr(env.bank, k), getattr(want, k)), k
+    assert torch.equal(env.bank.q, plain.bank.q) and torch.equal(env.bank.obj_pos, plain.bank.obj_pos)
+
+    def refuse(*a, **k):
+        raise AssertionError("searched again although the result is cached")
+
+    monkeypatch.setattr(GS, "search", refuse)
+    again = make_env(cfg=cfg(), eval_mode=True, per_demo=True).base_env
+    assert torch.equal(again.bank.wrist_pos, env.bank.wrist_pos) and torch.equal(again.bank.q_cmd, env.bank.q_cmd)
