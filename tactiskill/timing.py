@@ -1,4 +1,4 @@
-"""Wall time by phase of one process: data generation, retargeting, training, evaluation.
+"""Wall time by phase of one process: data generation, retargeting, the grasp search, training, evaluation.
 
 ``with phase("retargeting"):`` adds the block's wall time to that phase; phases nest exclusively (a phase
 entered inside another pauses the outer one), so the phases of a run add up to its wall time less the
@@ -15,7 +15,7 @@ _TOTALS: dict[str, float] = {}
 _STACK: list[list] = []  # [name, start of the current stretch]
 _JOB: list = []  # [start of this job], None for the process's first job
 _IMPORTED = time.perf_counter()
-ORDER = ("data generation", "retargeting", "training", "evaluation")
+ORDER = ("data generation", "retargeting", "grasp search", "training", "evaluation")
 
 
 @contextmanager

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from tactiskill import timing
 from tactiskill.envs import grasp_search as GS
 from tactiskill.envs.factory import make_env
 from tactiskill.sim import geometry as G
@@ -99,7 +100,9 @@ def test_the_search_runs_in_the_physics_is_cached_and_moves_the_reference(synth_
     monkeypatch.setattr(GS, "search", search_and_replay)
     folder = cache_dir() / "grasp_search"
     before = set(folder.glob("*.json")) if folder.is_dir() else set()
+    timing.reset()
     env = make_env(cfg=cfg(), eval_mode=True, per_demo=True).base_env
+    assert timing.phases()["grasp search"] > 0  # its own phase in the run's wall time
     new = set(folder.glob("*.json")) - before
     assert len(new) == 1
     res = json.loads(next(iter(new)).read_text())

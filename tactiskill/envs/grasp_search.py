@@ -42,6 +42,7 @@ import torch
 from .. import keys as K
 from ..io import atomic_write_text
 from ..sim import geometry as G
+from ..timing import phase
 from .config import FAILURE_CAUSES, EnvConfig
 
 log = logging.getLogger(__name__)
@@ -231,11 +232,12 @@ def apply_searched(bank, scfg: SearchConfig, keys: list[str], make_search_env, j
         contact = bank.contact[d, :length].numpy()
 
         def run():
-            env = make_search_env(d)
-            try:
-                return search(env, scfg, contact, rate_hz, label)
-            finally:
-                env.close()
+            with phase("grasp search"):
+                env = make_search_env(d)
+                try:
+                    return search(env, scfg, contact, rate_hz, label)
+                finally:
+                    env.close()
 
         res, new = load_or_search(folder / f"{key}.json", run)
         base = {k: getattr(bank, k)[d, :length].clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
