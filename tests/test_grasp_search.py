@@ -74,6 +74,17 @@ def test_a_search_config_out_of_range_is_refused_naming_the_node():
         GS.SearchConfig(pos_std=0.0)
 
 
+def test_a_corrupt_cached_result_is_searched_again_and_replaced_atomically(tmp_path):
+    path = tmp_path / "key.json"
+    path.write_text("{not json")
+    calls = []
+    res, new = GS.load_or_search(path, lambda: calls.append(1) or {"theta": [0.0], "cost": 1.0})
+    assert new and calls == [1] and json.loads(path.read_text()) == res
+    again, new = GS.load_or_search(path, lambda: calls.append(1) or {})
+    assert not new and again == res and calls == [1]
+    assert [p.name for p in tmp_path.iterdir()] == ["key.json"]  # no temporary file left behind
+
+
 def test_an_unknown_search_option_is_refused(synth_root):
     with pytest.raises(KeyError, match="dataset.grasp_search.*nonsense"):
         make_env(cfg=env_cfg(synth_root, "inspire", "+dataset.grasp_search.nonsense=1"), num_envs=2)

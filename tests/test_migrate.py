@@ -22,7 +22,8 @@ def _ran_on_v3(c: dict) -> dict:
 
 
 # the options each config_version added, which a config saved before it lacks
-ADDED_IN = {10: [("dataset", "grasp_search")], 9: [("algo", "collector", "overlap")], 8: [("dataset", "retarget", "opposition_weight")],
+ADDED_IN = {10: [("dataset", "grasp_search")], 9: [("algo", "collector", "overlap")],
+            8: [("dataset", "retarget", "opposition_weight")],
             7: [("dataset", "version")], 6: [("dataset", "retarget", "segment_regions")],
             5: [("dataset", "retarget", "segment_threshold")], 4: [("device",), ("env", "warp_nconmax"), ("env", "warp_njmax")],
             3: [("env", "backend"), ("env", "warp_device"), ("dataset", "holdout"), ("dataset", "balance")]}

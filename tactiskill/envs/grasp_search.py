@@ -156,7 +156,8 @@ def _rollout_cost(env, base_fields: dict, thetas: torch.Tensor, w: torch.Tensor,
                 dead = dead + force_weight * f_ref.abs().mean((-1, -2)) / MTFE_SCALE
             err += torch.where(alive, step, dead).double()
             count += 1
-    return err / max(count, 1) + 100.0 * blown.double()
+    cost = err / max(count, 1) + 100.0 * blown.double()
+    return torch.nan_to_num(cost, nan=1e6, posinf=1e6)  # a NaN state is a blow-up, never the best candidate
 
 
 def search(env, scfg: SearchConfig, contact: np.ndarray, rate_hz: float, label: str = "") -> dict:
