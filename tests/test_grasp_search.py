@@ -67,6 +67,21 @@ def test_the_offset_moves_the_wrist_in_its_own_frame_and_the_hand_rigidly_with_i
     assert extra[:, 0].max() == 0.0  # the thumb's yaw is not a flexion joint
 
 
+def test_the_yaml_node_the_dataclass_and_the_migration_agree_on_the_defaults():
+    from dataclasses import asdict
+
+    from omegaconf import OmegaConf
+
+    from tactiskill.config import compose_config
+    from tactiskill.migrate import GRASP_SEARCH_V10
+
+    node = OmegaConf.to_container(compose_config([]).dataset.grasp_search, resolve=True)
+    assert node == asdict(GS.SearchConfig()) == GRASP_SEARCH_V10
+    assert node["iters"] == 0  # off by default
+    bench = OmegaConf.to_container(compose_config(["dataset=bench"]).dataset.grasp_search, resolve=True)
+    assert bench == node  # the ablation study's references as retargeted
+
+
 def test_a_search_config_out_of_range_is_refused_naming_the_node():
     with pytest.raises(ValueError, match="dataset.grasp_search"):
         GS.SearchConfig(iters=1, samples=4, elites=4)
