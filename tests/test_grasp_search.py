@@ -40,7 +40,7 @@ def _bank(t=20, h=1, seed=0):
 
 def test_the_offset_moves_the_wrist_in_its_own_frame_and_the_hand_rigidly_with_it():
     bank = _bank()
-    base = {k: getattr(bank, k)[0].clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
+    base = {k: getattr(bank, k)[0].clone() for k in GS.MOVED}
     w = torch.zeros(20, 1)
     w[10:] = 1.0
     theta = torch.tensor([0.01, -0.02, 0.03, 0.1, -0.2, 0.15, 0.05, 0.1, -0.1, 0.0, 0.2], dtype=torch.float64)
@@ -113,13 +113,11 @@ def test_the_search_runs_in_the_physics_is_cached_and_moves_the_reference(synth_
 
     def search_and_replay(env, scfg, contact, rate_hz, label=""):  # the recorded costs are the physics' own
         res = real(env, scfg, contact, rate_hz, label)
-        base = {k: getattr(env.bank, k)[0, : int(env.bank.length[0])].clone()
-                for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
-        w = torch.from_numpy(np.stack([GS.blend(contact[:, i], rate_hz, scfg.ramp_s) for i in range(env.num_hands)], 1)).float()
         thetas = torch.tensor(res["theta"], dtype=torch.float64).expand(scfg.samples, -1).clone()
         thetas[0] = 0.0
-        start = int(np.flatnonzero(contact.any((1, 2)))[0])
-        replayed["cost"] = GS._rollout_cost(env, base, thetas, w, env.cfg, start, scfg.force_weight)
+        replayed["cost"] = GS._rollout_cost(env, GS.reference_fields(env.bank, 0), thetas,
+                                            GS.weights(contact, rate_hz, scfg.ramp_s), env.cfg,
+                                            GS.first_contact(contact), scfg.force_weight)
         replayed["prior"] = scfg.prior * float(((thetas[1] / scfg.spread(env.num_hands)) ** 2).mean())
         return res
 
@@ -136,13 +134,11 @@ def test_the_search_runs_in_the_physics_is_cached_and_moves_the_reference(synth_
     assert float(replayed["cost"][0]) == pytest.approx(res["cost_none"], rel=1e-9)
     assert float(replayed["cost"][1]) + replayed["prior"] == pytest.approx(res["cost"], rel=1e-9)
     # the env's reference is the plain one moved by the recorded offset, the posture and the object untouched
-    want = SimpleNamespace(**{k: getattr(plain.bank, k).clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")})
-    t = int(plain.bank.length[0])
-    contact = plain.bank.contact[0, :t].numpy()
-    w = torch.from_numpy(np.stack([GS.blend(contact[:, 0], 60.0, 0.25)], 1)).float()
-    base = {k: getattr(want, k)[0, :t].clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
-    GS.apply_offset(want, 0, base, torch.tensor(res["theta"], dtype=torch.float64), w, plain.joint_finger, plain.flex_mask)
-    for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd"):
+    want = SimpleNamespace(**{k: getattr(plain.bank, k).clone() for k in GS.MOVED})
+    contact = plain.bank.contact[0, : int(plain.bank.length[0])].numpy()
+    GS.apply_offset(want, 0, GS.reference_fields(plain.bank, 0), torch.tensor(res["theta"], dtype=torch.float64),
+                    GS.weights(contact, 60.0, 0.25), plain.joint_finger, plain.flex_mask)
+    for k in GS.MOVED:
         assert torch.equal(getattr(env.bank, k), getattr(want, k)), k
     assert torch.equal(env.bank.q, plain.bank.q) and torch.equal(env.bank.obj_pos, plain.bank.obj_pos)
 

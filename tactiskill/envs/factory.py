@@ -35,12 +35,19 @@ log = logging.getLogger(__name__)
 SIDE_CODE = {("right",): "RH", ("left",): "LH", ("right", "left"): "BiH"}
 
 
-def env_config(cfg: DictConfig) -> EnvConfig:
-    allowed = {f.name for f in fields(EnvConfig)}
-    raw = OmegaConf.to_container(cfg.env, resolve=True)
-    unknown = set(raw) - allowed - {"num_envs", "num_threads"}
+def _known_options(raw: dict, cls, node: str, extra=frozenset()) -> set[str]:
+    """The fields of dataclass ``cls``; raises naming ``node`` if ``raw`` has an option that is none of them
+    (nor of ``extra``)."""
+    allowed = {f.name for f in fields(cls)}
+    unknown = set(raw) - allowed - set(extra)
     if unknown:
-        raise KeyError(f"env: unknown option(s) {sorted(unknown)}; known: {sorted(allowed)}")
+        raise KeyError(f"{node}: unknown option(s) {sorted(unknown)}; known: {sorted(allowed)}")
+    return allowed
+
+
+def env_config(cfg: DictConfig) -> EnvConfig:
+    raw = OmegaConf.to_container(cfg.env, resolve=True)
+    allowed = _known_options(raw, EnvConfig, "env", extra={"num_envs", "num_threads"})
     kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in raw.items() if k in allowed}
     if "wrist" in kw:
         kw["wrist"] = WristServo(**kw["wrist"])
@@ -114,9 +121,7 @@ def searched_grasps(cfg: DictConfig, ds, demos, bank, ecfg: EnvConfig, reward) -
     """With ``dataset.grasp_search.iters > 0``, every demo's reference in ``bank`` moved by its offset searched
     in the physics (:mod:`.grasp_search`; cached next to the processed demos)."""
     raw = OmegaConf.to_container(cfg.dataset.get("grasp_search") or {}, resolve=True)
-    unknown = set(raw) - {f.name for f in fields(SearchConfig)}
-    if unknown:
-        raise KeyError(f"dataset.grasp_search: unknown option(s) {sorted(unknown)}")
+    _known_options(raw, SearchConfig, "dataset.grasp_search")
     scfg = SearchConfig(**raw)
     if not scfg.iters:
         return

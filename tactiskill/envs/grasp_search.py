@@ -97,6 +97,26 @@ def blend(contact: np.ndarray, rate_hz: float, ramp_s: float) -> np.ndarray:
     return np.clip((t - (on[0] - r)) / r, 0, 1) * np.clip(((on[-1] + r) - t) / r, 0, 1)
 
 
+def weights(contact: np.ndarray, rate_hz: float, ramp_s: float) -> torch.Tensor:
+    """w(t) [T, H] of every hand (:func:`blend`) from the contact flags [T, H, 5]."""
+    return torch.from_numpy(np.stack([blend(contact[:, i], rate_hz, ramp_s) for i in range(contact.shape[1])], 1)).float()
+
+
+def first_contact(contact: np.ndarray) -> int:
+    """The first frame any hand touches (the cost counts from it); len(contact) if none does."""
+    touching = np.flatnonzero(np.asarray(contact).any((1, 2)))
+    return int(touching[0]) if len(touching) else len(contact)
+
+
+MOVED = ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")  # the bank fields an offset writes
+
+
+def reference_fields(bank, d: int) -> dict:
+    """Copies of demo ``d``'s :data:`MOVED` fields over its frames (what an offset is applied to)."""
+    length = int(bank.length[d])
+    return {k: getattr(bank, k)[d, :length].clone() for k in MOVED}
+
+
 def apply_offset(bank, d: int, base: dict, theta: torch.Tensor, w: torch.Tensor, joint_finger, flex_mask) -> None:
     """Write demo ``d`` of ``bank`` as the reference ``base`` (its unmodified fields of one demo) moved by
     ``theta`` [H * 11] with weights ``w`` [T, H] (in place; see the module's docstring)."""
@@ -126,32 +146,32 @@ def _rollout_cost(env, base_fields: dict, thetas: torch.Tensor, w: torch.Tensor,
     """Cost [S] of each candidate offset, one world per candidate (the module's docstring)."""
     from .tracking_env import replay_command
 
-    be = env
     for i, th in enumerate(thetas):
-        apply_offset(be.bank, i, base_fields, th, w, be.joint_finger, be.flex_mask)
-    n, h, t_max = be.num_envs, be.num_hands, int(be.bank.length[0]) - 1
+        apply_offset(env.bank, i, base_fields, th, w, env.joint_finger, env.flex_mask)
+    n, h, t_max = env.num_envs, env.num_hands, int(env.bank.length[0]) - 1
     physics = FAILURE_CAUSES.index("physics")
-    be.reset()
+    dead_object = POS_CLIP / cfg.obj_pos_threshold + TURN_CLIP / cfg.obj_rot_threshold_deg
+    env.reset()
     err = torch.zeros(n, dtype=torch.float64)
     blown = torch.zeros(n, dtype=torch.bool)
     alive = torch.ones(n, dtype=torch.bool)
     count = 0
     with torch.no_grad():
         for f in range(t_max):
-            a = replay_command(be.bank.at("q_cmd", be.demo_idx, be.frame, 1), be.q_lower, be.q_upper)
-            td = be.step(be.full_action_spec.zero().set(K.ACTION, a))["next"]
+            a = replay_command(env.bank.at("q_cmd", env.demo_idx, env.frame, 1), env.q_lower, env.q_upper)
+            td = env.step(env.full_action_spec.zero().set(K.ACTION, a))["next"]
             cause = td[K.FAILURE_CAUSE]
             blown |= cause == physics
             alive &= cause == 0
             if f + 1 < start:
                 continue
-            pos = (td[K.OBJ_POS].reshape(n, h, 3) - be.ref("obj_pos")).norm(dim=-1).clamp(max=POS_CLIP)
-            dot = (td[K.OBJ_QUAT].reshape(n, h, 4) * be.ref("obj_quat")).sum(-1).abs().clamp(max=1.0)
+            pos = (td[K.OBJ_POS].reshape(n, h, 3) - env.ref("obj_pos")).norm(dim=-1).clamp(max=POS_CLIP)
+            dot = (td[K.OBJ_QUAT].reshape(n, h, 4) * env.ref("obj_quat")).sum(-1).abs().clamp(max=1.0)
             turn = torch.rad2deg(2 * torch.acos(dot)).clamp(max=TURN_CLIP)
             step = (pos / cfg.obj_pos_threshold + turn / cfg.obj_rot_threshold_deg).mean(-1)
-            dead = POS_CLIP / cfg.obj_pos_threshold + TURN_CLIP / cfg.obj_rot_threshold_deg
+            dead = dead_object
             if force_weight:
-                f_ref = be.ref("f_human")
+                f_ref = env.ref("f_human")
                 step = step + force_weight * (td[K.F_SIM].reshape(n, h, 5) - f_ref).abs().mean((-1, -2)) / MTFE_SCALE
                 dead = dead + force_weight * f_ref.abs().mean((-1, -2)) / MTFE_SCALE
             err += torch.where(alive, step, dead).double()
@@ -165,11 +185,8 @@ def search(env, scfg: SearchConfig, contact: np.ndarray, rate_hz: float, label: 
     (one world each). ``contact`` [T, H, 5]. Returns {theta, cost, cost_none, seconds}."""
     t0 = time.perf_counter()
     bank, h = env.bank, env.num_hands
-    length = int(bank.length[0])
-    base_fields = {k: getattr(bank, k)[0, :length].clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
-    w = torch.from_numpy(np.stack([blend(contact[:, i], rate_hz, scfg.ramp_s) for i in range(h)], 1)).float()
-    touching = np.flatnonzero(np.asarray(contact).any((1, 2)))
-    start = int(touching[0]) if len(touching) else length
+    base_fields = reference_fields(bank, 0)
+    w, start = weights(contact, rate_hz, scfg.ramp_s), first_contact(contact)
     gen = torch.Generator().manual_seed(int(scfg.seed))
     spread, (lo, hi) = scfg.spread(h), scfg.bounds(h)
     mean, std = torch.zeros_like(spread), spread.clone()
@@ -241,9 +258,8 @@ def apply_searched(bank, scfg: SearchConfig, keys: list[str], make_search_env, j
                     env.close()
 
         res, new = load_or_search(folder / f"{key}.json", run)
-        base = {k: getattr(bank, k)[d, :length].clone() for k in ("wrist_pos", "wrist_quat", "tips", "bodies", "q_cmd")}
-        w = torch.from_numpy(np.stack([blend(contact[:, i], rate_hz, scfg.ramp_s) for i in range(len(bank.sides))], 1)).float()
-        apply_offset(bank, d, base, torch.tensor(res["theta"], dtype=torch.float64), w, joint_finger, flex_mask)
+        apply_offset(bank, d, reference_fields(bank, d), torch.tensor(res["theta"], dtype=torch.float64),
+                     weights(contact, rate_hz, scfg.ramp_s), joint_finger, flex_mask)
         results.append(res)
         if new:
             searched += 1
