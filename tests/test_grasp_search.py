@@ -43,7 +43,7 @@ def test_the_offset_moves_the_wrist_in_its_own_frame_and_the_hand_rigidly_with_i
     base = {k: getattr(bank, k)[0].clone() for k in GS.MOVED}
     w = torch.zeros(20, 1)
     w[10:] = 1.0
-    theta = torch.tensor([0.01, -0.02, 0.03, 0.1, -0.2, 0.15, 0.05, 0.1, -0.1, 0.0, 0.2], dtype=torch.float64)
+    theta = torch.tensor([0.01, -0.02, 0.03, 0.1, -0.2, 0.15, 0.05, 0.1, -0.1, 0.0, 0.2, -0.07], dtype=torch.float64)
     flex = torch.tensor([0.0] + [1.0] * 11)
     GS.apply_offset(bank, 0, base, theta, w, joint_finger(), flex)
     for k, v in base.items():  # weight 0: untouched
@@ -62,9 +62,9 @@ def test_the_offset_moves_the_wrist_in_its_own_frame_and_the_hand_rigidly_with_i
         np.testing.assert_allclose(local(bank.wrist_pos[0], bank.wrist_quat[0], getattr(bank, k)[0]),
                                    local(base["wrist_pos"], base["wrist_quat"], base[k]), atol=1e-5)
     extra = (bank.q_cmd[0, 10:, 0] - base["q_cmd"][10:, 0]).numpy()
-    want = theta[6:].numpy()[joint_finger().numpy()] * flex.numpy()
+    want = theta[6:11].numpy()[joint_finger().numpy()] * flex.numpy()
+    want[0] = theta[11]  # the thumb's yaw (not a flexion joint) turns by its own parameter
     np.testing.assert_allclose(extra, np.broadcast_to(want, extra.shape), atol=1e-6)
-    assert extra[:, 0].max() == 0.0  # the thumb's yaw is not a flexion joint
 
 
 def test_the_yaml_node_the_dataclass_and_the_migration_agree_on_the_defaults():
@@ -73,10 +73,11 @@ def test_the_yaml_node_the_dataclass_and_the_migration_agree_on_the_defaults():
     from omegaconf import OmegaConf
 
     from tactiskill.config import compose_config
-    from tactiskill.migrate import GRASP_SEARCH_V10
+    from tactiskill.migrate import migrate_config
 
     node = OmegaConf.to_container(compose_config([]).dataset.grasp_search, resolve=True)
-    assert node == asdict(GS.SearchConfig()) == GRASP_SEARCH_V10
+    assert node == asdict(GS.SearchConfig())
+    assert migrate_config({"config_version": 9})["dataset"]["grasp_search"] == node  # a config from before the search
     assert node["iters"] == 0  # off by default
     bench = OmegaConf.to_container(compose_config(["dataset=bench"]).dataset.grasp_search, resolve=True)
     assert bench == node  # the ablation study's references as retargeted

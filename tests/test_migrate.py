@@ -22,7 +22,8 @@ def _ran_on_v3(c: dict) -> dict:
 
 
 # the options each config_version added, which a config saved before it lacks
-ADDED_IN = {10: [("dataset", "grasp_search")], 9: [("algo", "collector", "overlap")],
+ADDED_IN = {11: [("dataset", "grasp_search", "yaw_std"), ("dataset", "grasp_search", "yaw_max")],
+            10: [("dataset", "grasp_search")], 9: [("algo", "collector", "overlap")],
             8: [("dataset", "retarget", "opposition_weight")],
             7: [("dataset", "version")], 6: [("dataset", "retarget", "segment_regions")],
             5: [("dataset", "retarget", "segment_threshold")], 4: [("device",), ("env", "warp_nconmax"), ("env", "warp_njmax")],
@@ -56,10 +57,21 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_10_and_migrates_to_itself():
+def test_the_current_config_is_version_11_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 10
+    assert c["config_version"] == CONFIG_VERSION == 11
     assert migrate_config(c) == c
+
+
+def test_a_version_10_grasp_search_did_not_turn_the_thumb_yaw():
+    """A version-10 run whose search ran did not search the yaw (yaw_std 0); one whose search was off
+    takes today's settings, so it compares equal to today's config."""
+    c = _current()
+    assert migrate_config(_as_version(c, 10)) == c
+    on = _as_version(c, 10)
+    on["dataset"]["grasp_search"]["iters"] = 6
+    node = migrate_config(on)["dataset"]["grasp_search"]
+    assert node["yaw_std"] == 0.0 and node["yaw_max"] == 0.4 and c["dataset"]["grasp_search"]["yaw_std"] > 0
 
 
 def test_a_version_8_config_collected_and_updated_in_turn():

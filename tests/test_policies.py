@@ -189,6 +189,22 @@ def test_force_base_integrates_the_force_error_up_to_the_ceiling_and_releases():
                   release=0.1, min_offset=0.1)
 
 
+def test_force_base_takes_the_thumb_yaw_from_the_command_reference_and_the_flexion_from_the_posture():
+    """A command reference that differs from the posture (the commanded depth on the flexion joints, a
+    searched turn of the thumb's yaw): the force base's flexion targets stay the posture's plus its own
+    offset, its thumb yaw is the command reference's."""
+    from tactiskill.policies.bases import ForceBase
+
+    env = _bank_env(torch.zeros(4, 5))
+    env.bank.q_cmd = env.bank.q + 0.2  # every joint 0.2 rad past the posture
+    base = ForceBase(env, gain=0.01, ceiling=7.0, thumb_ceiling=13.0, tau=0.3, max_offset=0.5, release=0.25)
+    cmd = base(torch.zeros(1, dtype=torch.long), torch.zeros(1, dtype=torch.long), torch.zeros(1, 5),
+               torch.ones(1, 1, dtype=torch.bool))
+    yaw = JOINTS.index("thumb_yaw")
+    assert cmd[0, yaw].item() == pytest.approx(0.2)
+    assert torch.all(cmd[0, [j for j in range(12) if j != yaw]] == 0.0)  # no force asked: the posture
+
+
 def _tactile_rollout(cfg, mutate, steps=40):
     """Observations, critic observations, actions and rewards of a seeded deterministic rollout after
     ``mutate(bank)`` edits the demos' tactile data in place."""

@@ -7,8 +7,9 @@ the PD replay of its command reference then holds the object is a question only 
 cross-entropy method over batched rollouts of the replay in the tracking env, under the evaluation's
 settings (frame 0, full gravity, its terminations):
 
-    theta = (dp [3], dr [3], dd [5])    wrist translation (m) and rotation vector (rad), both in the wrist's
-                                        own frame, and an extra flexion (rad) of each finger's flexion joints
+    theta = (dp [3], dr [3], dd [5], dy)    wrist translation (m) and rotation vector (rad), both in the
+                                            wrist's own frame, an extra flexion (rad) of each finger's flexion
+                                            joints and a turn (rad) of the thumb's yaw joint (its opposition)
 
 applied with a weight w(t) that rises over ``ramp_s`` before the hand's first contact (the glove's
 ``contact``), is 1 while it touches and falls over ``ramp_s`` after its last: the reference wrist pose
@@ -46,8 +47,8 @@ from ..timing import phase
 from .config import FAILURE_CAUSES, EnvConfig
 
 log = logging.getLogger(__name__)
-SEARCH_VERSION = 1
-N_PARAMS = 11  # per hand: dp (3), dr (3), dd (5)
+SEARCH_VERSION = 2
+N_PARAMS = 12  # per hand: dp (3), dr (3), dd (5), dy (1)
 MTFE_SCALE = 3.0  # N, the force error the cost counts as one unit (SR_tac's MTFE bound)
 POS_CLIP, TURN_CLIP = 0.1, 90.0  # m, degrees: the largest object error a frame counts (a frame after a termination: both)
 
@@ -64,6 +65,8 @@ class SearchConfig:
     rot_max: float = 0.35  # rad, bound of each rotation component
     depth_min: float = -0.15  # rad, bounds of the extra flexion
     depth_max: float = 0.3
+    yaw_std: float = 0.15  # rad, initial spread of the thumb's yaw turn (0: the yaw is not searched)
+    yaw_max: float = 0.4  # rad, bound of the yaw turn
     ramp_s: float = 0.25  # s, the offset's ramp before the first and after the last contact
     prior: float = 0.1  # weight of the offset's size (in spreads, mean square) in the cost
     force_weight: float = 1.0  # weight of the fingers' force error (|F_sim - F_human| / 3 N, the SR_tac bound) in the cost
@@ -73,16 +76,17 @@ class SearchConfig:
         if self.iters < 0 or self.samples < 2 or not 1 <= self.elites < self.samples:
             raise ValueError(f"dataset.grasp_search: need iters >= 0, samples >= 2 and 1 <= elites < samples, got "
                              f"iters={self.iters} samples={self.samples} elites={self.elites}")
-        if min(self.pos_std, self.rot_std, self.depth_std, self.pos_max, self.rot_max) <= 0 or self.depth_min >= self.depth_max:
-            raise ValueError("dataset.grasp_search: spreads and bounds must be > 0 and depth_min < depth_max")
+        if min(self.pos_std, self.rot_std, self.depth_std, self.pos_max, self.rot_max, self.yaw_max) <= 0 or self.yaw_std < 0 \
+                or self.depth_min >= self.depth_max:
+            raise ValueError("dataset.grasp_search: spreads and bounds must be > 0 (yaw_std >= 0) and depth_min < depth_max")
 
     def spread(self, hands: int) -> torch.Tensor:
-        s = [self.pos_std] * 3 + [self.rot_std] * 3 + [self.depth_std] * 5
+        s = [self.pos_std] * 3 + [self.rot_std] * 3 + [self.depth_std] * 5 + [self.yaw_std]
         return torch.tensor(s * hands, dtype=torch.float64)
 
     def bounds(self, hands: int) -> tuple[torch.Tensor, torch.Tensor]:
-        hi = [self.pos_max] * 3 + [self.rot_max] * 3 + [self.depth_max] * 5
-        lo = [-self.pos_max] * 3 + [-self.rot_max] * 3 + [self.depth_min] * 5
+        hi = [self.pos_max] * 3 + [self.rot_max] * 3 + [self.depth_max] * 5 + [self.yaw_max]
+        lo = [-self.pos_max] * 3 + [-self.rot_max] * 3 + [self.depth_min] * 5 + [-self.yaw_max]
         return torch.tensor(lo * hands, dtype=torch.float64), torch.tensor(hi * hands, dtype=torch.float64)
 
 
@@ -119,7 +123,7 @@ def reference_fields(bank, d: int) -> dict:
 
 def apply_offset(bank, d: int, base: dict, theta: torch.Tensor, w: torch.Tensor, joint_finger, flex_mask) -> None:
     """Write demo ``d`` of ``bank`` as the reference ``base`` (its unmodified fields of one demo) moved by
-    ``theta`` [H * 11] with weights ``w`` [T, H] (in place; see the module's docstring)."""
+    ``theta`` [H * 12] with weights ``w`` [T, H] (in place; see the module's docstring)."""
     h, t = w.shape[1], len(w)
     th = theta.reshape(h, N_PARAMS).to(torch.float32)
     wp, wq = base["wrist_pos"], base["wrist_quat"]  # [T, H, 3], [T, H, 4]
@@ -137,8 +141,8 @@ def apply_offset(bank, d: int, base: dict, theta: torch.Tensor, w: torch.Tensor,
     bank.wrist_quat[d, :t] = new_q
     bank.tips[d, :t] = move(base["tips"])
     bank.bodies[d, :t] = move(base["bodies"])
-    depth = th[:, 6:][:, joint_finger] * flex_mask  # [H, 12]
-    bank.q_cmd[d, :t] = base["q_cmd"] + w[..., None] * depth
+    turn = th[:, 6:11][:, joint_finger] * flex_mask + th[:, 11:] * (1 - flex_mask)  # [H, 12]: flexion, the thumb's yaw
+    bank.q_cmd[d, :t] = base["q_cmd"] + w[..., None] * turn
 
 
 def _rollout_cost(env, base_fields: dict, thetas: torch.Tensor, w: torch.Tensor, cfg: EnvConfig, start: int,
@@ -190,12 +194,13 @@ def search(env, scfg: SearchConfig, contact: np.ndarray, rate_hz: float, label: 
     gen = torch.Generator().manual_seed(int(scfg.seed))
     spread, (lo, hi) = scfg.spread(h), scfg.bounds(h)
     mean, std = torch.zeros_like(spread), spread.clone()
+    searched = spread > 0  # a parameter with no spread (yaw_std: 0) stays 0 and is left out of the prior
     best_theta, best_cost, cost_none = torch.zeros_like(spread), float("inf"), float("nan")
     for it in range(scfg.iters):
         thetas = (mean + std * torch.randn(scfg.samples, len(spread), generator=gen, dtype=torch.float64)).clamp(lo, hi)
         thetas[0] = 0.0 if it == 0 else best_theta  # the unmodified reference, then the best so far
         cost = _rollout_cost(env, base_fields, thetas, w, env.cfg, start, scfg.force_weight)
-        cost = cost + scfg.prior * ((thetas / spread) ** 2).mean(-1)
+        cost = cost + scfg.prior * ((thetas[:, searched] / spread[searched]) ** 2).mean(-1)
         if it == 0:
             cost_none = float(cost[0])
         order = torch.argsort(cost)

@@ -51,7 +51,8 @@ class ForceBase(_BankModule):
     """PD replay whose fingers seek the human's force (``base=force``). The reference posture stops at the
     object's surface, so a position servo replaying it squeezes with almost nothing; here each finger's
     flexion joints get an offset o_i (rad) that integrates the force error while the human presses with
-    that finger (F_human,i > ``tau``):
+    that finger (F_human,i > ``tau``), and the thumb's yaw (not a flexion joint) follows the command
+    reference (equal to the posture's unless ``dataset.grasp_search`` turned it):
 
         o_i <- clip(o_i + gain * (min(F_human,i, ceiling_i) - F_i), min_offset, max_offset)   while pressing
         o_i <- o_i moved toward 0 by release * max_offset                                       otherwise
@@ -97,7 +98,9 @@ class ForceBase(_BankModule):
         pressing = f_ref > self.tau
         seek = (o + self.gain * (torch.minimum(f_ref, self.ceiling) - f)).clamp(self.min_offset, self.max_offset)
         self.offset = torch.where(pressing, seek, o.sign() * (o.abs() - self.release).clamp(min=0.0))
-        q = self.q[demo_index, nxt] + self.offset[..., self.joint_finger] * self.flex_mask
+        # the flexion joints from the posture, the thumb's yaw (no flexion) from the command reference
+        q = torch.where(self.flex_mask > 0, self.q[demo_index, nxt], self.replay.q[demo_index, nxt])
+        q = q + self.offset[..., self.joint_finger] * self.flex_mask
         return replay_command(q, self.replay.lower, self.replay.upper)
 
 
