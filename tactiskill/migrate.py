@@ -121,12 +121,14 @@ def _v9_to_v10(c: dict) -> None:
 
 
 def _v10_to_v11(c: dict) -> None:
-    """The grasp search learned to turn the thumb's yaw (``yaw_std``, ``yaw_max``). A version-10 search did
-    not turn it (``yaw_std: 0``); a search that was off (``iters: 0``) has no settings that matter, so it
-    takes today's, and a run whose search was off compares equal to today's config."""
+    """The grasp search learned to turn the thumb's yaw (``yaw_std``, ``yaw_max``) and to restart
+    (``restarts``). A version-10 search did not turn it (``yaw_std: 0``) and ran once; a search that was off
+    (``iters: 0``) has no settings that matter, so it takes today's, and a run whose search was off compares
+    equal to today's config."""
     node = c.setdefault("dataset", {}).setdefault("grasp_search", {})
     node.setdefault("yaw_std", 0.15 if int(node.get("iters", 0)) == 0 else 0.0)
     node.setdefault("yaw_max", 0.4)
+    node.setdefault("restarts", 1)
 
 
 STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7, 7: _v7_to_v8,

@@ -101,6 +101,41 @@ def test_a_corrupt_cached_result_is_searched_again_and_replaced_atomically(tmp_p
     assert [p.name for p in tmp_path.iterdir()] == ["key.json"]  # no temporary file left behind
 
 
+def test_restarts_search_from_successive_seeds_each_cached_and_keep_the_lowest_cost(tmp_path, monkeypatch):
+    """restarts=3 runs the single search from seeds 0, 1, 2 (one cache file each, the key without the
+    number of restarts) and applies the one of lowest cost; fewer restarts read the same files."""
+    costs = {0: 3.0, 1: 1.0, 2: 2.0}
+    calls = []
+
+    def fake_search(env, scfg, contact, rate_hz, label=""):
+        calls.append((scfg.seed, env))
+        assert scfg.restarts == 1  # each restart is one single search
+        return {"theta": [0.01 * (scfg.seed + 1)] + [0.0] * 11, "cost": costs[scfg.seed], "cost_none": 5.0}
+
+    monkeypatch.setattr(GS, "search", fake_search)
+    closed = SimpleNamespace(close=lambda: None)
+
+    def apply(restarts):
+        bank = _bank()
+        bank.ids, bank.length, bank.contact = ["seq"], torch.tensor([20]), torch.ones(1, 20, 1, 5, dtype=torch.bool)
+        base = GS.reference_fields(bank, 0)
+        scfg = GS.SearchConfig(iters=1, restarts=restarts)
+        keys = [[GS.search_key("demo", run, GS.EnvConfig(), {}) for run in scfg.runs()]]
+        res = GS.apply_searched(bank, scfg, keys, lambda d, seed: closed, joint_finger(), torch.ones(12), 60.0, tmp_path)
+        return res[0], bank.wrist_pos[0] - base["wrist_pos"], keys[0]
+
+    res, moved, keys = apply(3)
+    assert [c[0] for c in calls] == [0, 1, 2] and len(set(keys)) == 3 and len(list(tmp_path.glob("*.json"))) == 3
+    assert res["restart"] == 1 and res["cost"] == 1.0 and res["theta"][0] == pytest.approx(0.02)
+    assert moved.norm(dim=-1).max().item() == pytest.approx(0.02, rel=1e-4)  # seed 1's 2 cm, not seed 0's
+    res, _, keys2 = apply(2)
+    assert len(calls) == 3 and keys2 == keys[:2] and res["restart"] == 1  # read from the cache
+    res, _, _ = apply(1)
+    assert len(calls) == 3 and res["restart"] == 0 and res["cost"] == 3.0
+    with pytest.raises(ValueError, match="restarts"):
+        GS.SearchConfig(restarts=0)
+
+
 def test_an_unknown_search_option_is_refused(synth_root):
     with pytest.raises(KeyError, match="dataset.grasp_search.*nonsense"):
         make_env(cfg=env_cfg(synth_root, "inspire", "+dataset.grasp_search.nonsense=1"), num_envs=2)

@@ -22,7 +22,7 @@ def _ran_on_v3(c: dict) -> dict:
 
 
 # the options each config_version added, which a config saved before it lacks
-ADDED_IN = {11: [("dataset", "grasp_search", "yaw_std"), ("dataset", "grasp_search", "yaw_max")],
+ADDED_IN = {11: [("dataset", "grasp_search", k) for k in ("yaw_std", "yaw_max", "restarts")],
             10: [("dataset", "grasp_search")], 9: [("algo", "collector", "overlap")],
             8: [("dataset", "retarget", "opposition_weight")],
             7: [("dataset", "version")], 6: [("dataset", "retarget", "segment_regions")],
@@ -71,7 +71,8 @@ def test_a_version_10_grasp_search_did_not_turn_the_thumb_yaw():
     on = _as_version(c, 10)
     on["dataset"]["grasp_search"]["iters"] = 6
     node = migrate_config(on)["dataset"]["grasp_search"]
-    assert node["yaw_std"] == 0.0 and node["yaw_max"] == 0.4 and c["dataset"]["grasp_search"]["yaw_std"] > 0
+    assert node["yaw_std"] == 0.0 and node["yaw_max"] == 0.4 and node["restarts"] == 1
+    assert c["dataset"]["grasp_search"]["yaw_std"] > 0
 
 
 def test_a_version_8_config_collected_and_updated_in_turn():

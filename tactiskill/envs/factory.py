@@ -128,12 +128,12 @@ def searched_grasps(cfg: DictConfig, ds, demos, bank, ecfg: EnvConfig, reward) -
     rcfg, _ = _retarget(cfg)
     secfg = search_env_config(ecfg)
     extra = {"retarget": rcfg.to_dict(), "mass": bank.obj_mass, "friction": bank.obj_friction}
-    keys = [search_key(cache_key(ds, d.sequence_id, rcfg), scfg, secfg, extra) for d in demos]
+    keys = [[search_key(cache_key(ds, d.sequence_id, rcfg), run, secfg, extra) for run in scfg.runs()] for d in demos]
 
-    def make_search_env(d: int) -> HandObjectTrackingEnv:
+    def make_search_env(d: int, seed: int) -> HandObjectTrackingEnv:
         b = build_bank([demos[d]] * scfg.samples, bank.sides, joint_names(), mesh_root=ds.root)
         manifest_objects(b, ds)
-        return HandObjectTrackingEnv(b, scfg.samples, reward, secfg, seed=scfg.seed, num_threads=cfg.env.num_threads)
+        return HandObjectTrackingEnv(b, scfg.samples, reward, secfg, seed=seed, num_threads=cfg.env.num_threads)
 
     finger, flex = joint_layout(joint_names())
     apply_searched(bank, scfg, keys, make_search_env, torch.from_numpy(finger), torch.from_numpy(flex).float(),

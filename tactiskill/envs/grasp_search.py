@@ -71,11 +71,16 @@ class SearchConfig:
     prior: float = 0.1  # weight of the offset's size (in spreads, mean square) in the cost
     force_weight: float = 1.0  # weight of the fingers' force error (|F_sim - F_human| / 3 N, the SR_tac bound) in the cost
     seed: int = 0
+    restarts: int = 1  # searches from seeds seed, seed + 1, ...; the lowest cost is kept
 
     def __post_init__(self):
-        if self.iters < 0 or self.samples < 2 or not 1 <= self.elites < self.samples:
-            raise ValueError(f"dataset.grasp_search: need iters >= 0, samples >= 2 and 1 <= elites < samples, got "
-                             f"iters={self.iters} samples={self.samples} elites={self.elites}")
+        if self.iters < 0 or self.samples < 2 or not 1 <= self.elites < self.samples or self.restarts < 1:
+            raise ValueError(f"dataset.grasp_search: need iters >= 0, samples >= 2, 1 <= elites < samples and restarts >= 1, "
+                             f"got iters={self.iters} samples={self.samples} elites={self.elites} restarts={self.restarts}")
+
+    def runs(self) -> list[SearchConfig]:
+        """One single search per restart, each from its own seed (each cached on its own)."""
+        return [dataclasses.replace(self, seed=self.seed + k, restarts=1) for k in range(self.restarts)]
         if min(self.pos_std, self.rot_std, self.depth_std, self.pos_max, self.rot_max, self.yaw_max) <= 0 or self.yaw_std < 0 \
                 or self.depth_min >= self.depth_max:
             raise ValueError("dataset.grasp_search: spreads and bounds must be > 0 (yaw_std >= 0) and depth_min < depth_max")
@@ -217,10 +222,12 @@ def search(env, scfg: SearchConfig, contact: np.ndarray, rate_hz: float, label: 
 
 
 def search_key(demo_key: str, scfg: SearchConfig, ecfg: EnvConfig, extra: dict) -> str:
-    """The cache key of one sequence's offset: its processed demo's key, the search's and the env's
-    settings, the objects' mass and friction (``extra``) and :data:`SEARCH_VERSION`."""
+    """The cache key of one sequence's single search (one of :meth:`SearchConfig.runs`): its processed demo's
+    key, the search's settings (its seed, not the number of restarts) and the env's, the objects' mass and
+    friction (``extra``) and :data:`SEARCH_VERSION`."""
     h = hashlib.sha256()
-    for part in (demo_key, asdict(scfg), asdict(ecfg), extra, SEARCH_VERSION):
+    settings = {k: v for k, v in asdict(scfg).items() if k != "restarts"}
+    for part in (demo_key, settings, asdict(ecfg), extra, SEARCH_VERSION):
         h.update(json.dumps(part, sort_keys=True, default=str).encode())
     return h.hexdigest()[:24]
 
@@ -244,31 +251,38 @@ def search_env_config(ecfg: EnvConfig) -> EnvConfig:
     return dataclasses.replace(ecfg, rsi=False, missed_contact=False, terminate_on_hand=True, terminate_on_object=True)
 
 
-def apply_searched(bank, scfg: SearchConfig, keys: list[str], make_search_env, joint_finger, flex_mask, rate_hz: float,
-                   folder) -> list[dict]:
-    """Search (or read from ``folder``) every demo's offset and write it into ``bank`` (in place).
-    ``keys[d]``: demo d's search key; ``make_search_env(d)``: an env of ``scfg.samples`` worlds of demo d."""
+def apply_searched(bank, scfg: SearchConfig, keys: list[list[str]], make_search_env, joint_finger, flex_mask,
+                   rate_hz: float, folder) -> list[dict]:
+    """Search (or read from ``folder``) every demo's offset and write it into ``bank`` (in place): of the
+    restarts (:meth:`SearchConfig.runs`), the one of lowest cost. ``keys[d][k]``: the search key of demo d's
+    restart k; ``make_search_env(d, seed)``: an env of ``scfg.samples`` worlds of demo d."""
     results, t0, searched = [], time.perf_counter(), 0
-    for d, key in enumerate(keys):
+    for d, demo_keys in enumerate(keys):
         label = bank.ids[d]
         length = int(bank.length[d])
         contact = bank.contact[d, :length].numpy()
 
-        def run():
+        def run(rcfg: SearchConfig):
             with phase("grasp search"):
-                env = make_search_env(d)
+                env = make_search_env(d, rcfg.seed)
                 try:
-                    return search(env, scfg, contact, rate_hz, label)
+                    return search(env, rcfg, contact, rate_hz, label)
                 finally:
                     env.close()
 
-        res, new = load_or_search(folder / f"{key}.json", run)
+        tries, new = [], False
+        for rcfg, key in zip(scfg.runs(), demo_keys, strict=True):
+            res, fresh = load_or_search(folder / f"{key}.json", lambda rcfg=rcfg: run(rcfg))
+            tries.append(res)
+            new |= fresh
+        k = min(range(len(tries)), key=lambda i: tries[i]["cost"])
+        res = {**tries[k], "restart": k}
         apply_offset(bank, d, reference_fields(bank, d), torch.tensor(res["theta"], dtype=torch.float64),
                      weights(contact, rate_hz, scfg.ramp_s), joint_finger, flex_mask)
         results.append(res)
         if new:
             searched += 1
             eta = (time.perf_counter() - t0) / searched * (len(keys) - d - 1)
-            log.info("[grasp search] %d/%d %s cost %.3f -> %.3f  ETA %.0fs", d + 1, len(keys), label, res["cost_none"],
-                     res["cost"], eta)
+            log.info("[grasp search] %d/%d %s cost %.3f -> %.3f (restart %d of %d)  ETA %.0fs", d + 1, len(keys), label,
+                     res["cost_none"], res["cost"], k + 1, len(tries), eta)
     return results

@@ -74,3 +74,4 @@ grasp_search:                # a wrist and finger offset per sequence, searched 
   prior: 0.1                 # weight of the offset's size (mean square, in spreads) in the search's cost
   force_weight: 1.0          # weight of the fingers' force error against the human's (in 3 N, SR_tac's MTFE bound) in the cost
   seed: 0                    # the search's random generator
+  restarts: 1                # searches from seeds seed, seed + 1, ... (each cached); the lowest cost is kept
