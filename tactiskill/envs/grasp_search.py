@@ -77,13 +77,13 @@ class SearchConfig:
         if self.iters < 0 or self.samples < 2 or not 1 <= self.elites < self.samples or self.restarts < 1:
             raise ValueError(f"dataset.grasp_search: need iters >= 0, samples >= 2, 1 <= elites < samples and restarts >= 1, "
                              f"got iters={self.iters} samples={self.samples} elites={self.elites} restarts={self.restarts}")
+        if min(self.pos_std, self.rot_std, self.depth_std, self.pos_max, self.rot_max, self.yaw_max) <= 0 or self.yaw_std < 0 \
+                or self.depth_min >= self.depth_max:
+            raise ValueError("dataset.grasp_search: spreads and bounds must be > 0 (yaw_std >= 0) and depth_min < depth_max")
 
     def runs(self) -> list[SearchConfig]:
         """One single search per restart, each from its own seed (each cached on its own)."""
         return [dataclasses.replace(self, seed=self.seed + k, restarts=1) for k in range(self.restarts)]
-        if min(self.pos_std, self.rot_std, self.depth_std, self.pos_max, self.rot_max, self.yaw_max) <= 0 or self.yaw_std < 0 \
-                or self.depth_min >= self.depth_max:
-            raise ValueError("dataset.grasp_search: spreads and bounds must be > 0 (yaw_std >= 0) and depth_min < depth_max")
 
     def spread(self, hands: int) -> torch.Tensor:
         s = [self.pos_std] * 3 + [self.rot_std] * 3 + [self.depth_std] * 5 + [self.yaw_std]
