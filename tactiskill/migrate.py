@@ -121,12 +121,10 @@ def _v9_to_v10(c: dict) -> None:
 
 
 def _v10_to_v11(c: dict) -> None:
-    """The grasp search learned to turn the thumb's yaw (``yaw_std``, ``yaw_max``) and to restart
-    (``restarts``). A version-10 search did not turn it (``yaw_std: 0``) and ran once; a search that was off
-    (``iters: 0``) has no settings that matter, so it takes today's, and a run whose search was off compares
-    equal to today's config."""
+    """The grasp search can turn the thumb's yaw (``yaw_std``, ``yaw_max``) and restart (``restarts``); a
+    version-10 search did not turn it (``yaw_std: 0``) and ran once."""
     node = c.setdefault("dataset", {}).setdefault("grasp_search", {})
-    node.setdefault("yaw_std", 0.15 if int(node.get("iters", 0)) == 0 else 0.0)
+    node.setdefault("yaw_std", 0.0)
     node.setdefault("yaw_max", 0.4)
     node.setdefault("restarts", 1)
 

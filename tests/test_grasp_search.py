@@ -154,7 +154,10 @@ def test_the_search_runs_in_the_physics_is_cached_and_moves_the_reference(synth_
         replayed["cost"] = GS._rollout_cost(env, GS.reference_fields(env.bank, 0), thetas,
                                             GS.weights(contact, rate_hz, scfg.ramp_s), env.cfg,
                                             GS.first_contact(contact), scfg.force_weight)
-        replayed["prior"] = scfg.prior * float(((thetas[1] / scfg.spread(env.num_hands)) ** 2).mean())
+        spread = scfg.spread(env.num_hands)
+        on = spread > 0  # the yaw is not searched by default
+        assert not thetas[1][~on].any()
+        replayed["prior"] = scfg.prior * float(((thetas[1][on] / spread[on]) ** 2).mean())
         return res
 
     monkeypatch.setattr(GS, "search", search_and_replay)

@@ -63,16 +63,13 @@ def test_the_current_config_is_version_11_and_migrates_to_itself():
     assert migrate_config(c) == c
 
 
-def test_a_version_10_grasp_search_did_not_turn_the_thumb_yaw():
-    """A version-10 run whose search ran did not search the yaw (yaw_std 0); one whose search was off
-    takes today's settings, so it compares equal to today's config."""
+def test_a_version_10_grasp_search_did_not_turn_the_thumb_yaw_and_ran_once():
     c = _current()
     assert migrate_config(_as_version(c, 10)) == c
     on = _as_version(c, 10)
     on["dataset"]["grasp_search"]["iters"] = 6
     node = migrate_config(on)["dataset"]["grasp_search"]
-    assert node["yaw_std"] == 0.0 and node["yaw_max"] == 0.4 and node["restarts"] == 1
-    assert c["dataset"]["grasp_search"]["yaw_std"] > 0
+    assert node["yaw_std"] == 0.0 and node["yaw_max"] == 0.4 and node["restarts"] == 1 and node["iters"] == 6
 
 
 def test_a_version_8_config_collected_and_updated_in_turn():

@@ -65,7 +65,7 @@ class SearchConfig:
     rot_max: float = 0.35  # rad, bound of each rotation component
     depth_min: float = -0.15  # rad, bounds of the extra flexion
     depth_max: float = 0.3
-    yaw_std: float = 0.15  # rad, initial spread of the thumb's yaw turn (0: the yaw is not searched)
+    yaw_std: float = 0.0  # rad, initial spread of the thumb's yaw turn (0: the yaw is not searched)
     yaw_max: float = 0.4  # rad, bound of the yaw turn
     ramp_s: float = 0.25  # s, the offset's ramp before the first and after the last contact
     prior: float = 0.1  # weight of the offset's size (in spreads, mean square) in the cost

@@ -68,7 +68,7 @@ grasp_search:                # a wrist and finger offset per sequence, searched 
   rot_max: 0.35              # rad, bound of each rotation component
   depth_min: -0.15           # rad, bounds of the extra flexion
   depth_max: 0.3
-  yaw_std: 0.15              # rad, initial spread of the thumb's yaw turn, its opposition (0: not searched)
+  yaw_std: 0.0               # rad, initial spread of the thumb's yaw turn, its opposition (0: not searched)
   yaw_max: 0.4               # rad, bound of the yaw turn
   ramp_s: 0.25               # s, the offset's ramp before a hand's first contact and after its last
   prior: 0.1                 # weight of the offset's size (mean square, in spreads) in the search's cost
