@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 
-CONFIG_VERSION = 11
+CONFIG_VERSION = 12
 
 
 # options removed in version 2 with the code behind them, and the value that meant "off"
@@ -129,8 +129,13 @@ def _v10_to_v11(c: dict) -> None:
     node.setdefault("restarts", 1)
 
 
+def _v11_to_v12(c: dict) -> None:
+    """The grasp search can roll out the force base (``base: force``); a version-11 search rolled out the replay."""
+    c.setdefault("dataset", {}).setdefault("grasp_search", {}).setdefault("base", "replay")
+
+
 STEPS = {1: _v1_to_v2, 2: _v2_to_v3, 3: _v3_to_v4, 4: _v4_to_v5, 5: _v5_to_v6, 6: _v6_to_v7, 7: _v7_to_v8,
-         8: _v8_to_v9, 9: _v9_to_v10, 10: _v10_to_v11}
+         8: _v8_to_v9, 9: _v9_to_v10, 10: _v10_to_v11, 11: _v11_to_v12}
 
 
 def migrate_config(config: dict) -> dict:

@@ -88,6 +88,8 @@ def test_a_search_config_out_of_range_is_refused_naming_the_node():
         GS.SearchConfig(iters=1, samples=4, elites=4)
     with pytest.raises(ValueError, match="dataset.grasp_search"):
         GS.SearchConfig(pos_std=0.0)
+    with pytest.raises(ValueError, match="dataset.grasp_search.base.*'imitator'"):
+        GS.SearchConfig(base="imitator")
 
 
 def test_a_corrupt_cached_result_is_searched_again_and_replaced_atomically(tmp_path):
@@ -107,7 +109,7 @@ def test_restarts_search_from_successive_seeds_each_cached_and_keep_the_lowest_c
     costs = {0: 3.0, 1: 1.0, 2: 2.0}
     calls = []
 
-    def fake_search(env, scfg, contact, rate_hz, label=""):
+    def fake_search(env, scfg, contact, rate_hz, label="", law=None):
         calls.append((scfg.seed, env))
         assert scfg.restarts == 1  # each restart is one single search
         return {"theta": [0.01 * (scfg.seed + 1)] + [0.0] * 11, "cost": costs[scfg.seed], "cost_none": 5.0}
@@ -147,8 +149,8 @@ def test_the_search_runs_in_the_physics_is_cached_and_moves_the_reference(synth_
     plain = make_env(cfg=env_cfg(synth_root, "inspire", "dataset.max_sequences=1"), eval_mode=True, per_demo=True).base_env
     real, replayed = GS.search, {}
 
-    def search_and_replay(env, scfg, contact, rate_hz, label=""):  # the recorded costs are the physics' own
-        res = real(env, scfg, contact, rate_hz, label)
+    def search_and_replay(env, scfg, contact, rate_hz, label="", law=None):  # the recorded costs are the physics' own
+        res = real(env, scfg, contact, rate_hz, label, law)
         thetas = torch.tensor(res["theta"], dtype=torch.float64).expand(scfg.samples, -1).clone()
         thetas[0] = 0.0
         replayed["cost"] = GS._rollout_cost(env, GS.reference_fields(env.bank, 0), thetas,
@@ -187,3 +189,50 @@ def test_the_search_runs_in_the_physics_is_cached_and_moves_the_reference(synth_
     monkeypatch.setattr(GS, "search", refuse)
     again = make_env(cfg=cfg(), eval_mode=True, per_demo=True).base_env
     assert torch.equal(again.bank.wrist_pos, env.bank.wrist_pos) and torch.equal(again.bank.q_cmd, env.bank.q_cmd)
+
+
+def test_the_force_search_rolls_out_the_force_base_and_leaves_the_flexion_to_its_loop(synth_root):
+    """dataset.grasp_search.base=force: the search's rollout commands what ForceBase commands, step for step
+    in the physics (the same law, the run's base.* settings); the extra flexion is not searched; and a search
+    for the force base under another base is refused, naming both options."""
+    from omegaconf import OmegaConf
+
+    from tactiskill import keys as K
+    from tactiskill.envs.demos import build_bank
+    from tactiskill.envs.factory import env_config, load_demos, manifest_objects, search_force_law
+    from tactiskill.envs.tracking_env import HandObjectTrackingEnv
+    from tactiskill.policies.bases import ForceBase
+    from tactiskill.rewards.composer import RewardComposer
+    from tactiskill.sim.inspire import joint_names
+
+    cfg = env_cfg(synth_root, "inspire", "dataset.max_sequences=1", "base=force", "base.gain=0.05",
+                  "dataset.grasp_search.base=force", "dataset.grasp_search.samples=4", "dataset.grasp_search.elites=2")
+    scfg = GS.SearchConfig(**{k: v for k, v in cfg.dataset.grasp_search.items()})
+    law = search_force_law(cfg, scfg)
+    assert law.gain == 0.05 and law.ceiling == cfg.base.ceiling
+    spread = scfg.spread(1)
+    assert not spread[6:11].any() and spread[:6].all()  # the depth is the loop's, the wrist is searched
+    ds, demos = load_demos(cfg)  # the search's env: four worlds of one sequence, the evaluation's settings
+    bank = build_bank(demos[:1] * 4, ("right",), joint_names(), mesh_root=ds.root)
+    manifest_objects(bank, ds)
+    env = HandObjectTrackingEnv(bank, 4, RewardComposer(OmegaConf.to_container(cfg.reward.terms, resolve=True)),
+                                GS.search_env_config(env_config(cfg)), seed=0, num_threads=1)
+    base = ForceBase(env, **{k: v for k, v in cfg.base.items() if k not in ("kind", "checkpoint")})
+    td, state, pressed, flexed = env.reset(), {}, 0.0, 0.0
+    with torch.no_grad():
+        for step in range(int(env.bank.length.min()) - 1):
+            a = GS._command(env, td, law, state)
+            is_init = torch.full((env.num_envs, 1), step == 0)
+            assert torch.equal(a, base(env.demo_idx, env.frame, td[K.F_SIM], is_init)), step
+            td = env.step(env.full_action_spec.zero().set(K.ACTION, a))["next"]
+            pressed, flexed = max(pressed, float(td[K.F_SIM].max())), max(flexed, float(state["offset"].abs().max()))
+    assert pressed > 0.5 and flexed > 0.01  # the loop acted on real contact forces
+
+    contact = env.bank.contact[0, : int(env.bank.length[0])].numpy()
+    res = GS.search(env, GS.SearchConfig(iters=1, samples=4, elites=2, base="force"), contact, 60.0, "t", law)
+    assert np.isfinite(res["cost"]) and res["cost"] <= res["cost_none"] and not any(res["theta"][6:11])
+    with pytest.raises(ValueError, match="base=force"):
+        GS.search(env, GS.SearchConfig(iters=1, samples=4, elites=2, base="force"), contact, 60.0)
+    with pytest.raises(ValueError, match=r"grasp_search.base=force.*'replay'.*add base=force"):
+        make_env(cfg=env_cfg(synth_root, "inspire", "dataset.max_sequences=1", "dataset.grasp_search.iters=1",
+                             "dataset.grasp_search.base=force"), num_envs=2)

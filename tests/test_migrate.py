@@ -22,7 +22,8 @@ def _ran_on_v3(c: dict) -> dict:
 
 
 # the options each config_version added, which a config saved before it lacks
-ADDED_IN = {11: [("dataset", "grasp_search", k) for k in ("yaw_std", "yaw_max", "restarts")],
+ADDED_IN = {12: [("dataset", "grasp_search", "base")],
+            11: [("dataset", "grasp_search", k) for k in ("yaw_std", "yaw_max", "restarts")],
             10: [("dataset", "grasp_search")], 9: [("algo", "collector", "overlap")],
             8: [("dataset", "retarget", "opposition_weight")],
             7: [("dataset", "version")], 6: [("dataset", "retarget", "segment_regions")],
@@ -57,9 +58,9 @@ def _as_version_1(c: dict) -> dict:
     return old
 
 
-def test_the_current_config_is_version_11_and_migrates_to_itself():
+def test_the_current_config_is_version_12_and_migrates_to_itself():
     c = _current()
-    assert c["config_version"] == CONFIG_VERSION == 11
+    assert c["config_version"] == CONFIG_VERSION == 12
     assert migrate_config(c) == c
 
 
@@ -70,6 +71,14 @@ def test_a_version_10_grasp_search_did_not_turn_the_thumb_yaw_and_ran_once():
     on["dataset"]["grasp_search"]["iters"] = 6
     node = migrate_config(on)["dataset"]["grasp_search"]
     assert node["yaw_std"] == 0.0 and node["yaw_max"] == 0.4 and node["restarts"] == 1 and node["iters"] == 6
+
+
+def test_a_version_11_grasp_search_rolled_out_the_replay():
+    c = _current()
+    assert c["dataset"]["grasp_search"]["base"] == "replay"
+    old = _as_version(c, 11)
+    assert "base" not in old["dataset"]["grasp_search"]
+    assert migrate_config(old) == c
 
 
 def test_a_version_8_config_collected_and_updated_in_turn():

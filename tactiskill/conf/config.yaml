@@ -12,7 +12,7 @@ defaults:
   - _self_
   - sweep: null            # sweep=ablation|tactile_weights|smoke (with -m): a sweep's grid or Optuna search
 
-config_version: 11  # the config schema (tactiskill/migrate.py upgrades saved configs of older runs)
+config_version: 12  # the config schema (tactiskill/migrate.py upgrades saved configs of older runs)
 seed: 0
 device: cpu           # the policy, the critic and the PPO update: cpu | cuda (the env follows its physics: env.backend, env.warp_device)
 task: train           # train: PPO + final evaluation (the quickstart) | demo: a short batched-physics demo

@@ -23,6 +23,7 @@ from ..retarget.process import default_workers, process_dataset, process_missing
 from ..retarget.retarget import RetargetConfig
 from ..rewards.composer import RewardComposer
 from .demos import build_bank
+from .force_seek import ForceSeek
 from .grasp_search import SearchConfig, apply_searched, search_env_config, search_key
 from ..sim.inspire import joint_names
 from ..sim.objects import cache_dir
@@ -127,7 +128,10 @@ def searched_grasps(cfg: DictConfig, ds, demos, bank, ecfg: EnvConfig, reward) -
         return
     rcfg, _ = _retarget(cfg)
     secfg = search_env_config(ecfg)
+    law = search_force_law(cfg, scfg)
     extra = {"retarget": rcfg.to_dict(), "mass": bank.obj_mass, "friction": bank.obj_friction}
+    if law is not None:
+        extra["force"] = law.to_dict()
     keys = [[search_key(cache_key(ds, d.sequence_id, rcfg), run, secfg, extra) for run in scfg.runs()] for d in demos]
 
     def make_search_env(d: int, seed: int) -> HandObjectTrackingEnv:
@@ -137,7 +141,23 @@ def searched_grasps(cfg: DictConfig, ds, demos, bank, ecfg: EnvConfig, reward) -
 
     finger, flex = joint_layout(joint_names())
     apply_searched(bank, scfg, keys, make_search_env, torch.from_numpy(finger), torch.from_numpy(flex).float(),
-                   float(demos[0].rate_hz), cache_dir() / "grasp_search")
+                   float(demos[0].rate_hz), cache_dir() / "grasp_search", law)
+
+
+def search_force_law(cfg: DictConfig, scfg: SearchConfig) -> ForceSeek | None:
+    """The force base's law the search rolls out with ``dataset.grasp_search.base=force``: the run's
+    ``base=force`` settings (the rest of ``conf/base/force.yaml``), so that the references are searched for the
+    base that replays them; None for the replay."""
+    if scfg.base != "force":
+        return None
+    if cfg.base.kind != "force":
+        raise ValueError(f"dataset.grasp_search.base=force searches the references for the force base; the run's base is "
+                         f"{cfg.base.kind!r} (add base=force, or leave dataset.grasp_search.base=replay)")
+    params = {k: v for k, v in OmegaConf.to_container(cfg.base, resolve=True).items() if k not in ("kind", "checkpoint")}
+    try:
+        return ForceSeek(**params)
+    except TypeError as exc:
+        raise ValueError(f"base: {exc}") from None
 
 
 def make_env(overrides=None, num_envs: int | None = None, cfg: DictConfig | None = None, split: str | None = None,

@@ -45,9 +45,12 @@ from ..io import atomic_write_text
 from ..sim import geometry as G
 from ..timing import phase
 from .config import FAILURE_CAUSES, EnvConfig
+from .force_seek import ForceSeek
+from .tracking_env import replay_command
 
 log = logging.getLogger(__name__)
 SEARCH_VERSION = 2
+SEARCH_BASES = ("replay", "force")
 N_PARAMS = 12  # per hand: dp (3), dr (3), dd (5), dy (1)
 MTFE_SCALE = 3.0  # N, the force error the cost counts as one unit (SR_tac's MTFE bound)
 POS_CLIP, TURN_CLIP = 0.1, 90.0  # m, degrees: the largest object error a frame counts (a frame after a termination: both)
@@ -72,8 +75,11 @@ class SearchConfig:
     force_weight: float = 1.0  # weight of the fingers' force error (|F_sim - F_human| / 3 N, the SR_tac bound) in the cost
     seed: int = 0
     restarts: int = 1  # searches from seeds seed, seed + 1, ...; the lowest cost is kept
+    base: str = "replay"  # the base the candidates are rolled out with: replay, or force (the run's base=force law)
 
     def __post_init__(self):
+        if self.base not in SEARCH_BASES:
+            raise ValueError(f"dataset.grasp_search.base: unknown base {self.base!r}; choose one of {SEARCH_BASES}")
         if self.iters < 0 or self.samples < 2 or not 1 <= self.elites < self.samples or self.restarts < 1:
             raise ValueError(f"dataset.grasp_search: need iters >= 0, samples >= 2, 1 <= elites < samples and restarts >= 1, "
                              f"got iters={self.iters} samples={self.samples} elites={self.elites} restarts={self.restarts}")
@@ -86,7 +92,10 @@ class SearchConfig:
         return [dataclasses.replace(self, seed=self.seed + k, restarts=1) for k in range(self.restarts)]
 
     def spread(self, hands: int) -> torch.Tensor:
-        s = [self.pos_std] * 3 + [self.rot_std] * 3 + [self.depth_std] * 5 + [self.yaw_std]
+        """[hands * 12] each parameter's initial spread; 0 where it is not searched: the yaw with ``yaw_std`` 0,
+        the extra flexion under the force base (whose own loop sets the flexion from the posture)."""
+        depth = 0.0 if self.base == "force" else self.depth_std
+        s = [self.pos_std] * 3 + [self.rot_std] * 3 + [depth] * 5 + [self.yaw_std]
         return torch.tensor(s * hands, dtype=torch.float64)
 
     def bounds(self, hands: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -150,24 +159,35 @@ def apply_offset(bank, d: int, base: dict, theta: torch.Tensor, w: torch.Tensor,
     bank.q_cmd[d, :t] = base["q_cmd"] + w[..., None] * turn
 
 
-def _rollout_cost(env, base_fields: dict, thetas: torch.Tensor, w: torch.Tensor, cfg: EnvConfig, start: int,
-                  force_weight: float) -> torch.Tensor:
-    """Cost [S] of each candidate offset, one world per candidate (the module's docstring)."""
-    from .tracking_env import replay_command
+def _command(env, td, law: ForceSeek | None, state: dict) -> torch.Tensor:
+    """The base's finger command for the env's current frame: the PD replay of the command reference, or the
+    force-seeking replay (``law``; its offset kept in ``state``, from zero at the rollout's reset)."""
+    nxt = lambda name: env.bank.at(name, env.demo_idx, env.frame, 1)  # noqa: E731
+    if law is None:
+        return replay_command(nxt("q_cmd"), env.q_lower, env.q_upper)
+    f = td[K.F_SIM].reshape(env.num_envs, env.num_hands, 5)
+    o = state.get("offset", torch.zeros_like(f))
+    state["offset"] = o = law.offset(o, nxt("f_human"), f, law.ceilings(f.device))
+    return law.command(nxt("q"), nxt("q_cmd"), o, env.joint_finger, env.flex_mask, env.q_lower, env.q_upper)
 
+
+def _rollout_cost(env, base_fields: dict, thetas: torch.Tensor, w: torch.Tensor, cfg: EnvConfig, start: int,
+                  force_weight: float, law: ForceSeek | None = None) -> torch.Tensor:
+    """Cost [S] of each candidate offset, one world per candidate (the module's docstring); ``law``: roll out
+    the force-seeking replay instead of the PD replay."""
     for i, th in enumerate(thetas):
         apply_offset(env.bank, i, base_fields, th, w, env.joint_finger, env.flex_mask)
     n, h, t_max = env.num_envs, env.num_hands, int(env.bank.length[0]) - 1
     physics = FAILURE_CAUSES.index("physics")
     dead_object = POS_CLIP / cfg.obj_pos_threshold + TURN_CLIP / cfg.obj_rot_threshold_deg
-    env.reset()
+    td, state = env.reset(), {}
     err = torch.zeros(n, dtype=torch.float64)
     blown = torch.zeros(n, dtype=torch.bool)
     alive = torch.ones(n, dtype=torch.bool)
     count = 0
     with torch.no_grad():
         for f in range(t_max):
-            a = replay_command(env.bank.at("q_cmd", env.demo_idx, env.frame, 1), env.q_lower, env.q_upper)
+            a = _command(env, td, law, state)
             td = env.step(env.full_action_spec.zero().set(K.ACTION, a))["next"]
             cause = td[K.FAILURE_CAUSE]
             blown |= cause == physics
@@ -189,9 +209,14 @@ def _rollout_cost(env, base_fields: dict, thetas: torch.Tensor, w: torch.Tensor,
     return torch.nan_to_num(cost, nan=1e6, posinf=1e6)  # a NaN state is a blow-up, never the best candidate
 
 
-def search(env, scfg: SearchConfig, contact: np.ndarray, rate_hz: float, label: str = "") -> dict:
+def search(env, scfg: SearchConfig, contact: np.ndarray, rate_hz: float, label: str = "", law: ForceSeek | None = None
+           ) -> dict:
     """Cross-entropy search of one sequence's offset; ``env`` holds ``scfg.samples`` copies of the demo
-    (one world each). ``contact`` [T, H, 5]. Returns {theta, cost, cost_none, seconds}."""
+    (one world each). ``contact`` [T, H, 5]; ``law``: the force base's, needed with ``scfg.base`` force.
+    Returns {theta, cost, cost_none, seconds}."""
+    if (scfg.base == "force") != (law is not None):
+        raise ValueError(f"dataset.grasp_search.base={scfg.base} " + ("needs the force base's settings (run with base=force)"
+                                                                       if law is None else "takes no force law"))
     t0 = time.perf_counter()
     bank, h = env.bank, env.num_hands
     base_fields = reference_fields(bank, 0)
@@ -204,7 +229,7 @@ def search(env, scfg: SearchConfig, contact: np.ndarray, rate_hz: float, label: 
     for it in range(scfg.iters):
         thetas = (mean + std * torch.randn(scfg.samples, len(spread), generator=gen, dtype=torch.float64)).clamp(lo, hi)
         thetas[0] = 0.0 if it == 0 else best_theta  # the unmodified reference, then the best so far
-        cost = _rollout_cost(env, base_fields, thetas, w, env.cfg, start, scfg.force_weight)
+        cost = _rollout_cost(env, base_fields, thetas, w, env.cfg, start, scfg.force_weight, law)
         cost = cost + scfg.prior * ((thetas[:, searched] / spread[searched]) ** 2).mean(-1)
         if it == 0:
             cost_none = float(cost[0])
@@ -252,10 +277,11 @@ def search_env_config(ecfg: EnvConfig) -> EnvConfig:
 
 
 def apply_searched(bank, scfg: SearchConfig, keys: list[list[str]], make_search_env, joint_finger, flex_mask,
-                   rate_hz: float, folder) -> list[dict]:
+                   rate_hz: float, folder, law: ForceSeek | None = None) -> list[dict]:
     """Search (or read from ``folder``) every demo's offset and write it into ``bank`` (in place): of the
     restarts (:meth:`SearchConfig.runs`), the one of lowest cost. ``keys[d][k]``: the search key of demo d's
-    restart k; ``make_search_env(d, seed)``: an env of ``scfg.samples`` worlds of demo d."""
+    restart k; ``make_search_env(d, seed)``: an env of ``scfg.samples`` worlds of demo d; ``law``: the force
+    base's (with ``scfg.base`` force)."""
     results, t0, searched = [], time.perf_counter(), 0
     for d, demo_keys in enumerate(keys):
         label = bank.ids[d]
@@ -266,7 +292,7 @@ def apply_searched(bank, scfg: SearchConfig, keys: list[list[str]], make_search_
             with phase("grasp search"):
                 env = make_search_env(d, rcfg.seed)
                 try:
-                    return search(env, rcfg, contact, rate_hz, label)
+                    return search(env, rcfg, contact, rate_hz, label, law)
                 finally:
                     env.close()
 

@@ -8,6 +8,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from .. import keys as K
+from ..envs.force_seek import ForceSeek
 from ..envs.tracking_env import HandObjectTrackingEnv, replay_command
 from .actor import exported_actor_net
 from .compose import ComposeAction, restarted
@@ -50,58 +51,36 @@ class ReplayBase(_BankModule):
 class ForceBase(_BankModule):
     """PD replay whose fingers seek the human's force (``base=force``). The reference posture stops at the
     object's surface, so a position servo replaying it squeezes with almost nothing; here each finger's
-    flexion joints get an offset o_i (rad) that integrates the force error while the human presses with
-    that finger (F_human,i > ``tau``), and the thumb's yaw (not a flexion joint) follows the command
-    reference (equal to the posture's unless ``dataset.grasp_search`` turned it):
-
-        o_i <- clip(o_i + gain * (min(F_human,i, ceiling_i) - F_i), min_offset, max_offset)   while pressing
-        o_i <- o_i moved toward 0 by release * max_offset                                       otherwise
-
-    F_i is the finger's measured force (``f_sim``: the sum of its touch pads, what the real hand's
-    FORCE_ACT reports per actuator) and F_human,i the reference of the next frame. The ceiling models the
-    real hand's FORCE_SET (a position target that stops at a per-finger force): about 7 N per finger
-    and 13 N for the thumb (fact sheet §2.5). A negative ``min_offset`` lets the loop open a finger whose
-    reference posture alone presses harder than the human (pads a little inside the surface). The offset
-    restarts at every reset (``is_init``); it is
-    collection state, one row per world."""
+    flexion joints get an offset that integrates the force error while the human presses with that finger,
+    bounded, capped at the real hand's per-finger force ceiling and released with the human's release
+    (:class:`tactiskill.envs.force_seek.ForceSeek`, the law the grasp search rolls out too). F_human is the
+    reference of the next frame. A negative ``min_offset`` lets the loop open a finger whose reference posture
+    alone presses harder than the human (pads a little inside the surface). The offset restarts at every reset
+    (``is_init``); it is collection state, one row per world."""
 
     TENSORS = ("q", "f_human", "joint_finger", "flex_mask", "ceiling")
 
     def __init__(self, env: HandObjectTrackingEnv, gain: float, ceiling: float, thumb_ceiling: float, tau: float,
                  max_offset: float, release: float, min_offset: float = 0.0):
         super().__init__()
-        for name, v in (("gain", gain), ("ceiling", ceiling), ("thumb_ceiling", thumb_ceiling), ("max_offset", max_offset)):
-            if not float(v) > 0.0:
-                raise ValueError(f"base.{name} must be > 0, got {v}")
-        if not -float(max_offset) <= float(min_offset) <= 0.0:
-            raise ValueError(f"base.min_offset must be in [-max_offset, 0], got {min_offset}")
-        if not 0.0 < float(release) <= 1.0:
-            raise ValueError(f"base.release must be in (0, 1] (a fraction of max_offset per step), got {release}")
+        self.law = ForceSeek(gain, ceiling, thumb_ceiling, tau, max_offset, release, min_offset)
         self.replay = ReplayBase(env)
         b = env.bank
         self.q = b.q  # the posture, not the command reference: the loop supplies the force
         self.f_human, self.h = b.f_human, env.num_hands
         self.joint_finger, self.flex_mask = env.joint_finger, env.flex_mask
-        self.ceiling = torch.tensor([float(thumb_ceiling)] + [float(ceiling)] * 4, device=b.q.device)
-        self.gain, self.tau = float(gain), float(tau)
-        self.min_offset, self.max_offset = float(min_offset), float(max_offset)
-        self.release = float(release) * float(max_offset)
+        self.ceiling = self.law.ceilings(b.q.device)
         self.offset: torch.Tensor | None = None
 
     def forward(self, demo_index: torch.Tensor, frame: torch.Tensor, f_sim: torch.Tensor,
                 is_init: torch.Tensor) -> torch.Tensor:
         n = demo_index.shape[0]
         nxt = torch.minimum(frame + 1, self.replay.length[demo_index] - 1)
-        f_ref = self.f_human[demo_index, nxt]  # [n, H, 5]
         f = f_sim.reshape(n, self.h, 5)
         o = restarted(self.offset, f, is_init.reshape(n, 1, 1))
-        pressing = f_ref > self.tau
-        seek = (o + self.gain * (torch.minimum(f_ref, self.ceiling) - f)).clamp(self.min_offset, self.max_offset)
-        self.offset = torch.where(pressing, seek, o.sign() * (o.abs() - self.release).clamp(min=0.0))
-        # the flexion joints from the posture, the thumb's yaw (no flexion) from the command reference
-        q = torch.where(self.flex_mask > 0, self.q[demo_index, nxt], self.replay.q[demo_index, nxt])
-        q = q + self.offset[..., self.joint_finger] * self.flex_mask
-        return replay_command(q, self.replay.lower, self.replay.upper)
+        self.offset = self.law.offset(o, self.f_human[demo_index, nxt], f, self.ceiling)
+        return self.law.command(self.q[demo_index, nxt], self.replay.q[demo_index, nxt], self.offset, self.joint_finger,
+                                self.flex_mask, self.replay.lower, self.replay.upper)
 
 
 class ZeroBase(nn.Module):

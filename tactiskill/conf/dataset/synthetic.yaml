@@ -75,3 +75,5 @@ grasp_search:                # a wrist and finger offset per sequence, searched 
   force_weight: 1.0          # weight of the fingers' force error against the human's (in 3 N, SR_tac's MTFE bound) in the cost
   seed: 0                    # the search's random generator
   restarts: 1                # searches from seeds seed, seed + 1, ... (each cached); the lowest cost is kept
+  base: replay               # the base the candidates are rolled out with: replay, or force (needs base=force; its
+                             # settings; the extra flexion is then not searched, the force loop sets it)
