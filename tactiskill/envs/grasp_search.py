@@ -1,15 +1,17 @@
-"""Grasps checked in the physics: a per-sequence wrist and finger offset found by rolling out the replay.
+"""Grasps checked in the physics: a per-sequence wrist and finger offset found by rolling out the base.
 
 The tactile-constrained refinement places the reference hand on the object by geometry alone; whether
 the PD replay of its command reference then holds the object is a question only the physics answers
 (the default data: 6 of its 11 single-hand lifts, ``benchmarks/lifts.py``). With
 ``dataset.grasp_search.iters > 0`` each sequence's reference gets one offset per hand, found with the
-cross-entropy method over batched rollouts of the replay in the tracking env, under the evaluation's
+cross-entropy method over batched rollouts of the replay (or, with ``base: force``, of the force base's law,
+:mod:`.force_seek`, with the run's ``base=force`` settings) in the tracking env, under the evaluation's
 settings (frame 0, full gravity, its terminations):
 
     theta = (dp [3], dr [3], dd [5], dy)    wrist translation (m) and rotation vector (rad), both in the
                                             wrist's own frame, an extra flexion (rad) of each finger's flexion
-                                            joints and a turn (rad) of the thumb's yaw joint (its opposition)
+                                            joints and a turn (rad) of the thumb's yaw joint (its opposition);
+                                            under the force base dd is not searched (its loop sets the flexion)
 
 applied with a weight w(t) that rises over ``ramp_s`` before the hand's first contact (the glove's
 ``contact``), is 1 while it touches and falls over ``ramp_s`` after its last: the reference wrist pose
