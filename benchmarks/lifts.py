@@ -22,6 +22,7 @@ from its reference tip (mm) and the human fingertip's distance from the object s
 from __future__ import annotations
 
 import argparse
+import logging
 import time
 
 import numpy as np
@@ -129,6 +130,8 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=10, help="--trace: frames between lines")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. env.wrist.kp_rot=100")
     args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    logging.getLogger("tactiskill").setLevel(logging.INFO)  # the grasp search's progress lines (ETA)
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     robots = {"RH": ["robot=inspire", "robot.hands=[right]"], "LH": ["robot=inspire", "robot.hands=[left]"],
