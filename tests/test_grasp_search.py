@@ -236,3 +236,20 @@ def test_the_force_search_rolls_out_the_force_base_and_leaves_the_flexion_to_its
     with pytest.raises(ValueError, match=r"grasp_search.base=force.*'replay'.*add base=force"):
         make_env(cfg=env_cfg(synth_root, "inspire", "dataset.max_sequences=1", "dataset.grasp_search.iters=1",
                              "dataset.grasp_search.base=force"), num_envs=2)
+
+
+def test_a_sequences_search_key_does_not_change_with_the_sequences_beside_it():
+    """The key holds the mass and friction of the demo's own objects: a sequence searched in one bank is read
+    from the cache in another that holds other objects too, and a change of its own object's mass searches again."""
+    from tactiskill.envs.factory import search_extra
+    from tactiskill.retarget.retarget import RetargetConfig
+
+    rcfg, scfg = RetargetConfig(), GS.SearchConfig(iters=1)
+    alone = SimpleNamespace(demo_objects=[{"cube": None}], obj_mass={"cube": 0.1}, obj_friction={"cube": None})
+    beside = SimpleNamespace(demo_objects=[{"plate": None}, {"cube": None}], obj_mass={"cube": 0.1, "plate": 0.3},
+                             obj_friction={"cube": None, "plate": 1.0})
+    key = lambda bank, d: GS.search_key("demo", scfg, GS.EnvConfig(), search_extra(bank, d, rcfg, None))  # noqa: E731
+    assert key(alone, 0) == key(beside, 1)
+    assert key(beside, 0) != key(beside, 1)
+    heavier = SimpleNamespace(**{**vars(alone), "obj_mass": {"cube": 0.2}})
+    assert key(heavier, 0) != key(alone, 0)

@@ -129,10 +129,8 @@ def searched_grasps(cfg: DictConfig, ds, demos, bank, ecfg: EnvConfig, reward) -
     rcfg, _ = _retarget(cfg)
     secfg = search_env_config(ecfg)
     law = search_force_law(cfg, scfg)
-    extra = {"retarget": rcfg.to_dict(), "mass": bank.obj_mass, "friction": bank.obj_friction}
-    if law is not None:
-        extra["force"] = law.to_dict()
-    keys = [[search_key(cache_key(ds, d.sequence_id, rcfg), run, secfg, extra) for run in scfg.runs()] for d in demos]
+    keys = [[search_key(cache_key(ds, demo.sequence_id, rcfg), run, secfg, search_extra(bank, d, rcfg, law))
+             for run in scfg.runs()] for d, demo in enumerate(demos)]
 
     def make_search_env(d: int, seed: int) -> HandObjectTrackingEnv:
         b = build_bank([demos[d]] * scfg.samples, bank.sides, joint_names(), mesh_root=ds.root)
@@ -142,6 +140,18 @@ def searched_grasps(cfg: DictConfig, ds, demos, bank, ecfg: EnvConfig, reward) -
     finger, flex = joint_layout(joint_names())
     apply_searched(bank, scfg, keys, make_search_env, torch.from_numpy(finger), torch.from_numpy(flex).float(),
                    float(demos[0].rate_hz), cache_dir() / "grasp_search", law)
+
+
+def search_extra(bank, d: int, rcfg: RetargetConfig, law: ForceSeek | None) -> dict:
+    """What demo ``d``'s search depends on beyond its processed demo and the settings: the retargeting, the mass
+    and friction of its own objects (not the rest of the bank's, so that its key does not change with the
+    sequences beside it) and the force base's law."""
+    names = sorted(bank.demo_objects[d])
+    extra = {"retarget": rcfg.to_dict(), "mass": {n: bank.obj_mass[n] for n in names},
+             "friction": {n: bank.obj_friction[n] for n in names}}
+    if law is not None:
+        extra["force"] = law.to_dict()
+    return extra
 
 
 def search_force_law(cfg: DictConfig, scfg: SearchConfig) -> ForceSeek | None:
