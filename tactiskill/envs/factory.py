@@ -23,7 +23,7 @@ from ..retarget.process import default_workers, process_dataset, process_missing
 from ..retarget.retarget import RetargetConfig
 from ..rewards.composer import RewardComposer
 from .demos import build_bank
-from .force_seek import ForceSeek
+from .force_seek import ForceSeek, force_settings
 from .grasp_search import SearchConfig, apply_searched, search_env_config, search_key
 from ..sim.inspire import joint_names
 from ..sim.objects import cache_dir
@@ -163,9 +163,8 @@ def search_force_law(cfg: DictConfig, scfg: SearchConfig) -> ForceSeek | None:
     if cfg.base.kind != "force":
         raise ValueError(f"dataset.grasp_search.base=force searches the references for the force base; the run's base is "
                          f"{cfg.base.kind!r} (add base=force, or leave dataset.grasp_search.base=replay)")
-    params = {k: v for k, v in OmegaConf.to_container(cfg.base, resolve=True).items() if k not in ("kind", "checkpoint")}
     try:
-        return ForceSeek(**params)
+        return ForceSeek(**force_settings(OmegaConf.to_container(cfg.base, resolve=True)))
     except TypeError as exc:
         raise ValueError(f"base: {exc}") from None
 

@@ -23,6 +23,12 @@ import torch
 from .tracking_env import replay_command
 
 
+def force_settings(base_cfg) -> dict:
+    """The force base's settings from its config node: ``conf/base/force.yaml`` but for ``kind`` and ``checkpoint``
+    (a misspelt one fails where they are passed on)."""
+    return {k: v for k, v in base_cfg.items() if k not in ("kind", "checkpoint")}
+
+
 @dataclass(frozen=True)
 class ForceSeek:
     gain: float  # rad of flexion per N of force error and control step

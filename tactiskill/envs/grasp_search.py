@@ -163,13 +163,15 @@ def apply_offset(bank, d: int, base: dict, theta: torch.Tensor, w: torch.Tensor,
 
 def _command(env, td, law: ForceSeek | None, state: dict) -> torch.Tensor:
     """The base's finger command for the env's current frame: the PD replay of the command reference, or the
-    force-seeking replay (``law``; its offset kept in ``state``, from zero at the rollout's reset)."""
+    force-seeking replay (``law``; its offset and ceilings kept in ``state``, the offset from zero at the rollout's reset)."""
     nxt = lambda name: env.bank.at(name, env.demo_idx, env.frame, 1)  # noqa: E731
     if law is None:
         return replay_command(nxt("q_cmd"), env.q_lower, env.q_upper)
     f = td[K.F_SIM].reshape(env.num_envs, env.num_hands, 5)
     o = state.get("offset", torch.zeros_like(f))
-    state["offset"] = o = law.offset(o, nxt("f_human"), f, law.ceilings(f.device))
+    if "ceilings" not in state:
+        state["ceilings"] = law.ceilings(f.device)
+    state["offset"] = o = law.offset(o, nxt("f_human"), f, state["ceilings"])
     return law.command(nxt("q"), nxt("q_cmd"), o, env.joint_finger, env.flex_mask, env.q_lower, env.q_upper)
 
 

@@ -9,6 +9,7 @@ from torchrl.modules import ProbabilisticActor
 
 from .. import checkpoint as C
 from .. import keys as K
+from ..envs.force_seek import force_settings
 from ..rewards.kernels import TACTILE_KERNELS
 from .actor import is_gated, make_actor
 from .bases import make_base
@@ -37,8 +38,7 @@ def build_policy(cfg: DictConfig, env, imitator: dict | None = None, actor=None)
                            gated=gate is not None)
     compose = ComposeAction(be.num_hands, r.finger_scale, r.wrist_scale, r.wrist, gated=gate is not None)
     kind = base_kind(cfg)
-    # the force base's settings are the rest of conf/base/force.yaml (a misspelt one fails in ForceBase)
-    params = {k: v for k, v in cfg.base.items() if k not in ("kind", "checkpoint")} if kind == "force" else None
+    params = force_settings(cfg.base) if kind == "force" else None
     base = make_base(kind, be, imitator, params)
     alpha = float(r.smoothing)
     lowpass = ResidualLowPass(alpha) if alpha > 0.0 else None
