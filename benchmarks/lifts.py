@@ -13,6 +13,12 @@ sequence counts as lifted when that rise is at least half the reference's peak r
 blew up; ``within 3 cm`` also needs the object to stay within 3 cm of the reference over the lift. The last line:
 ``lifted K/N (within 3 cm: M/N)``.
 
+``--capacity`` adds, per sequence, the share of the reference's lift frames whose grasp can hold 1.2 times
+the object's weight (:mod:`tactiskill.evaluation.capacity`: friction cones, mu = 1, each finger within the
+real hand's force limit) for three grasps: ``ref`` the reference posture and wrist (searched offsets
+applied) at the reference object pose, ``cmd`` the joint and wrist targets the base commanded, ``sim`` the
+simulated contacts at the simulated object pose.
+
 ``--trace <sequence>`` rolls out that one sequence the same way and prints, every ``--every`` frames and per
 hand, why a lift fails: the reference's and the simulated object's rise, their distance and relative
 rotation (degrees), each finger's simulated and human force (N; thumb to pinky), each fingertip's distance
@@ -32,11 +38,15 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from tactiskill import keys as K
 from tactiskill.config import compose_config
 from tactiskill.envs.config import FAILURE_CAUSES
+from tactiskill.evaluation.capacity import GRASPS, CapacityProbe, hand_body_groups, shares, sim_contacts
 from tactiskill.envs.factory import make_env, split_ids
 from tactiskill.policies.factory import base_only, build_policy
+from tactiskill.retarget.grasp import capacity
+from tactiskill.sim.scene import HAND_PREFIX
 
 RISE_MIN = 0.03  # m: a sequence is a lift sequence when its reference object rises this much
 WITHIN = 0.03  # m
+FEASIBLE = 0.9  # --capacity: a grasp is feasible when this share of the lift frames holds 1.2 m g
 
 
 def lift_sequences(overrides: list[str]) -> list[str]:
@@ -46,10 +56,12 @@ def lift_sequences(overrides: list[str]) -> list[str]:
     return [sid for sid in ids if any(o.pos[:, 2].max() - o.pos[0, 2] >= RISE_MIN for o in ds[sid].objects.values())]
 
 
-def lifts(overrides: list[str], trace: str | None = None, every: int = 10) -> tuple[int, int, int]:
+def lifts(overrides: list[str], trace: str | None = None, every: int = 10, cap: bool = False
+          ) -> tuple[int, int, int, dict]:
+    """(lifted, within 3 cm, lift sequences, {grasp: sequences whose share is >= FEASIBLE} with ``cap``)."""
     ids = [trace] if trace else lift_sequences(overrides)
     if not ids:
-        return 0, 0, 0
+        return 0, 0, 0, {}
     cfg = compose_config(["env.terminate_on_hand=false", "env.terminate_on_object=false", *overrides,
                           f"dataset.sequences=[{','.join(ids)}]"])
     env = make_env(cfg=cfg, eval_mode=True, per_demo=True)
@@ -61,6 +73,7 @@ def lifts(overrides: list[str], trace: str | None = None, every: int = 10) -> tu
     physics = FAILURE_CAUSES.index("physics")
     td = env.reset()
     z0 = be.ref("obj_pos")[..., 2].clone()
+    grasps = Grasps(be) if cap else None
     if trace:
         print(f"{'frame':>5} {'hand':>4} {'rise ref/sim cm':>15} {'dev cm':>6} {'turn °':>6} | {'F_sim N':^29} | "
               f"{'F_human N':^29} | {'tip - ref tip mm':^29} | {'human tip - surface mm':^29}")
@@ -75,10 +88,13 @@ def lifts(overrides: list[str], trace: str | None = None, every: int = 10) -> tu
             fs.append(nxt[K.F_SIM].reshape(n, h, 5).sum(-1))
             fh.append(be.ref("f_human").sum(-1))
             blown |= nxt[K.FAILURE_CAUSE] == physics
+            if grasps is not None:
+                grasps.record(z0)
             td = env.step_mdp(td)
     obj, ref, fs, fh = (torch.stack(x, 1).numpy() for x in (obj, ref, fs, fh))  # [n, T, h, ...]
     length = be.bank.length.numpy() - 1
     total = lifted = within = 0
+    feasible = {k: 0 for k in GRASPS} if cap else {}
     for w in range(n):
         t = int(length[w])
         for hi in range(h):
@@ -96,12 +112,62 @@ def lifts(overrides: list[str], trace: str | None = None, every: int = 10) -> tu
             held = float(np.median(rise[lift]))  # the object's rise over the lift: a toss does not count
             ok = held >= 0.5 * peak_ref and not bool(blown[w])
             total, lifted, within = total + 1, lifted + ok, within + (ok and dev <= WITHIN)
+            share = ""
+            if grasps is not None:
+                sh = grasps.shares(w, hi)
+                feasible = {k: feasible[k] + (sh[k] >= FEASIBLE) for k in feasible}
+                share = "  holds 1.2 m g: " + " ".join(f"{k} {v:4.2f}" for k, v in sh.items())
             print(f"{be.bank.ids[w]:<22} {name:<14} rise {100 * held:5.1f} / {100 * peak_ref:5.1f} cm  "
                   f"max dev {100 * dev:5.1f} cm  sum F sim {fs[w, first, hi]:5.1f} N vs human {fh[w, first, hi]:5.1f} N"
                   f"  {'physics blow-up' if blown[w] else 'lifted' if ok else 'dropped'}"
-                  f"{' (within 3 cm)' if ok and dev <= WITHIN else ''}", flush=True)
+                  f"{' (within 3 cm)' if ok and dev <= WITHIN else ''}{share}", flush=True)
     env.close()
-    return lifted, within, total
+    return lifted, within, total, feasible
+
+
+class Grasps:
+    """Per world and step over the reference's lift frames, what :mod:`tactiskill.evaluation.capacity` scores:
+    the reference posture and the base's commands (static, at the reference object pose) and the simulated
+    contacts' capacity (at the simulated pose)."""
+
+    def __init__(self, be):
+        self.be, m = be, be.mj_model
+        self.groups = hand_body_groups(m, [HAND_PREFIX[s] for s in be.sides])
+        self.rows = {}  # (world, hand) -> lists of per-frame fields
+
+    def record(self, z0: torch.Tensor) -> None:
+        be, t, ix = self.be, self.be.backend.t, self.be._ix
+        lifted = (be.ref("obj_pos")[..., 2] - z0 >= 0.01).numpy()  # [n, h]
+        if not lifted.any():
+            return
+        fields = {"q": be.ref("q"), "wrist_pos": be.ref("wrist_pos"), "wrist_quat": be.ref("wrist_quat"),
+                  "cmd_q": t.ctrl[:, ix.finger_act], "cmd_pos": t.mocap_pos[:, ix.mocap], "cmd_quat": t.mocap_quat[:, ix.mocap],
+                  "obj_pos": be.ref("obj_pos"), "obj_quat": be.ref("obj_quat")}
+        fields = {k: v.double().numpy() for k, v in fields.items()}
+        for w in np.flatnonzero(lifted.any(1)):
+            d = be.backend.data(int(w))
+            for hi in np.flatnonzero(lifted[w]):
+                body = int(be._w_obj_body[w, hi])
+                pts, nrm, grp = sim_contacts(be.mj_model, d, body, self.groups)
+                row = self.rows.setdefault((int(w), int(hi)), {k: [] for k in (*fields, "sim")})
+                for k, v in fields.items():
+                    row[k].append(v[w])
+                row["sim"].append(capacity(pts, nrm, grp, d.xipos[body]))
+
+    def shares(self, w: int, hi: int) -> dict[str, float]:
+        be, row = self.be, self.rows.get((w, hi))
+        if row is None:
+            return {k: float("nan") for k in GRASPS}
+        name = be.bank.obj_names[w][hi]
+        hands = [k for k in range(be.num_hands) if be.bank.obj_names[w][k] == name]
+        body = int(be._w_obj_body[w, hi])
+        probe = CapacityProbe([be.sides[k] for k in hands], be.bank.obj_mesh[name], be.mj_model.body_ipos[body])
+        a = {k: np.stack(v)[:, hands] if k not in ("obj_pos", "obj_quat", "sim") else np.asarray(v) for k, v in row.items()}
+        obj_pos, obj_quat = a["obj_pos"][:, hi], a["obj_quat"][:, hi]
+        caps = {"ref": probe.capacity(a["q"], a["wrist_pos"], a["wrist_quat"], obj_pos, obj_quat),
+                "cmd": probe.capacity(a["cmd_q"], a["cmd_pos"], a["cmd_quat"], obj_pos, obj_quat),
+                "sim": a["sim"]}
+        return shares(caps, float(be.mj_model.body_mass[body]))
 
 
 def print_trace(be, nxt, frame: int, z0: torch.Tensor) -> None:
@@ -128,6 +194,9 @@ def main() -> None:
     ap.add_argument("--split", default="null", help="dataset split (null: every sequence)")
     ap.add_argument("--trace", default=None, help="one sequence: a per-frame trace of its rollout instead of the count")
     ap.add_argument("--every", type=int, default=10, help="--trace: frames between lines")
+    ap.add_argument("--capacity", action="store_true",
+                    help="per sequence, the share of lift frames whose grasp holds 1.2 m g: the reference, the commands, "
+                         "the simulated contacts (tactiskill.evaluation.capacity)")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. env.wrist.kp_rot=100")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
@@ -140,10 +209,13 @@ def main() -> None:
     for which in args.hands:
         print(f"-- {which}, base={args.base}", flush=True)
         counts[which] = lifts([*robots[which], f"base={args.base}", f"dataset.split={args.split}", *args.overrides],
-                              args.trace, args.every)
-    for which, (k, m, n) in counts.items():
+                              args.trace, args.every, args.capacity)
+    for which, (k, m, n, _) in counts.items():
         print(f"{which}: lifted {k}/{n} (within 3 cm: {m}/{n})")
     k, m, n = (sum(c[i] for c in counts.values()) for i in range(3))
+    if args.capacity:
+        feas = {g: sum(c[3].get(g, 0) for c in counts.values()) for g in GRASPS}
+        print(f"holding 1.2 m g in >= {FEASIBLE:.0%} of lift frames: " + ", ".join(f"{g} {v}/{n}" for g, v in feas.items()))
     print(f"lifted {k}/{n} (within 3 cm: {m}/{n})  [{time.perf_counter() - t0:.0f} s]")
 
 

@@ -1,0 +1,103 @@
+"""Grasp-wrench capacity of what a rollout does: the reference, the commands and the simulated contacts.
+
+The retargeting's report (:func:`~tactiskill.retarget.grasp.feasibility`) scores the reference posture at
+its own geometry (the pads within 1 mm of the surface). What a base sends differs from it: the commanded
+depth (``q_cmd``) and the force loop flex the fingers past the surface, and the searched offsets move the
+wrist. This module scores the same friction-cone programme (:func:`~tactiskill.retarget.grasp.capacity`:
+mu = 1, each finger's normal forces within the real hand's limit, the palm's within its own) on three
+grasps per lift frame, so that a reader can see which of them predicts what the physics holds:
+
+- ``ref``: the bank's reference posture ``q`` and wrist (the searched offsets applied), at the reference
+  object pose, contacts within 1 mm (the retargeting report's grasp, after the search);
+- ``cmd``: the joint targets and wrist target the base commanded at that frame, at the reference object
+  pose (a target inside the object is where the servo squeezes);
+- ``sim``: the simulated contacts themselves (MuJoCo's contact points and normals between the hand's bodies
+  and the object, penetration or gap within 1 mm), at the simulated object pose.
+
+A frame counts when its capacity reaches :data:`~tactiskill.retarget.grasp.FACTOR` times the object's
+weight; the frames are the reference's lift frames (its object at least 1 cm above its start).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ..retarget.geometry import object_sdf
+from ..retarget.grasp import FACTOR, GRAVITY, WITHIN, Contacts, capacity, lift_frames, limit_group
+from ..retarget.kinematics import hand_kinematics
+from ..sim import geometry as G
+from ..sim.inspire import joint_names
+
+GRASPS = ("ref", "cmd", "sim")
+
+
+def hand_body_groups(model: mujoco.MjModel, prefixes: list[str]) -> dict[int, str]:
+    """{body id: "<hand index>:<limit group>"} for every body of each hand (bodies named ``<prefix><link>``;
+    the mocap wrist target is no part of the hand)."""
+    out = {}
+    for b in range(model.nbody):
+        name = model.body(b).name
+        for k, p in enumerate(prefixes):
+            if name.startswith(p) and not name.endswith("wrist_target"):
+                out[b] = f"{k}:{limit_group(name[len(p):])}"
+    return out
+
+
+def sim_contacts(model: mujoco.MjModel, data: mujoco.MjData, obj_body: int, groups: dict[int, str],
+                 within: float = WITHIN) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The hand-object contacts of ``data`` whose distance is below ``within`` (negative: penetration):
+    points [C, 3], the inward normals at the object (the direction the hand pushes it) [C, 3] and their
+    limit groups (from :func:`hand_body_groups`); contacts with anything else (the table) are left out."""
+    pts, nrm, grp = [], [], []
+    for i in range(data.ncon):
+        c = data.contact[i]
+        b1, b2 = int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])
+        if obj_body not in (b1, b2) or c.dist > within:
+            continue
+        other = b2 if b1 == obj_body else b1
+        if other not in groups:
+            continue
+        n = np.asarray(c.frame[:3], dtype=np.float64)  # MuJoCo: the normal points from geom1 to geom2
+        pts.append(np.array(c.pos, dtype=np.float64))
+        nrm.append(n if b2 == obj_body else -n)
+        grp.append(groups[other])
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 3)), []
+    return np.stack(pts), np.stack(nrm), grp
+
+
+class CapacityProbe:
+    """The static grasps (``ref``, ``cmd``) of one object held by some hands, scored per frame."""
+
+    def __init__(self, sides: list[str], mesh_path: str, com_local: np.ndarray):
+        import trimesh
+
+        mesh = trimesh.load(mesh_path, force="mesh")
+        sdf = object_sdf(mesh_path)
+        self.contacts = [Contacts(hand_kinematics(s, "full"), mesh, sdf) for s in sides]
+        order = joint_names()
+        self.perm = [[order.index(j) for j in c.kin.joint_names] for c in self.contacts]  # env order -> chain order
+        self.com_local = np.asarray(com_local, dtype=np.float64)
+
+    def capacity(self, q, wrist_pos, wrist_quat, obj_pos, obj_quat) -> np.ndarray:
+        """[T] capacity (N) of the grasp with joints ``q`` [T, H, 12] (the env's joint order) and wrists
+        [T, H, 3] / [T, H, 4] (H: this probe's hands, in its order) on the object at [T, 3] / [T, 4]."""
+        per_hand = [c.at(q[:, k][:, self.perm[k]], wrist_pos[:, k], wrist_quat[:, k], obj_pos, obj_quat)
+                    for k, c in enumerate(self.contacts)]
+        out = np.zeros(len(obj_pos))
+        for t in range(len(obj_pos)):
+            pts = np.concatenate([h[t][0] for h in per_hand])
+            nrm = np.concatenate([h[t][1] for h in per_hand])
+            grp = [f"{k}:{g}" for k, h in enumerate(per_hand) for g in h[t][2]]
+            out[t] = capacity(pts, nrm, grp, obj_pos[t] + G.rotate(obj_quat[t], self.com_local))
+        return out
+
+
+def shares(caps: dict[str, np.ndarray], mass: float, factor: float = FACTOR) -> dict[str, float]:
+    """Per grasp, the share of frames whose capacity holds ``factor`` times the weight of ``mass`` (kg)."""
+    return {k: float(np.mean(np.asarray(v) >= factor * mass * GRAVITY - 1e-6)) if len(v) else float("nan")
+            for k, v in caps.items()}
+
+
+__all__ = ["GRASPS", "CapacityProbe", "hand_body_groups", "lift_frames", "shares", "sim_contacts"]
