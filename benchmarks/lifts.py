@@ -13,7 +13,8 @@ sequence counts as lifted when that rise is at least half the reference's peak r
 blew up; ``within 3 cm`` also needs the object to stay within 3 cm of the reference over the lift. The last line:
 ``lifted K/N (within 3 cm: M/N)``.
 
-``--capacity`` adds, per sequence, the share of the reference's lift frames whose grasp can hold 1.2 times
+``--capacity`` adds, per sequence, the share of the reference's lift frames (the object 1 cm above its start
+while the human holds it) whose grasp can hold 1.2 times
 the object's weight (:mod:`tactiskill.evaluation.capacity`: friction cones, mu = 1, each finger within the
 real hand's force limit) for three grasps: ``ref`` the reference posture and wrist (searched offsets
 applied) at the reference object pose, ``cmd`` the joint and wrist targets the base commanded, ``sim`` the
@@ -126,18 +127,24 @@ def lifts(overrides: list[str], trace: str | None = None, every: int = 10, cap: 
 
 
 class Grasps:
-    """Per world and step over the reference's lift frames, what :mod:`tactiskill.evaluation.capacity` scores:
-    the reference posture and the base's commands (static, at the reference object pose) and the simulated
-    contacts' capacity (at the simulated pose)."""
+    """Per world and step over the reference's held lift frames (:meth:`record`), what
+    :mod:`tactiskill.evaluation.capacity` scores: the reference posture and the base's commands (static, at
+    the reference object pose) and the simulated contacts' capacity (at the simulated pose)."""
 
     def __init__(self, be):
         self.be, m = be, be.mj_model
         self.groups = hand_body_groups(m, [HAND_PREFIX[s] for s in be.sides])
         self.rows = {}  # (world, hand) -> lists of per-frame fields
+        names = be.bank.obj_names
+        self.same = torch.tensor([[[a == b for b in row] for a in row] for row in names])  # [n, h, h]: one object
 
     def record(self, z0: torch.Tensor) -> None:
+        """One step: the frames where the reference object is 1 cm above its start and a hand that holds it
+        touches it in the human data (a lid set down on a pot is above its start, but no hand holds it)."""
         be, t, ix = self.be, self.be.backend.t, self.be._ix
-        lifted = (be.ref("obj_pos")[..., 2] - z0 >= 0.01).numpy()  # [n, h]
+        touching = be.ref("contact").bool().any(-1)  # [n, h]
+        held = (self.same & touching[:, None, :]).any(-1)
+        lifted = ((be.ref("obj_pos")[..., 2] - z0 >= 0.01) & held).numpy()  # [n, h]
         if not lifted.any():
             return
         fields = {"q": be.ref("q"), "wrist_pos": be.ref("wrist_pos"), "wrist_quat": be.ref("wrist_quat"),
