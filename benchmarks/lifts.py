@@ -142,7 +142,8 @@ class Grasps:
         """One step: the frames where the reference object is 1 cm above its start and a hand that holds it
         touches it in the human data (a lid set down on a pot is above its start, but no hand holds it)."""
         be, t, ix = self.be, self.be.backend.t, self.be._ix
-        touching = be.ref("contact").bool().any(-1)  # [n, h]
+        frame = torch.minimum(be.frame, be.bank.length[be.demo_idx] - 1)
+        touching = be.bank.contact[be.demo_idx, frame].any(-1)  # [n, h]: the human's fingers on the object
         held = (self.same & touching[:, None, :]).any(-1)
         lifted = ((be.ref("obj_pos")[..., 2] - z0 >= 0.01) & held).numpy()  # [n, h]
         if not lifted.any():
