@@ -14,11 +14,11 @@ blew up; ``within 3 cm`` also needs the object to stay within 3 cm of the refere
 ``lifted K/N (within 3 cm: M/N)``.
 
 ``--capacity`` adds, per sequence, the share of the reference's lift frames (the object 1 cm above its start
-while the human holds it) whose grasp can hold 1.2 times
-the object's weight (:mod:`tactiskill.evaluation.capacity`: friction cones, mu = 1, each finger within the
-real hand's force limit) for three grasps: ``ref`` the reference posture and wrist (searched offsets
-applied) at the reference object pose, ``cmd`` the joint and wrist targets the base commanded, ``sim`` the
-simulated contacts at the simulated object pose.
+while the human holds it) whose grasp can hold 1.2 times the object's weight
+(:mod:`tactiskill.evaluation.capacity`: friction cones, mu = 1, each finger within the real hand's force
+limit) for three grasps: ``ref`` the reference posture and wrist (searched offsets applied) at the reference
+object pose, ``cmd`` the joint and wrist targets the base commanded, ``sim`` the simulated contacts at the
+simulated object pose.
 
 ``--trace <sequence>`` rolls out that one sequence the same way and prints, every ``--every`` frames and per
 hand, why a lift fails: the reference's and the simulated object's rise, their distance and relative
@@ -39,11 +39,9 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from tactiskill import keys as K
 from tactiskill.config import compose_config
 from tactiskill.envs.config import FAILURE_CAUSES
-from tactiskill.evaluation.capacity import GRASPS, CapacityProbe, hand_body_groups, shares, sim_contacts
 from tactiskill.envs.factory import make_env, split_ids
+from tactiskill.evaluation.capacity import GRASPS, RolloutGrasps
 from tactiskill.policies.factory import base_only, build_policy
-from tactiskill.retarget.grasp import capacity
-from tactiskill.sim.scene import HAND_PREFIX
 
 RISE_MIN = 0.03  # m: a sequence is a lift sequence when its reference object rises this much
 WITHIN = 0.03  # m
@@ -74,7 +72,7 @@ def lifts(overrides: list[str], trace: str | None = None, every: int = 10, cap: 
     physics = FAILURE_CAUSES.index("physics")
     td = env.reset()
     z0 = be.ref("obj_pos")[..., 2].clone()
-    grasps = Grasps(be) if cap else None
+    grasps = RolloutGrasps(be) if cap else None
     if trace:
         print(f"{'frame':>5} {'hand':>4} {'rise ref/sim cm':>15} {'dev cm':>6} {'turn °':>6} | {'F_sim N':^29} | "
               f"{'F_human N':^29} | {'tip - ref tip mm':^29} | {'human tip - surface mm':^29}")
@@ -124,58 +122,6 @@ def lifts(overrides: list[str], trace: str | None = None, every: int = 10, cap: 
                   f"{' (within 3 cm)' if ok and dev <= WITHIN else ''}{share}", flush=True)
     env.close()
     return lifted, within, total, feasible
-
-
-class Grasps:
-    """Per world and step over the reference's held lift frames (:meth:`record`), what
-    :mod:`tactiskill.evaluation.capacity` scores: the reference posture and the base's commands (static, at
-    the reference object pose) and the simulated contacts' capacity (at the simulated pose)."""
-
-    def __init__(self, be):
-        self.be, m = be, be.mj_model
-        self.groups = hand_body_groups(m, [HAND_PREFIX[s] for s in be.sides])
-        self.rows = {}  # (world, hand) -> lists of per-frame fields
-        names = be.bank.obj_names
-        self.same = torch.tensor([[[a == b for b in row] for a in row] for row in names])  # [n, h, h]: one object
-
-    def record(self, z0: torch.Tensor) -> None:
-        """One step: the frames where the reference object is 1 cm above its start and a hand that holds it
-        touches it in the human data (a lid set down on a pot is above its start, but no hand holds it)."""
-        be, t, ix = self.be, self.be.backend.t, self.be._ix
-        frame = torch.minimum(be.frame, be.bank.length[be.demo_idx] - 1)
-        touching = be.bank.contact[be.demo_idx, frame].any(-1)  # [n, h]: the human's fingers on the object
-        held = (self.same & touching[:, None, :]).any(-1)
-        lifted = ((be.ref("obj_pos")[..., 2] - z0 >= 0.01) & held).numpy()  # [n, h]
-        if not lifted.any():
-            return
-        fields = {"q": be.ref("q"), "wrist_pos": be.ref("wrist_pos"), "wrist_quat": be.ref("wrist_quat"),
-                  "cmd_q": t.ctrl[:, ix.finger_act], "cmd_pos": t.mocap_pos[:, ix.mocap], "cmd_quat": t.mocap_quat[:, ix.mocap],
-                  "obj_pos": be.ref("obj_pos"), "obj_quat": be.ref("obj_quat")}
-        fields = {k: v.double().numpy() for k, v in fields.items()}
-        for w in np.flatnonzero(lifted.any(1)):
-            d = be.backend.data(int(w))
-            for hi in np.flatnonzero(lifted[w]):
-                body = int(be._w_obj_body[w, hi])
-                pts, nrm, grp = sim_contacts(be.mj_model, d, body, self.groups)
-                row = self.rows.setdefault((int(w), int(hi)), {k: [] for k in (*fields, "sim")})
-                for k, v in fields.items():
-                    row[k].append(v[w])
-                row["sim"].append(capacity(pts, nrm, grp, d.xipos[body]))
-
-    def shares(self, w: int, hi: int) -> dict[str, float]:
-        be, row = self.be, self.rows.get((w, hi))
-        if row is None:
-            return {k: float("nan") for k in GRASPS}
-        name = be.bank.obj_names[w][hi]
-        hands = [k for k in range(be.num_hands) if be.bank.obj_names[w][k] == name]
-        body = int(be._w_obj_body[w, hi])
-        probe = CapacityProbe([be.sides[k] for k in hands], be.bank.obj_mesh[name], be.mj_model.body_ipos[body])
-        a = {k: np.stack(v)[:, hands] if k not in ("obj_pos", "obj_quat", "sim") else np.asarray(v) for k, v in row.items()}
-        obj_pos, obj_quat = a["obj_pos"][:, hi], a["obj_quat"][:, hi]
-        caps = {"ref": probe.capacity(a["q"], a["wrist_pos"], a["wrist_quat"], obj_pos, obj_quat),
-                "cmd": probe.capacity(a["cmd_q"], a["cmd_pos"], a["cmd_quat"], obj_pos, obj_quat),
-                "sim": a["sim"]}
-        return shares(caps, float(be.mj_model.body_mass[body]))
 
 
 def print_trace(be, nxt, frame: int, z0: torch.Tensor) -> None:

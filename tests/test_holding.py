@@ -215,3 +215,27 @@ def test_the_bases_lift_the_cube_and_twice_the_bottle_and_the_can_10_cm_without_
         slip = float(np.linalg.norm(final[w][1] - start[w][1]))
         print(f"{sid}: mass x{SEQUENCES[side][sid]}, rise {100 * rise:.1f} cm, slip in the hand {100 * slip:.2f} cm")
         assert rise >= 0.08 and slip < 0.01, sid
+
+
+def test_the_simulated_grasps_of_the_force_base_s_lifts_hold_1_2_times_the_weight(lift_root):
+    """From frame 0, the force base lifts the cube and the bottle (benchmarks/lifts.py: within 3 cm); over
+    the lift frames the simulated contacts can hold 1.2 m g (friction cones, mu = 1, the real hand's
+    per-finger limits) in >= 90 % of them, the cube's commanded grasp too."""
+    from tactiskill.evaluation.capacity import RolloutGrasps
+
+    cfg, env, policy = _env(lift_root, "right")
+    be = env.base_env
+    td = env.reset()
+    z0 = be.ref("obj_pos")[..., 2].clone()
+    grasps = RolloutGrasps(be)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(int(be.bank.length.max()) - 1):
+            td = env.step(policy(td))
+            grasps.record(z0)
+            td = env.step_mdp(td)
+    shares = {sid: grasps.shares(w, 0) for w, sid in enumerate(be.bank.ids)}
+    env.close()
+    print(shares)
+    assert shares["pick_place_00000"]["sim"] >= 0.9 and shares["pick_place_00000"]["cmd"] >= 0.9
+    assert shares["shake_00056"]["sim"] >= 0.9
+    assert len(grasps.rows[(0, 0)]["sim"]) > CONTROL_HZ // 2  # the cube is held up for more than 0.5 s

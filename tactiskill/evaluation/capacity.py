@@ -23,12 +23,14 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import torch
 
 from ..retarget.geometry import object_sdf
-from ..retarget.grasp import FACTOR, GRAVITY, WITHIN, Contacts, capacity, lift_frames, limit_group
+from ..retarget.grasp import FACTOR, GRAVITY, WITHIN, Contacts, capacity, limit_group
 from ..retarget.kinematics import hand_kinematics
 from ..sim import geometry as G
 from ..sim.inspire import joint_names
+from ..sim.scene import HAND_PREFIX
 
 GRASPS = ("ref", "cmd", "sim")
 
@@ -101,4 +103,55 @@ def shares(caps: dict[str, np.ndarray], mass: float, factor: float = FACTOR) -> 
             for k, v in caps.items()}
 
 
-__all__ = ["GRASPS", "CapacityProbe", "hand_body_groups", "lift_frames", "shares", "sim_contacts"]
+class RolloutGrasps:
+    """The three grasps of a rollout of a :class:`~tactiskill.envs.tracking_env.HandObjectTrackingEnv`: call
+    :meth:`record` after every step; :meth:`shares` then scores each world's object over the frames recorded."""
+
+    def __init__(self, be):
+        self.be, m = be, be.mj_model
+        self.groups = hand_body_groups(m, [HAND_PREFIX[s] for s in be.sides])
+        self.rows = {}  # (world, hand) -> lists of per-frame fields
+        names = be.bank.obj_names
+        self.same = torch.tensor([[[a == b for b in row] for a in row] for row in names])  # [n, h, h]: one object
+
+    def record(self, z0: torch.Tensor) -> None:
+        """After a step, for each world's object 1 cm above its start height ``z0`` [n, h] (the reference's) while a
+        hand touches it in the human data (a lid set down on a pot is above its start, but no hand holds it):
+        the reference, the commands and the simulated contacts' capacity."""
+        be, t, ix = self.be, self.be.backend.t, self.be._ix
+        frame = torch.minimum(be.frame, be.bank.length[be.demo_idx] - 1)
+        touching = be.bank.contact[be.demo_idx, frame].any(-1)  # [n, h]: the human's fingers on the object
+        held = (self.same & touching[:, None, :]).any(-1)
+        lifted = ((be.ref("obj_pos")[..., 2] - z0 >= 0.01) & held).numpy()  # [n, h]
+        if not lifted.any():
+            return
+        fields = {"q": be.ref("q"), "wrist_pos": be.ref("wrist_pos"), "wrist_quat": be.ref("wrist_quat"),
+                  "cmd_q": t.ctrl[:, ix.finger_act], "cmd_pos": t.mocap_pos[:, ix.mocap], "cmd_quat": t.mocap_quat[:, ix.mocap],
+                  "obj_pos": be.ref("obj_pos"), "obj_quat": be.ref("obj_quat")}
+        fields = {k: v.double().numpy() for k, v in fields.items()}
+        for w in np.flatnonzero(lifted.any(1)):
+            d = be.backend.data(int(w))
+            for hi in np.flatnonzero(lifted[w]):
+                body = int(be._w_obj_body[w, hi])
+                pts, nrm, grp = sim_contacts(be.mj_model, d, body, self.groups)
+                row = self.rows.setdefault((int(w), int(hi)), {k: [] for k in (*fields, "sim")})
+                for k, v in fields.items():
+                    row[k].append(v[w])
+                row["sim"].append(capacity(pts, nrm, grp, d.xipos[body]))
+
+    def shares(self, w: int, hi: int) -> dict[str, float]:
+        """{grasp: share of the recorded frames of world ``w``'s object of hand ``hi`` holding 1.2 m g} (NaN
+        where none was recorded)."""
+        be, row = self.be, self.rows.get((w, hi))
+        if row is None:
+            return {k: float("nan") for k in GRASPS}
+        name = be.bank.obj_names[w][hi]
+        hands = [k for k in range(be.num_hands) if be.bank.obj_names[w][k] == name]
+        body = int(be._w_obj_body[w, hi])
+        probe = CapacityProbe([be.sides[k] for k in hands], be.bank.obj_mesh[name], be.mj_model.body_ipos[body])
+        a = {k: np.stack(v)[:, hands] if k not in ("obj_pos", "obj_quat", "sim") else np.asarray(v) for k, v in row.items()}
+        obj_pos, obj_quat = a["obj_pos"][:, hi], a["obj_quat"][:, hi]
+        caps = {"ref": probe.capacity(a["q"], a["wrist_pos"], a["wrist_quat"], obj_pos, obj_quat),
+                "cmd": probe.capacity(a["cmd_q"], a["cmd_pos"], a["cmd_quat"], obj_pos, obj_quat),
+                "sim": a["sim"]}
+        return shares(caps, float(be.mj_model.body_mass[body]))
