@@ -15,8 +15,8 @@ grasps per lift frame, so that a reader can see which of them predicts what the 
   and the object, penetration or gap within 1 mm), at the simulated object pose.
 
 A frame counts when its capacity reaches :data:`~tactiskill.retarget.grasp.FACTOR` times the object's
-weight; the caller chooses the frames (``benchmarks/lifts.py --capacity``: the reference object at least
-1 cm above its start while a hand holds it in the human data).
+weight. :class:`RolloutGrasps` records the three over a rollout's lift frames (the reference object at
+least 1 cm above its start while a hand holds it in the human data; ``benchmarks/lifts.py --capacity``).
 """
 
 from __future__ import annotations
