@@ -26,9 +26,8 @@ import numpy as np
 import torch
 
 from ..retarget.geometry import object_sdf
-from ..retarget.grasp import FACTOR, GRAVITY, WITHIN, Contacts, capacity, limit_group
+from ..retarget.grasp import FACTOR, WITHIN, Contacts, capacity, hands_capacity, held_share, limit_group
 from ..retarget.kinematics import hand_kinematics
-from ..sim import geometry as G
 from ..sim.inspire import joint_names
 from ..sim.scene import HAND_PREFIX
 
@@ -86,21 +85,13 @@ class CapacityProbe:
     def capacity(self, q, wrist_pos, wrist_quat, obj_pos, obj_quat) -> np.ndarray:
         """[T] capacity (N) of the grasp with joints ``q`` [T, H, 12] (the env's joint order) and wrists
         [T, H, 3] / [T, H, 4] (H: this probe's hands, in its order) on the object at [T, 3] / [T, 4]."""
-        per_hand = [c.at(q[:, k][:, self.perm[k]], wrist_pos[:, k], wrist_quat[:, k], obj_pos, obj_quat)
-                    for k, c in enumerate(self.contacts)]
-        out = np.zeros(len(obj_pos))
-        for t in range(len(obj_pos)):
-            pts = np.concatenate([h[t][0] for h in per_hand])
-            nrm = np.concatenate([h[t][1] for h in per_hand])
-            grp = [f"{k}:{g}" for k, h in enumerate(per_hand) for g in h[t][2]]
-            out[t] = capacity(pts, nrm, grp, obj_pos[t] + G.rotate(obj_quat[t], self.com_local))
-        return out
+        hands = [(c, q[:, k][:, self.perm[k]], wrist_pos[:, k], wrist_quat[:, k]) for k, c in enumerate(self.contacts)]
+        return hands_capacity(hands, np.arange(len(obj_pos)), obj_pos, obj_quat, self.com_local)
 
 
 def shares(caps: dict[str, np.ndarray], mass: float, factor: float = FACTOR) -> dict[str, float]:
     """Per grasp, the share of frames whose capacity holds ``factor`` times the weight of ``mass`` (kg)."""
-    return {k: float(np.mean(np.asarray(v) >= factor * mass * GRAVITY - 1e-6)) if len(v) else float("nan")
-            for k, v in caps.items()}
+    return {k: held_share(v, mass, factor) if len(v) else float("nan") for k, v in caps.items()}
 
 
 class RolloutGrasps:
@@ -111,6 +102,7 @@ class RolloutGrasps:
         self.be, m = be, be.mj_model
         self.groups = hand_body_groups(m, [HAND_PREFIX[s] for s in be.sides])
         self.rows = {}  # (world, hand) -> lists of per-frame fields
+        self.probes = {}  # (object, hand sides) -> CapacityProbe (its mesh and SDF loaded once)
         names = be.bank.obj_names
         self.same = torch.tensor([[[a == b for b in row] for a in row] for row in names])  # [n, h, h]: one object
 
@@ -148,7 +140,10 @@ class RolloutGrasps:
         name = be.bank.obj_names[w][hi]
         hands = [k for k in range(be.num_hands) if be.bank.obj_names[w][k] == name]
         body = int(be._w_obj_body[w, hi])
-        probe = CapacityProbe([be.sides[k] for k in hands], be.bank.obj_mesh[name], be.mj_model.body_ipos[body])
+        sides = tuple(be.sides[k] for k in hands)
+        if (name, sides) not in self.probes:
+            self.probes[name, sides] = CapacityProbe(list(sides), be.bank.obj_mesh[name], be.mj_model.body_ipos[body])
+        probe = self.probes[name, sides]
         a = {k: np.stack(v)[:, hands] if k not in ("obj_pos", "obj_quat", "sim") else np.asarray(v) for k, v in row.items()}
         obj_pos, obj_quat = a["obj_pos"][:, hi], a["obj_quat"][:, hi]
         caps = {"ref": probe.capacity(a["q"], a["wrist_pos"], a["wrist_quat"], obj_pos, obj_quat),

@@ -187,14 +187,27 @@ def feasibility(hands: list[tuple[Contacts, np.ndarray, np.ndarray, np.ndarray]]
     frames = np.flatnonzero(lift_frames(obj_pos))
     if not len(frames):
         return {"lift_frames": 0, "capacity_n": []}
+    cap = hands_capacity(hands, frames, obj_pos, obj_quat, com_local)
+    return {"lift_frames": int(len(frames)), "capacity_n": [round(float(c), 4) for c in cap]}
+
+
+def hands_capacity(hands: list[tuple[Contacts, np.ndarray, np.ndarray, np.ndarray]], frames, obj_pos, obj_quat,
+                   com_local: np.ndarray) -> np.ndarray:
+    """[len(frames)] the :func:`capacity` of every hand's contacts together (``hands``: (contacts, q,
+    wrist_pos, wrist_quat) over all frames; each hand's finger limits its own) at the given frames."""
     per_hand = [c.at(q[frames], wp[frames], wq[frames], obj_pos[frames], obj_quat[frames]) for c, q, wp, wq in hands]
-    cap = []
+    cap = np.zeros(len(frames))
     for i, t in enumerate(frames):
         pts = np.concatenate([h[i][0] for h in per_hand])
         nrm = np.concatenate([h[i][1] for h in per_hand])
         groups = [f"{k}:{g}" for k, h in enumerate(per_hand) for g in h[i][2]]
-        cap.append(round(capacity(pts, nrm, groups, obj_pos[t] + G.rotate(obj_quat[t], com_local)), 4))
-    return {"lift_frames": int(len(frames)), "capacity_n": cap}
+        cap[i] = capacity(pts, nrm, groups, obj_pos[t] + G.rotate(obj_quat[t], com_local))
+    return cap
+
+
+def held_share(capacity_n, mass: float, factor: float = FACTOR) -> float:
+    """The share of capacities (N) that hold ``factor`` times the weight of ``mass`` (kg)."""
+    return float(np.mean(np.asarray(capacity_n) >= factor * mass * GRAVITY - 1e-6))
 
 
 def feasible_share(report: dict, mass: float, factor: float = FACTOR) -> float | None:
@@ -205,4 +218,4 @@ def feasible_share(report: dict, mass: float, factor: float = FACTOR) -> float |
         return None
     if "capacity_n" not in report:
         return report.get("feasible_share")
-    return float(np.mean(np.asarray(report["capacity_n"]) >= factor * mass * GRAVITY - 1e-6))
+    return held_share(report["capacity_n"], mass, factor)
