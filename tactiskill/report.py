@@ -3,8 +3,9 @@
     python -m tactiskill.report [runs=[<run or multirun dir>,...]] [split=eval] [out=<report dir>]
 
 Without ``runs`` it reports the most recently modified multirun or sweep directory under ``outputs/``.
-Runs that logged CSV curves (``logger=csv``) add the learning-curve table (does a row still learn at the
-end of its budget? :mod:`tactiskill.evaluation.curves`), and with ``out`` its figure ``learning_curves.png``.
+After the table, a verdict per claim of the paper's Table 2 (:mod:`tactiskill.evaluation.verdicts`). Runs
+that logged CSV curves (``logger=csv``) add the learning-curve table (does a row still learn at the end of
+its budget? :mod:`tactiskill.evaluation.curves`), and with ``out`` its figure ``learning_curves.png``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from .cli import arg, run
 
 from .evaluation.curves import figure, late_rise
 from .evaluation.report import breakdown, by_task, collect, find_runs, latest_sweep, render
+from .evaluation.verdicts import render as render_verdicts
+from .evaluation.verdicts import verdicts
 from .io import atomic_write_text
 
 
@@ -39,6 +42,7 @@ def _report(a: ReportArgs) -> int:
     md, tex = render(groups, a.split)
     if a.pool and any(len(r["configs"]) > 1 for rows in groups.values() for r in rows):
         md += "\nPer configuration (SR over the runs of each):\n\n" + breakdown(collect(files, a.split, pool=False))
+    md += "\n" + render_verdicts(verdicts(files, a.split))
     tasks = by_task(files, a.split)
     if tasks:
         md += "\n" + tasks

@@ -327,3 +327,45 @@ def test_learning_curves_tell_a_row_that_still_learns_from_a_flat_one(tmp_path):
     assert lo < 0 < hi
     png = figure(files, tmp_path / "out" / "learning_curves.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not list(png.parent.glob(".*.tmp"))
+
+
+def test_verdicts_decide_each_paper_claim_over_paired_seeds(tmp_path):
+    """Table 2's bold cells give 40 orderings; each is decided by the 95 % Student-t interval of the claimed
+    row's per-seed advantage: above 0 holds, below reversed, across 0 no measurable difference, and no
+    verdict under three seeds; the pooled scope uses only the seeds that ran every configuration."""
+    from tactiskill.evaluation.report import find_runs
+    from tactiskill.evaluation.verdicts import decide, paper_claims, render, verdicts
+
+    claims = paper_claims()
+    assert len(claims) == 40 and ("success_kin", "full", "kinematic") in claims and ("mtfe", "no_safety", "full") in claims
+    assert ("mpjpe", "full", "kinematic") not in claims  # the paper's best MPJPE is w/o Safety's
+    sweep = tmp_path / "sweep"
+    full_sr, kin_sr = (0.50, 0.55, 0.60), (0.40, 0.46, 0.49)  # Full ahead by 10, 9, 11 points
+    for s in range(3):
+        for reward, sr, tac in (("full", full_sr[s], 0.1), ("kinematic", kin_sr[s], 0.3)):
+            _fake_run(sweep, f"{reward}_rh_{s}", reward, s, {"success_kin": sr, "success_tac": tac}, {},
+                      [f"reward={reward}", "robot=inspire", f"seed={s}"], robot="inspire", episodes=3)
+            if s < 2:  # the left hand has two seeds
+                _fake_run(sweep, f"{reward}_lh_{s}", reward, s, {"success_kin": 1.0 if reward == "full" else 0.0}, {},
+                          [f"reward={reward}", "robot=inspire_left", f"seed={s}"], robot="inspire_left", episodes=1)
+    entries = {(e["column"], e["better"], e["other"], e["scope"]): e for e in verdicts(find_runs([sweep]), "eval")}
+    rh = entries[("success_kin", "full", "kinematic", "inspire")]
+    assert rh["verdict"] == "holds" and rh["seeds"] == [(0, 0), (1, 0), (2, 0)]
+    assert rh["mean"] == pytest.approx(0.10) and 0 < rh["low"] < 0.10 < rh["high"]
+    assert entries[("success_tac", "full", "kinematic", "inspire")]["verdict"] == "reversed"  # 0.1 against 0.3
+    mtfe = entries[("mtfe", "no_safety", "full", "inspire")]
+    assert mtfe["verdict"] == "no seeds in common"  # no w/o Safety run
+    ote = entries[("ote_t", "full", "kinematic", "inspire")]  # 0.5 in every run: a zero advantage
+    assert ote["verdict"] == "no measurable difference" and ote["low"] == ote["high"] == 0.0
+    assert entries[("success_kin", "full", "kinematic", "inspire_left")]["verdict"] == "no verdict (n = 2)"
+    pooled = entries[("success_kin", "full", "kinematic", "all")]
+    # seeds 0 and 1 ran both hands: (3 x 0.50 + 1 x 1.0) / 4 - (3 x 0.40 + 0) / 4 = 0.325; seed 1: 0.3175
+    assert pooled["seeds"] == [(0, 0), (1, 0)] and pooled["advantage"] == pytest.approx([0.325, 0.3175])
+    a = np.array([0.3, -0.2, 0.25])
+    assert decide(a)[0] == "no measurable difference" and decide(a[:1])[0] == "no verdict (n = 1)"
+    assert decide(np.array([-0.1, -0.12, -0.11]))[0] == "reversed"
+    md = render(list(entries.values()))
+    line = next(ln for ln in md.splitlines() if ln.startswith("| SR_kin: TactiSkill (Full) > Kinematic Base"))
+    cells = line.rstrip(" |").split(" | ")
+    assert cells[1] == "+9.0 pp" and cells[3].startswith("**holds**: +10.0 [") and cells[3].endswith("pp, n 3")
+    assert cells[4] == "(+100.0 [+100.0, +100.0] pp, n 2)" and cells[2].startswith("(+32")
