@@ -17,6 +17,7 @@ from .io import atomic_write_text
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 FILE = "provenance.json"
+INPUTS = "inputs.json"  # the references' fingerprint (tactiskill.retarget.cache.fingerprint), written by training
 PACKAGES = ("tactiskill", "torch", "torchrl", "tensordict", "mujoco", "numpy", "hydra-core", "optuna", "coacd", "trimesh")
 
 
@@ -45,7 +46,45 @@ def environment() -> dict:
             return None
 
     return {"host": socket.gethostname(), "python": platform.python_version(),
-            "packages": {p: version(p) for p in PACKAGES}}
+            "packages": {p: version(p) for p in PACKAGES}, "cpu": cpu()}
+
+
+SIMD = ("SSE42", "AVX", "FMA3", "AVX2", "AVX512F", "AVX512_SKX", "AVX512_ICL", "AVX512_SPR")
+
+
+def cpu() -> dict:
+    """The processor's instruction paths that numpy and torch dispatch to at run time: the same code and
+    inputs on another path round differently, and a contact-rich rollout makes that difference grow."""
+    out = {"machine": platform.machine(), "processor": _model_name()}
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+
+        out["numpy"] = [f for f in SIMD if __cpu_features__.get(f)]
+    except ImportError:
+        out["numpy"] = None
+    try:
+        import torch
+
+        out["torch"] = torch.backends.cpu.get_cpu_capability()
+    except (ImportError, AttributeError):
+        out["torch"] = None
+    return out
+
+
+def _model_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def read_inputs(run_dir: Path | None) -> dict | None:
+    """A run's :data:`INPUTS` record, None where it has none (a run before it existed, or no run dir)."""
+    path = Path(run_dir) / INPUTS if run_dir is not None else None
+    return json.loads(path.read_text()) if path is not None and path.is_file() else None
 
 
 def provenance(overrides) -> dict:

@@ -6,6 +6,7 @@ build env -> build base, actor, critic -> loss, GAE, optimiser -> (resume) -> co
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import random
@@ -23,11 +24,13 @@ from . import keys as K
 from .collect import make_collector, start_overlap, update_threads
 from .envs.factory import make_env, prepare_splits
 from .envs.config import FAILURE_CAUSES
+from .io import atomic_write_text
 from .loggers import RunLogger
 from .objectives.learner import make_learner
 from .objectives.ppo import LRSchedule, kl_key
 from .policies.factory import build_policy, export_dict, load_imitator
 from .policies.networks import normalizers
+from .provenance import INPUTS
 from .rundir import cut_curves
 from .timing import phase
 
@@ -69,7 +72,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     random.seed(seed)
 
     # env, modules, loss (the training and evaluation splits retargeted first, in parallel)
-    prepare_splits(cfg, [None, *cfg.experiment.eval_splits])
+    inputs = prepare_splits(cfg, [None, *cfg.experiment.eval_splits])
+    if inputs is not None:  # what the references rest on, to tell two runs' inputs apart (the evaluation copies it)
+        atomic_write_text(run_dir / INPUTS, json.dumps(inputs, indent=2))
     started = start_overlap(cfg)  # (algo.collector.overlap) its process builds its env beside this one's
     env = make_env(cfg=cfg, seed=seed)
     policy, actor, compose = build_policy(cfg, env, load_imitator(cfg))

@@ -388,6 +388,40 @@ def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypa
 
 
 @pytest.mark.slow
+def test_the_fingerprint_tells_the_inputs_and_the_references_apart(synth_root, tmp_path, monkeypatch):
+    """``inputs`` hashes the cache keys (another config: another hash), ``references`` the cached arrays
+    (the same arrays written again: the same hash; one number changed: another)."""
+    import time
+
+    from tactiskill.data.dataset import TactiDexDataset
+    from tactiskill.retarget import process as P
+    from tactiskill.retarget.cache import cache_key, cache_path, content_digest, fingerprint
+
+    monkeypatch.setenv("TACTISKILL_CACHE", str(tmp_path / "cache"))
+    ds = TactiDexDataset(synth_root)
+    sid = _rh_sequence(ds)
+    cheap, other = (RetargetConfig(iters=i, refine_iters=5, penetration_iters=5) for i in (20, 21))
+    with pytest.raises(FileNotFoundError, match="not retargeted"):
+        fingerprint(ds, [sid], cheap)
+    for c in (cheap, other):
+        P.load_or_process(ds, sid, c)
+    a, b = fingerprint(ds, [sid], cheap), fingerprint(ds, [sid, sid], cheap)
+    assert a == b and a["sequences"] == 1
+    assert fingerprint(ds, [sid], other)["inputs"] != a["inputs"]
+    path = cache_path(cache_key(ds, sid, cheap))
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    time.sleep(1.1)  # a zip entry's timestamp has 2 s resolution: rewritten later, the file's bytes may differ
+    np.savez(path.with_suffix(".again.npz"), **arrays)
+    assert content_digest(path.with_suffix(".again.npz")) == content_digest(path)
+    name = next(k for k, v in arrays.items() if v.dtype.kind == "f" and v.size)
+    arrays[name] = arrays[name].copy()
+    arrays[name].flat[0] += 1e-12
+    np.savez(path, **arrays)
+    changed = fingerprint(ds, [sid], cheap)
+    assert changed["references"] != a["references"] and changed["inputs"] == a["inputs"]
+
+
 def test_an_unwritable_cache_is_named_before_any_retargeting(synth_root, tmp_path, monkeypatch):
     """A cache that cannot take entries (here under a regular file; a read-only mount alike) stops the
     run before the first sequence is retargeted, naming the folder and the way out."""

@@ -74,7 +74,12 @@ def test_main_trains_evaluates_and_logs_every_term(tmp_path, synth_root, robot):
     for prov in (saved.provenance, metrics["provenance"]):
         assert {"commit", "dirty", "overrides", "host", "python", "packages"} <= set(prov)
         assert prov["packages"]["torch"] and prov["packages"]["mujoco"]
+        assert prov["cpu"]["machine"] and prov["cpu"]["torch"] in ("DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", None)
     assert f"robot={robot}" in saved.provenance.overrides and saved.seed == 0
+    # the references the run rests on: its sequences' cache keys and contents, in the run dir and the metrics
+    inputs = json.loads((run / "inputs.json").read_text())
+    assert metrics["inputs"] == inputs and inputs["sequences"] >= 1
+    assert all(len(inputs[k]) == 64 and int(inputs[k], 16) >= 0 for k in ("inputs", "references"))
 
 
 def test_export_has_no_critic_and_runs_on_actor_keys_only(tmp_path, synth_root):

@@ -17,7 +17,7 @@ from .. import keys as K
 from ..config import compose_config
 from ..data.dataset import TactiDexDataset
 from ..data.default import ensure_default_dataset
-from ..retarget.cache import cache_key
+from ..retarget.cache import cache_key, fingerprint
 from ..retarget.depth import joint_layout
 from ..retarget.process import default_workers, process_dataset, process_missing
 from ..retarget.retarget import RetargetConfig
@@ -84,9 +84,10 @@ def _retarget(cfg: DictConfig) -> tuple[RetargetConfig, int]:
     return RetargetConfig(**OmegaConf.to_container(d.retarget, resolve=True)), int(d.workers or default_workers())
 
 
-def prepare_splits(cfg: DictConfig, splits) -> None:
+def prepare_splits(cfg: DictConfig, splits) -> dict | None:
     """Retarget into the cache every uncached sequence the listed splits use (None: ``dataset.split``),
-    all of them in one pool of ``dataset.workers`` processes, so a small split does not run alone."""
+    all of them in one pool of ``dataset.workers`` processes, so a small split does not run alone; returns
+    their references' :func:`~tactiskill.retarget.cache.fingerprint` (None: no sequences)."""
     ids, ds = [], None
     for split in splits:
         try:
@@ -95,9 +96,11 @@ def prepare_splits(cfg: DictConfig, splits) -> None:
             continue
         ids += [i for i in some if i not in ids]
     if ds is None:
-        return
+        return None
     rcfg, workers = _retarget(cfg)
-    process_missing(TactiDexDataset(ds.root), ids, rcfg, workers)  # the whole dataset: ids span splits
+    whole = TactiDexDataset(ds.root)  # the whole dataset: ids span splits
+    process_missing(whole, ids, rcfg, workers)
+    return fingerprint(whole, ids, rcfg)
 
 
 def load_demos(cfg: DictConfig, split: str | None = None):

@@ -21,7 +21,7 @@ from omegaconf import DictConfig
 from .. import checkpoint as C
 from ..envs.factory import make_env, split_ids
 from ..io import atomic_path, atomic_write_text
-from ..provenance import provenance, read_overrides
+from ..provenance import provenance, read_inputs, read_overrides
 from ..policies.factory import base_only, build_policy, load_imitator
 from ..policies.actor import actor_from_export
 from .metrics import aggregate, matched_metrics
@@ -83,7 +83,8 @@ def write_results(res: dict, out_dir: Path, cfg: DictConfig, run_dir: Path | Non
                "reward": cfg.reward.name, "robot": cfg.robot.name,
                "seed": int(cfg.seed), "stage": cfg.algo.stage, "base_kind": cfg.base.kind,
                # the code that evaluated (commit, uncommitted changes) and the run's launch overrides
-               "provenance": {**provenance([]), "overrides": read_overrides(run_dir) if run_dir else None}}
+               "provenance": {**provenance([]), "overrides": read_overrides(run_dir) if run_dir else None},
+               "inputs": read_inputs(run_dir)}  # the references the run trained and evaluated on
     atomic_write_text(out_dir / "metrics.json", json.dumps(payload, indent=2))
     rows = res["rows"]
     if rows:

@@ -74,3 +74,32 @@ def writable_cache(folder: Path) -> None:
 def uncached(ds: TactiDexDataset, ids, cfg: RetargetConfig) -> list[str]:
     """The sequences of ``ids`` whose processed demo under ``cfg`` is not in the cache yet."""
     return [sid for sid in ids if not cache_path(cache_key(ds, sid, cfg)).is_file()]
+
+
+def content_digest(path: Path) -> str:
+    """SHA-256 over a cache entry's arrays (names, dtypes, shapes and bytes, in name order): what the
+    retargeting produced, independent of when the file was written (the archive's own timestamps)."""
+    import numpy as np
+
+    h = hashlib.sha256()
+    with np.load(path, allow_pickle=False) as z:
+        for name in sorted(z.files):
+            a = np.ascontiguousarray(z[name])
+            h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
+            h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def fingerprint(ds: TactiDexDataset, ids, cfg: RetargetConfig) -> dict:
+    """What a run's references rest on, for telling two runs' inputs apart: ``inputs``, a SHA-256 over the
+    sorted sequences' cache keys (their files, calibrations, meshes and the retargeting config), and
+    ``references``, one over their cached contents (:func:`content_digest`; the same inputs give different
+    references where the retargeting's arithmetic differs, e.g. on another CPU)."""
+    ids = sorted(set(ids))
+    keys = [cache_key(ds, sid, cfg) for sid in ids]
+    missing = [sid for sid, k in zip(ids, keys) if not cache_path(k).is_file()]
+    if missing:
+        raise FileNotFoundError(f"fingerprint: {len(missing)} sequences of {ds.root} not retargeted yet ({missing[:3]}...)")
+    inputs = hashlib.sha256("".join(f"{sid}:{k};" for sid, k in zip(ids, keys)).encode()).hexdigest()
+    refs = hashlib.sha256("".join(f"{sid}:{content_digest(cache_path(k))};" for sid, k in zip(ids, keys)).encode())
+    return {"sequences": len(ids), "inputs": inputs, "references": refs.hexdigest()}
