@@ -1,8 +1,8 @@
 """Where a run came from: the git commit of the code (and whether the working tree had uncommitted
-changes to tracked files), the command-line overrides it was launched with, the host, Python and the
-versions of the packages that shape a result. Written to ``<run>/provenance.json`` when a run starts, to
-the ``provenance`` node of ``<run>/config.yaml`` and into ``<run>/eval/metrics.json``; the report groups
-runs by the overrides."""
+changes to tracked files), the command-line overrides it was launched with, the host, Python, the
+versions of the packages that shape a result and the processor paths they run on (:func:`cpu`). Written
+to ``<run>/provenance.json`` when a run starts, to the ``provenance`` node of ``<run>/config.yaml`` and into
+``<run>/eval/metrics.json``; the report groups runs by the overrides."""
 
 from __future__ import annotations
 
