@@ -391,8 +391,6 @@ def test_sample_culling_leaves_the_refinement_bit_identical(synth_root, monkeypa
 def test_the_fingerprint_tells_the_inputs_and_the_references_apart(synth_root, tmp_path, monkeypatch):
     """``inputs`` hashes the cache keys (another config: another hash), ``references`` the cached arrays
     (the same arrays written again: the same hash; one number changed: another)."""
-    import time
-
     from tactiskill.data.dataset import TactiDexDataset
     from tactiskill.retarget import process as P
     from tactiskill.retarget.cache import cache_key, cache_path, content_digest, fingerprint
@@ -411,7 +409,6 @@ def test_the_fingerprint_tells_the_inputs_and_the_references_apart(synth_root, t
     path = cache_path(cache_key(ds, sid, cheap))
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}
-    time.sleep(1.1)  # a zip entry's timestamp has 2 s resolution: rewritten later, the file's bytes may differ
     np.savez(path.with_suffix(".again.npz"), **arrays)
     assert content_digest(path.with_suffix(".again.npz")) == content_digest(path)
     name = next(k for k, v in arrays.items() if v.dtype.kind == "f" and v.size)

@@ -154,7 +154,8 @@ def render(entries: list[dict]) -> str:
             interval = f" [{_num(e['low'], pct, dec)}, {_num(e['high'], pct, dec)}]" if n > 1 else ""
             figure = f"{_num(e['mean'], pct, dec)}{interval}{unit}, n {n}"
             row.append(f"**{e['verdict']}**: {figure}" if n >= MIN_SEEDS else f"({figure})")
-        lines.append(f"| {claim} | {_num(e['paper'], pct, dec)}{unit} | " + " | ".join(row) + " |")
+        paper = cells[scopes[0]]["paper"]
+        lines.append(f"| {claim} | {_num(paper, pct, dec)}{unit} | " + " | ".join(row) + " |")
     tally = ", ".join(f"{v}: {k}" for v, k in sorted(counts.items(), key=lambda kv: -kv[1]) if k)
     return "\n".join(lines) + (f"\n\nA cell in parentheses has fewer than {MIN_SEEDS} seeds: no verdict. "
                                 f"Over all configurations: {tally}.\n")
