@@ -9,6 +9,11 @@ __version__ = "0.1.0"
 if _sys.platform.startswith("linux") and not _os.environ.get("DISPLAY"):
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
+# the same CPU kernels on every x86-64 machine with AVX2, set before numpy and torch load (see simd.py)
+from . import simd as _simd  # noqa: E402
+
+_simd.pin()
+
 
 def make_env(overrides=None, num_envs=None, **kwargs):
     """Compose ``conf/`` with Hydra ``overrides`` and return the transformed tracking env."""

@@ -7,12 +7,14 @@ to ``<run>/provenance.json`` when a run starts, to the ``provenance`` node of ``
 from __future__ import annotations
 
 import json
+import os
 import platform
 import socket
 import subprocess
 from importlib import metadata
 from pathlib import Path
 
+from . import simd
 from .io import atomic_write_text
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -53,15 +55,20 @@ SIMD = ("SSE42", "AVX", "FMA3", "AVX2", "AVX512F", "AVX512_SKX", "AVX512_ICL", "
 
 
 def cpu() -> dict:
-    """The processor's instruction paths that numpy and torch dispatch to at run time: the same code and
-    inputs on another path round differently, and a contact-rich rollout makes that difference grow."""
-    out = {"machine": platform.machine(), "processor": _model_name()}
+    """The processor and the instruction paths numpy and torch dispatch to at run time (the same code and
+    inputs on another path round differently, and a contact-rich rollout makes that difference grow):
+    ``features``, the processor's; ``numpy``, the dispatch targets numpy runs (``__cpu_dispatch__`` less
+    those disabled); ``torch``, ATen's kernel capability; ``pin``, the two variables :mod:`tactiskill.simd`
+    reads (None: unset)."""
+    out = {"machine": platform.machine(), "processor": _model_name(),
+           "pin": {v: os.environ.get(v) for v in (simd.TORCH_VAR, simd.NUMPY_VAR)}}
     try:
-        from numpy._core._multiarray_umath import __cpu_features__
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 
-        out["numpy"] = [f for f in SIMD if __cpu_features__.get(f)]
+        out["features"] = [f for f in SIMD if __cpu_features__.get(f)]
+        out["numpy"] = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
     except ImportError:
-        out["numpy"] = None
+        out["features"] = out["numpy"] = None
     try:
         import torch
 

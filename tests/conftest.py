@@ -7,6 +7,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (as the Makefile sets it)
 
+import tactiskill  # noqa: F401  (first: it pins numpy's and torch's CPU kernels before they load, as in a run)
 import numpy as np
 import pytest
 import trimesh

@@ -1,8 +1,9 @@
 """The processed-demo cache: where a retargeted sequence is kept, and the key that says when it is stale.
 
 A key is a SHA-256 over everything the retargeting reads: the sequence file, its gloves' calibration
-files, its objects' meshes at their manifest scale, the retargeting config (:func:`_key_config`) and
-the code version. An entry is written atomically (``ProcessedDemo.save``)."""
+files, its objects' meshes at their manifest scale, the retargeting config (:func:`_key_config`), the
+code version and the CPU kernel paths it computes on (:func:`tactiskill.simd.kernels`: another path
+gives other references). An entry is written atomically (``ProcessedDemo.save``)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from ..data.dataset import TactiDexDataset
 from ..data.format import Sequence
+from ..simd import kernels
 from ..sim.objects import cache_dir
 from .retarget import RetargetConfig
 
@@ -20,7 +22,7 @@ PROCESS_VERSION = 1
 
 
 def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequence | None = None) -> str:
-    """SHA-256 over the sequence file, its gloves' calibration files, its meshes, the config and version."""
+    """SHA-256 over the sequence file, its gloves' calibration files, its meshes, the config, version and kernels."""
     h = hashlib.sha256()
     h.update((ds.root / ds.entry(seq_id)["file"]).read_bytes())
     seq = seq if seq is not None else ds[seq_id]
@@ -30,6 +32,7 @@ def cache_key(ds: TactiDexDataset, seq_id: str, cfg: RetargetConfig, seq: Sequen
         h.update(ds.object_mesh(name).read_bytes())
     h.update(json.dumps(_key_config(cfg), sort_keys=True).encode())
     h.update(f"process-v{PROCESS_VERSION}".encode())
+    h.update(kernels().encode())
     return h.hexdigest()[:24]
 
 
