@@ -16,6 +16,8 @@ MuJoCo Warp on ``--device`` and the raw figure is ``mujoco_warp.step`` alone on 
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 import time
 

@@ -28,6 +28,8 @@ from its reference tip (mm) and the human fingertip's distance from the object s
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 import logging
 import time

@@ -11,6 +11,8 @@ Prints env-steps/s (x2 for physics steps/s) and the ratio batched / loop.
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 import time
 

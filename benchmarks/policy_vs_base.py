@@ -15,6 +15,8 @@ less reward per step than its base on its own objective is not optimising it wel
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 from pathlib import Path
 

@@ -13,6 +13,8 @@ deepest penetration. A reference PD replay can grasp with needs gaps near 0.
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 
 import mujoco

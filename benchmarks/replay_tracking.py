@@ -13,6 +13,8 @@ exceeds 0.3 N and its simulated force is below 0.5 N, and shrinks by r when the 
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 
 import torch

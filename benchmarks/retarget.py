@@ -7,6 +7,8 @@ same solution to the last bit, see ``retarget.surface._NearSet``), with the cull
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 import time
 

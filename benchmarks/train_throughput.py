@@ -20,6 +20,8 @@ process; and the process's CPU time over wall time (100 % = one core busy).
 
 from __future__ import annotations
 
+import tactiskill  # noqa: F401  (first: its CPU-kernel pin must precede numpy and torch, as in a run)
+
 import argparse
 import os
 import resource

@@ -24,7 +24,8 @@ NUMPY_VAR, NUMPY_VALUE = "NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_ICL AVX512_S
 
 
 def has_avx2(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
-    """True on an x86-64 processor whose flags include AVX2 and FMA (what torch's AVX2 kernels need)."""
+    """True on an x86-64 processor whose flags in ``/proc/cpuinfo`` include AVX2 and FMA (what torch's AVX2
+    kernels need); False elsewhere, e.g. on macOS and Windows, which are not pinned."""
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return False
     try:
