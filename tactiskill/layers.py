@@ -4,8 +4,8 @@ Each entry names a top-level module or subpackage of :mod:`tactiskill`; a subpac
 command line, e.g. ``python -m tactiskill.data``) belongs to the top layer."""
 
 LAYERS = (
-    # key names, atomic files, pools, configs, run provenance and directories, phase timing
-    ("keys", "io", "workers", "cli", "config", "migrate", "checkpoint", "provenance", "rundir", "timing", "layers"),
+    # key names, atomic files, pools, configs, run provenance and directories, phase timing, the CPU-kernel pin
+    ("keys", "io", "workers", "cli", "config", "migrate", "checkpoint", "provenance", "rundir", "timing", "layers", "simd"),
     ("sim",),  # Inspire models, scene, objects, the batched MuJoCo backend, quaternion geometry
     ("data",),  # the on-disk format, calibration, 60 Hz alignment, the synthetic generator
     ("retarget",),  # human hand -> Inspire joints, tactile-constrained refinement, the demo cache
