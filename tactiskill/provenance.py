@@ -57,25 +57,17 @@ SIMD = ("SSE42", "AVX", "FMA3", "AVX2", "AVX512F", "AVX512_SKX", "AVX512_ICL", "
 def cpu() -> dict:
     """The processor and the instruction paths numpy and torch dispatch to at run time (the same code and
     inputs on another path round differently, and a contact-rich rollout makes that difference grow):
-    ``features``, the processor's; ``numpy``, the dispatch targets numpy runs (``__cpu_dispatch__`` less
-    those disabled); ``torch``, ATen's kernel capability; ``pin``, the two variables :mod:`tactiskill.simd`
-    reads (None: unset)."""
+    ``features``, the processor's; ``numpy`` and ``torch``, :func:`tactiskill.simd.paths`; ``pin``, the two
+    variables :mod:`tactiskill.simd` reads (None: unset)."""
     out = {"machine": platform.machine(), "processor": _model_name(),
            "pin": {v: os.environ.get(v) for v in (simd.TORCH_VAR, simd.NUMPY_VAR)}}
     try:
-        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        from numpy._core._multiarray_umath import __cpu_features__
 
         out["features"] = [f for f in SIMD if __cpu_features__.get(f)]
-        out["numpy"] = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
     except ImportError:
-        out["features"] = out["numpy"] = None
-    try:
-        import torch
-
-        out["torch"] = torch.backends.cpu.get_cpu_capability()
-    except (ImportError, AttributeError):
-        out["torch"] = None
-    return out
+        out["features"] = None
+    return {**out, **simd.paths()}
 
 
 def _model_name() -> str:

@@ -50,11 +50,27 @@ def pin(environ=os.environ, loaded=None) -> dict[str, str]:
     return out
 
 
-def kernels() -> str:
-    """The kernel paths this process computes on, as one string (``torch:AVX2;numpy:X86_V3``): part of every
-    retargeting cache key, so that references made on one path are never read as another's."""
-    import torch
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+def paths() -> dict:
+    """The kernel paths this process computes on: ``numpy``, its enabled dispatch targets (``__cpu_dispatch__``
+    less those disabled), and ``torch``, ATen's capability (None: the library is missing)."""
+    out = {}
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 
-    numpy = ",".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f)) or "baseline"
-    return f"torch:{torch.backends.cpu.get_cpu_capability()};numpy:{numpy}"
+        out["numpy"] = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+    except ImportError:
+        out["numpy"] = None
+    try:
+        import torch
+
+        out["torch"] = torch.backends.cpu.get_cpu_capability()
+    except (ImportError, AttributeError):
+        out["torch"] = None
+    return out
+
+
+def kernels() -> str:
+    """:func:`paths` as one string (``torch:AVX2;numpy:X86_V3``): part of every retargeting cache key, so that
+    references made on one path are never read as another's."""
+    p = paths()
+    return f"torch:{p['torch']};numpy:{','.join(p['numpy'] or []) or 'baseline'}"
