@@ -3,7 +3,8 @@
     python -m tactiskill.report [runs=[<run or multirun dir>,...]] [split=eval] [out=<report dir>]
 
 Without ``runs`` it reports the most recently modified multirun or sweep directory under ``outputs/``.
-After the table, a verdict per claim of the paper's Table 2 (:mod:`tactiskill.evaluation.verdicts`). Runs
+After the table, a verdict per claim of the paper's Table 2 (:mod:`tactiskill.evaluation.verdicts`), the
+per-task success, and how the episodes end against each run's own base (:mod:`tactiskill.evaluation.endings`). Runs
 that logged CSV curves (``logger=csv``) add the learning-curve table (does a row still learn at the end of
 its budget? :mod:`tactiskill.evaluation.curves`), and with ``out`` its figure ``learning_curves.png``.
 """
@@ -17,6 +18,7 @@ from pathlib import Path
 from .cli import arg, run
 
 from .evaluation.curves import figure, late_rise
+from .evaluation.endings import endings
 from .evaluation.report import breakdown, by_task, collect, find_runs, latest_sweep, render
 from .evaluation.verdicts import render as render_verdicts
 from .evaluation.verdicts import verdicts
@@ -46,6 +48,9 @@ def _report(a: ReportArgs) -> int:
     tasks = by_task(files, a.split)
     if tasks:
         md += "\n" + tasks
+    ends = endings(files, a.split)
+    if ends:
+        md += "\n" + ends
     curves = late_rise(files)
     if curves:
         md += "\n" + curves
