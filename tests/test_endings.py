@@ -10,14 +10,16 @@ from tactiskill.evaluation.report import find_runs
 HEADER = "method,split,sequence,task,steps,cause,completed,max_err\n"
 
 
-def _run(root, reward, seed, base, policy, robot="inspire"):
-    """An evaluated run: metrics.json and episodes.csv with (sequence, cause, max_err) per method; an
-    episode whose cause is "none" completed."""
+def _run(root, reward, seed, base, policy, robot="inspire", mtfe=None):
+    """An evaluated run: metrics.json and episodes.csv with (sequence, cause, max_err) per method (an
+    episode whose cause is "none" completed); ``mtfe``: (policy, base) on the frames both executed."""
     run = root / f"reward={reward},robot={robot},seed={seed}"
     (run / "eval").mkdir(parents=True)
     m = {"reward": reward, "seed": seed, "robot": robot, "base_kind": "replay",
          "provenance": {"overrides": [f"reward={reward}", f"robot={robot}", f"seed={seed}"]},
          "policy": {"train": {}}, "base": {"train": {}}}
+    if mtfe is not None:
+        m["matched"] = {"train": {"policy": {"mtfe": mtfe[0], "ote_t": 0.5}, "base": {"mtfe": mtfe[1], "ote_t": 0.75}}}
     (run / "eval" / "metrics.json").write_text(json.dumps(m))
     rows = [f"{method},train,{seq},{seq.split('_')[0]},10,{cause},{float(cause == 'none')},{err}\n"
             for method, eps in (("base", base), ("policy", policy)) for seq, cause, err in eps]
@@ -32,8 +34,9 @@ def _lines(md: str) -> dict[str, list[str]]:
 
 def test_endings_count_causes_and_what_each_policy_keeps_loses_and_gains_of_its_base(tmp_path):
     base = [("a_1", "none", 2.0), ("b_2", "none", 4.0), ("c_3", "object_pos", 6.0)]
-    _run(tmp_path, "full", 0, base, [("a_1", "tip", 10.0), ("b_2", "none", 20.0), ("c_3", "none", 30.0)])
-    _run(tmp_path, "full", 1, base, [("a_1", "object_pos", 10.0), ("b_2", "object_rot", 10.0), ("c_3", "none", 10.0)])
+    _run(tmp_path, "full", 0, base, [("a_1", "tip", 10.0), ("b_2", "none", 20.0), ("c_3", "none", 30.0)], mtfe=(3.0, 2.0))
+    _run(tmp_path, "full", 1, base, [("a_1", "object_pos", 10.0), ("b_2", "object_rot", 10.0), ("c_3", "none", 10.0)],
+         mtfe=(2.0, 2.0))
     _run(tmp_path, "kinematic", 0, base, base)
     _run(tmp_path, "full", 0, [("d_4", "none", 1.0)], [("d_4", "object_pos", 3.0)], robot="inspire_left")
     md = endings(find_runs([tmp_path]), "train")
@@ -46,11 +49,12 @@ def test_endings_count_causes_and_what_each_policy_keeps_loses_and_gains_of_its_
     assert ends["TactiSkill (Full) [robot=inspire]"] == ["2", "3", "50.0 ± 23.6%", "16.7 ± 23.6%", "16.7 ± 23.6%",
                                                           "16.7 ± 23.6%", "15.00 ± 7.07"]
     assert ends["TactiSkill (Full) [robot=inspire_left]"][2:4] == ["0.0%", "100.0%"]
-    # of {a, b} the base completes, seed 0 keeps b, loses a, gains c; seed 1 loses both, gains c
+    # of {a, b} the base completes, seed 0 keeps b, loses a, gains c; seed 1 loses both, gains c; on the shared
+    # frames MTFE +1 and 0 N over the base (+0.50 ± 0.71), OTE-t -0.25 cm in both
     assert against["TactiSkill (Full) [robot=inspire]"] == ["2", "2.0 ± 0.0", "0.5 ± 0.7", "1.5 ± 0.7", "1.0 ± 0.0",
-                                                            "a_1", "c_3"]
-    assert against["Kinematic Base [robot=inspire]"] == ["1", "2.0", "2.0", "0.0", "0.0", "–", "–"]
-    assert against["TactiSkill (Full) [robot=inspire_left]"][4:] == ["0.0", "d_4", "–"]
+                                                            "+0.50 ± 0.71", "-0.25 ± 0.00", "a_1", "c_3"]
+    assert against["Kinematic Base [robot=inspire]"] == ["1", "2.0", "2.0", "0.0", "0.0", "–", "–", "–", "–"]
+    assert against["TactiSkill (Full) [robot=inspire_left]"][4:] == ["0.0", "–", "–", "d_4", "–"]
     assert "PD replay" not in against_md  # a base is not compared with itself
     assert endings(find_runs([tmp_path]), "eval") == ""  # no episodes of that split
 

@@ -8,7 +8,9 @@ configuration, mean ± sample standard deviation over the seeds:
   a base row counts its distinct results (its evaluation is deterministic);
 * **against its base**: of the sequences the run's own base completes (every run evaluates its base on the
   same sequences), how many the policy keeps and loses, how many it completes that the base does not, and
-  which sequences every seed loses or gains.
+  which sequences every seed loses or gains; and the policy's MTFE and OTE-t minus its base's on the frames
+  both executed (``matched`` in ``eval/metrics.json``: a difference of the same frames, not of episodes of
+  different lengths).
 
 A policy that only rides its base keeps everything and gains nothing; a reward term that moves the policy
 off a base it does not improve shows as losses.
@@ -51,8 +53,8 @@ def _episodes(f: Path, split: str) -> dict[str, dict[str, dict]]:
 
 def collect_episodes(files, split: str) -> tuple[dict, dict]:
     """(ends, against): ``ends`` maps (method, condition, robot) to one episode dict per run (the base's
-    distinct results only); ``against`` maps the policy rows' (method, condition, robot) to (base, policy)
-    episode dicts per run."""
+    distinct results only); ``against`` maps the policy rows' (method, condition, robot) to (base, policy,
+    matched) per run: the two episode dicts and the split's ``matched`` metrics (None where the run has none)."""
     ends: dict[tuple, list[dict]] = {}
     against: dict[tuple, list[tuple[dict, dict]]] = {}
     seen: dict[tuple, set] = {}
@@ -67,7 +69,7 @@ def collect_episodes(files, split: str) -> tuple[dict, dict]:
         if "policy" in eps:
             ends.setdefault(policy, []).append(eps["policy"])
             if "base" in eps:
-                against.setdefault(policy, []).append((eps["base"], eps["policy"]))
+                against.setdefault(policy, []).append((eps["base"], eps["policy"], (m.get("matched") or {}).get(split)))
         if "base" in eps:
             result = json.dumps(eps["base"], sort_keys=True)
             if result not in seen.setdefault(base, set()):
@@ -91,6 +93,11 @@ def _cell(values, pct: bool, dec: int) -> str:
     return _fmt(float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else float("nan"), pct, dec, len(v))
 
 
+def _signed(values) -> str:
+    v = np.asarray(values, dtype=float)
+    return f"{v.mean():+.2f}" + (f" ± {v.std(ddof=1):.2f}" if len(v) > 1 else "")
+
+
 def render_ends(ends: dict) -> str:
     causes = sorted({e["cause"] for runs in ends.values() for run in runs for e in run.values()},
                     key=lambda c: (c != "none", c))
@@ -107,18 +114,22 @@ def render_ends(ends: dict) -> str:
 
 def render_against(against: dict) -> str:
     lines = ["Against its base (sequences the run's base completes, and what the policy does with them; mean ± "
-             "std over the seeds):", "", "| Method | n | base completes | kept | lost | gained | lost in every seed "
-             "| gained in every seed |", "|---|---|---|---|---|---|---|---|"]
+             "std over the seeds; ΔMTFE, ΔOTE-t: the policy's minus its base's on the frames both executed):", "",
+             "| Method | n | base completes | kept | lost | gained | ΔMTFE (N) | ΔOTE-t (cm) | lost in every seed "
+             "| gained in every seed |", "|---|---|---|---|---|---|---|---|---|---|"]
     for key in sorted(against, key=_sort):
-        counts, lost_all, gained_all = [], None, None
-        for base, policy in against[key]:
+        counts, deltas, lost_all, gained_all = [], [], None, None
+        for base, policy, matched in against[key]:
             b = {s for s, e in base.items() if e["completed"]}
             p = {s for s, e in policy.items() if e["completed"]}
             counts.append((len(b), len(b & p), len(b - p), len(p - b)))
+            if matched:
+                deltas.append([matched["policy"][c] - matched["base"][c] for c in ("mtfe", "ote_t")])
             lost_all = (b - p) if lost_all is None else lost_all & (b - p)
             gained_all = (p - b) if gained_all is None else gained_all & (p - b)
         c = np.array(counts, dtype=float)
         cells = [_cell(c[:, j], False, 1) for j in range(4)]
+        cells += [_signed(d) for d in zip(*deltas)] if deltas else ["–", "–"]
         names = [", ".join(sorted(s)) or "–" for s in (lost_all, gained_all)]
         lines.append(f"| {_label(key)} | {len(c)} | " + " | ".join(cells + names) + " |")
     return "\n".join(lines) + "\n"
