@@ -369,3 +369,6 @@ def test_verdicts_decide_each_paper_claim_over_paired_seeds(tmp_path):
     cells = line.rstrip(" |").split(" | ")
     assert cells[1] == "+9.0 pp" and cells[3].startswith("**holds**: +10.0 [") and cells[3].endswith("pp, n 3")
     assert cells[4] == "(+100.0 [+100.0, +100.0] pp, n 2)" and cells[2].startswith("(+32")
+    # the tally per configuration, and how many decided orderings chance alone would give
+    assert "RH: no seeds in common 32, no measurable difference 6, holds 1, reversed 1;" in md
+    assert "about 2 of 40 per configuration by chance alone (decided here: all configurations 0, RH 2, LH 0)" in md

@@ -138,7 +138,7 @@ def render(entries: list[dict]) -> str:
     by_claim: dict[tuple, dict[str, dict]] = {}
     for e in entries:
         by_claim.setdefault((e["column"], e["better"], e["other"]), {})[e["scope"]] = e
-    counts: dict[str, int] = {}
+    counts: dict[str, dict[str, int]] = {s: {} for s in scopes}
     for (column, better, other), cells in by_claim.items():
         header, pct, higher, dec = SPEC[column]
         unit = " pp" if pct else ""
@@ -146,7 +146,7 @@ def render(entries: list[dict]) -> str:
         row = []
         for s in scopes:
             e = cells[s]
-            counts[e["verdict"]] = counts.get(e["verdict"], 0) + (s == "all")
+            counts[s][e["verdict"]] = counts[s].get(e["verdict"], 0) + 1
             n = len(e["seeds"])
             if not n:
                 row.append("–")
@@ -156,6 +156,11 @@ def render(entries: list[dict]) -> str:
             row.append(f"**{e['verdict']}**: {figure}" if n >= MIN_SEEDS else f"({figure})")
         paper = cells[scopes[0]]["paper"]
         lines.append(f"| {claim} | {_num(paper, pct, dec)}{unit} | " + " | ".join(row) + " |")
-    tally = ", ".join(f"{v}: {k}" for v, k in sorted(counts.items(), key=lambda kv: -kv[1]) if k)
-    return "\n".join(lines) + (f"\n\nA cell in parentheses has fewer than {MIN_SEEDS} seeds: no verdict. "
-                                f"Over all configurations: {tally}.\n")
+    tally = "; ".join(f"{name}: " + ", ".join(f"{v} {k}" for v, k in sorted(counts[s].items(), key=lambda kv: (-kv[1], kv[0])))
+                      for s, name in zip(scopes, names))
+    decided = ", ".join(f"{name} {sum(k for v, k in counts[s].items() if v in ('holds', 'reversed'))}"
+                        for s, name in zip(scopes, names))
+    return "\n".join(lines) + (f"\n\nA cell in parentheses has fewer than {MIN_SEEDS} seeds: no verdict. Orderings per "
+                                f"verdict, {tally}. Where no row truly differs, each ordering is still decided (holds or "
+                                f"reversed) with probability 5 %: about {0.05 * len(by_claim):.0f} of {len(by_claim)} per "
+                                f"configuration by chance alone (decided here: {decided}).\n")
