@@ -27,6 +27,23 @@ class UsageError(ValueError):
     """A command line that does not parse (unknown key, missing key, a value of the wrong type)."""
 
 
+def _items(body: str, key: str) -> list[str]:
+    """A list's items: split on the commas outside quotes ('a,b' or "a,b" is one item, without its quotes)."""
+    items, cur, quote = [], "", None
+    for ch in body:
+        if quote:
+            quote, cur = (None, cur) if ch == quote else (quote, cur + ch)
+        elif ch in "'\"":
+            quote = ch
+        elif ch == ",":
+            items, cur = items + [cur], ""
+        else:
+            cur += ch
+    if quote:
+        raise UsageError(f"{key}=[{body}]: unclosed {quote}")
+    return [t.strip() for t in items + [cur] if t.strip()]
+
+
 def _convert(tp, text: str, key: str):
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
@@ -37,7 +54,7 @@ def _convert(tp, text: str, key: str):
     if origin is list:
         (inner,) = typing.get_args(tp)
         body = text[1:-1] if text.startswith("[") and text.endswith("]") else text
-        return [_convert(inner, t.strip(), key) for t in body.split(",") if t.strip()]
+        return [_convert(inner, t, key) for t in _items(body, key)]
     if tp is bool:
         if text.lower() in TRUE:
             return True

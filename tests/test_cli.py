@@ -29,6 +29,19 @@ def test_values_are_parsed_by_the_field_types():
     assert a.scale is None and a.at == [3.0, 4.0] and a.n == 3 and a.flag is False
 
 
+def test_a_quoted_list_item_keeps_its_commas():
+    """A sweep's run directories are named reward=full,robot=inspire,seed=0: quoted, one item each."""
+
+    @dataclass
+    class Runs:
+        runs: list[Path] = cli.arg("run directories")
+
+    a = cli.parse_args(Runs, ["runs=['s/reward=full,robot=inspire,seed=0', \"s/b,c\" ,d]"])
+    assert a.runs == [Path("s/reward=full,robot=inspire,seed=0"), Path("s/b,c"), Path("d")]
+    with pytest.raises(cli.UsageError, match="runs=.*unclosed '"):
+        cli.parse_args(Runs, ["runs=['a,b"])
+
+
 @pytest.mark.parametrize("argv,message", [
     (["n=5"], "missing root="),
     (["root=r", "bogus=1"], "unknown key 'bogus'; known: root, n, scale, at, flag"),
