@@ -27,8 +27,9 @@ from .io import atomic_write_text
 
 @dataclass
 class ReportArgs:
-    runs: list[Path] | None = arg("run directories or multirun/sweep directories, e.g. runs=[a,b] (null: the latest "
-                                  "under outputs/multirun or outputs/sweeps)", None)
+    runs: list[Path] | None = arg("run directories or multirun/sweep directories, e.g. runs=[a,b]; quote a name with "
+                                  "commas, runs=['reward=full,seed=0'] (null: the latest under outputs/multirun or "
+                                  "outputs/sweeps)", None)
     split: str = arg("the evaluated split to tabulate (the benchmark, dataset=bench: train; its held-out: eval)", "eval")
     pool: bool = arg("pool a seed's robot configurations (robot=...) into one run, weighted by their sequences", True)
     out: Path | None = arg("folder for report.md and report.tex (null: print only)", None)
