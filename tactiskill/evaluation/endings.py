@@ -18,36 +18,29 @@ off a base it does not improve shows as losses.
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
-from .report import METHOD_NAMES, POLICY_ONLY, _fmt, _order, condition, run_overrides
+from .report import METHOD_NAMES, POLICY_ONLY, _fmt, _order, condition, episode_rows, run_overrides
 
 CAUSE_NAMES = {"none": "completed", "object_pos": "object position", "object_rot": "object rotation", "tip": "fingertip"}
 
 
 def _episodes(f: Path, split: str) -> dict[str, dict[str, dict]]:
     """method -> sequence -> {completed, cause, max_err} of one run's split (empty without episodes.csv)."""
-    path = f.parent / "episodes.csv"
     out: dict[str, dict[str, dict]] = {}
-    if not path.is_file():
-        return out
-    with path.open() as fh:
-        for r in csv.DictReader(fh):
-            if r.get("split") != split:
-                continue
-            values = {}
-            for field in ("completed", "max_err"):
-                try:
-                    values[field] = float(r[field])
-                except (KeyError, TypeError, ValueError):
-                    raise ValueError(f"report: {path}: the row of {r.get('sequence', '?')!r} has no number in its "
-                                     f"{field!r} field ({r.get(field)!r})") from None
-            out.setdefault(r["method"], {})[r["sequence"]] = {
-                "completed": values["completed"] > 0.5, "cause": r.get("cause") or "none", "max_err": values["max_err"]}
+    for r in episode_rows(f, split):
+        values = {}
+        for field in ("completed", "max_err"):
+            try:
+                values[field] = float(r[field])
+            except (KeyError, TypeError, ValueError):
+                raise ValueError(f"report: {f.parent / 'episodes.csv'}: the row of {r.get('sequence', '?')!r} has no "
+                                 f"number in its {field!r} field ({r.get(field)!r})") from None
+        out.setdefault(r["method"], {})[r["sequence"]] = {
+            "completed": values["completed"] > 0.5, "cause": r.get("cause") or "none", "max_err": values["max_err"]}
     return out
 
 
@@ -56,7 +49,7 @@ def collect_episodes(files, split: str) -> tuple[dict, dict]:
     distinct results only); ``against`` maps the policy rows' (method, condition, robot) to (base, policy,
     matched) per run: the two episode dicts and the split's ``matched`` metrics (None where the run has none)."""
     ends: dict[tuple, list[dict]] = {}
-    against: dict[tuple, list[tuple[dict, dict]]] = {}
+    against: dict[tuple, list[tuple[dict, dict, dict | None]]] = {}
     seen: dict[tuple, set] = {}
     for f in map(Path, files):
         m = json.loads(f.read_text())

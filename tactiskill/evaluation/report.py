@@ -121,19 +121,22 @@ def collect(files, split: str, pool: bool = True) -> dict[tuple[str, tuple[str, 
     return groups
 
 
+def episode_rows(f: Path, split: str) -> list[dict]:
+    """The rows of ``split`` in the ``episodes.csv`` beside a run's ``metrics.json`` (``f``); [] without one."""
+    import csv
+
+    path = Path(f).parent / "episodes.csv"
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        return [r for r in csv.DictReader(fh) if r.get("split") == split]
+
+
 def episodes(f: Path, m: dict, method: str, split: str) -> int:
     """The sequences a run's split aggregate covers (``episodes``; older runs: their episodes.csv rows)."""
     if "episodes" in m[method][split]:
         return int(m[method][split]["episodes"])
-    csv_path = f.parent / "episodes.csv"
-    if csv_path.is_file():
-        import csv
-
-        with csv_path.open() as fh:
-            n = sum(1 for r in csv.DictReader(fh) if r.get("method") == method and r.get("split") == split)
-        if n:
-            return n
-    return 1
+    return sum(1 for r in episode_rows(f, split) if r.get("method") == method) or 1
 
 
 def _pool(configs: list[tuple[str, dict, int]]) -> dict:
@@ -248,23 +251,18 @@ def by_task(files, split: str, columns=("success_kin", "success_tac")) -> str:
     """Markdown tables, one per column, of each policy row's mean per task: a seed's episodes of that task
     over all its configurations, then mean ± sample std over the seeds (the task of a sequence: the
     ``task`` column of episodes.csv, or its id without the trailing ``_<number>``)."""
-    import csv
-
     per: dict[tuple, dict[tuple, dict[str, list]]] = {}  # row -> (seed, task) -> column -> values
     for f in map(Path, files):
-        m = json.loads(f.read_text())
-        overrides = run_overrides(f, m)
-        key = (m["reward"], condition(overrides, ("reward", "robot")))
-        if not (f.parent / "episodes.csv").is_file():
+        rows = [r for r in episode_rows(f, split) if r["method"] == "policy"]
+        if not rows:
             continue
-        with (f.parent / "episodes.csv").open() as fh:
-            for r in csv.DictReader(fh):
-                if r["method"] != "policy" or r["split"] != split:
-                    continue
-                task = r.get("task") or r["sequence"].rsplit("_", 1)[0]
-                cell = per.setdefault(key, {}).setdefault((m.get("seed"), task), {c: [] for c in columns})
-                for c in columns:
-                    cell[c].append(float(r[c]))
+        m = json.loads(f.read_text())
+        key = (m["reward"], condition(run_overrides(f, m), ("reward", "robot")))
+        for r in rows:
+            task = r.get("task") or r["sequence"].rsplit("_", 1)[0]
+            cell = per.setdefault(key, {}).setdefault((m.get("seed"), task), {c: [] for c in columns})
+            for c in columns:
+                cell[c].append(float(r[c]))
     if not per:
         return ""
     tasks = sorted({t for rows in per.values() for _, t in rows})
