@@ -21,8 +21,9 @@ entropy_coef: 0.0
 max_grad_norm: 1.0         # clipped separately for actor and critic
 bounds_loss_coef: 1.0      # x sum relu(|base + scale * mu| - 1)^2: keeps the mean command inside the box
 residual_l2_coef: 1.0      # x sum mu^2: pulls the residual mean toward 0 (the base) unless advantages disagree
-residual_l2_gate: ${oc.select:reward.residual_l2_gate,free}  # all dims | free: only fingers the human is not
-                           # pressing with (F_human < reward.tau); a reward without tactile terms sets all
+residual_l2_gate: ${oc.select:reward.residual_l2_gate,all}  # all: every residual dim | free: only fingers the
+                           # human is not pressing with (F_human < reward.tau; reads the human's force, so
+                           # refused under a reward with tactile: false)
 reward_scale: 0.1          # rewards x this before GAE (returns O(10-100); the critic predicts them normalised)
 actor_cells: [256, 128, 64]   # hidden widths of the actor's MLP (ELU); the paper's [512, 256, 128]: algo=ppo_paper
 critic_cells: [256, 128, 64]
