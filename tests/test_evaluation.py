@@ -296,6 +296,21 @@ def test_report_pools_a_seeds_configurations_weighted_by_their_sequences(tmp_pat
     assert "do not all cover the same configurations" in md
 
 
+def test_a_deterministic_base_pools_to_one_result_whatever_the_order_of_its_runs(tmp_path):
+    """The same base in every seed's three configurations, found in another order for each seed (runs from
+    two folders): one distinct result, not one per summation order (0.1 + 0.2 + 0.3 != 0.3 + 0.2 + 0.1)."""
+    from tactiskill.evaluation.report import collect
+
+    files = []
+    for s in (0, 1):
+        runs = [_fake_run(tmp_path, f"{robot}_{s}", "full", s, {"mpjpe": 0.5}, {"mpjpe": value},
+                          ["reward=full", f"robot={robot}", f"seed={s}"], robot=robot, episodes=1)
+                for robot, value in (("inspire", 0.1), ("inspire_bimanual", 0.2), ("inspire_left", 0.3))]
+        files += [r / "eval" / "metrics.json" for r in (runs if s == 0 else runs[::-1])]
+    base = collect(files, "eval")[("replay", ())]
+    assert len(base) == 1 and base[0]["mpjpe"] == pytest.approx(0.2)
+
+
 def test_learning_curves_tell_a_row_that_still_learns_from_a_flat_one(tmp_path):
     """The late rise (fourth quarter of the frames minus the second) of the logged training curves: a
     rising row's interval lies above 0 over its seeds, a flat row's holds 0; runs without CSV curves

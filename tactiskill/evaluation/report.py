@@ -140,7 +140,10 @@ def episodes(f: Path, m: dict, method: str, split: str) -> int:
 
 
 def _pool(configs: list[tuple[str, dict, int]]) -> dict:
-    """One run from its configurations' aggregates: each metric weighted by the configuration's sequences."""
+    """One run from its configurations' aggregates: each metric weighted by the configuration's sequences,
+    summed in the configurations' name order (so a deterministic base pools to one result whatever the
+    order its runs were found in)."""
+    configs = sorted(configs, key=lambda c: c[0])
     if len(configs) == 1:
         robot, met, n = configs[0]
         return {**met, "episodes": n, "configs": {robot: n}}
