@@ -17,6 +17,6 @@ LAYERS = (
     ("deploy",),  # 12 -> 6 retargeting, Inspire commands, the serial protocol, the player, export
     # run logging, Optuna studies and their plots, the physics demo, config checks
     ("loggers", "study_plots", "search", "demo", "checks"),
-    ("train", "evaluate", "report"),  # the training loop; the evaluation and report command lines
+    ("train", "evaluate", "report", "archive"),  # the training loop; the evaluation, report and archive command lines
     ("__main__", "__init__"),  # the Hydra entry point and the package facade (make_env)
 )
