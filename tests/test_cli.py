@@ -71,6 +71,7 @@ def test_run_dispatches_commands_and_prints_usage(capsys):
     ("tactiskill.data", ["generate:", "root=<Path>", "num_sequences=<int>"]),
     ("tactiskill.evaluate", ["run=<Path | null>", "splits=<list[str] | null>"]),
     ("tactiskill.report", ["runs=<list[Path] | null>", "split=<str>"]),
+    ("tactiskill.archive", ["src=<Path>", "dst=<Path>", "skip=<list[Path] | null>"]),
     ("tactiskill.search", ["storage=<str>", "study=<str>"]),
     ("tactiskill.deploy", ["export:", "play:", "max_step=<int>"]),
 ])
