@@ -3,7 +3,8 @@
     python -m tactiskill.report [runs=[<run or multirun dir>,...]] [split=eval] [out=<report dir>]
 
 Without ``runs`` it reports the most recently modified multirun or sweep directory under ``outputs/``.
-After the table, a verdict per claim of the paper's Table 2 (:mod:`tactiskill.evaluation.verdicts`), the
+After the table, a warning naming the options in which a row's runs differ, if any
+(:mod:`tactiskill.evaluation.configs`), a verdict per claim of the paper's Table 2 (:mod:`tactiskill.evaluation.verdicts`), the
 per-task success, and how the episodes end against each run's own base (:mod:`tactiskill.evaluation.endings`). Runs
 that logged CSV curves (``logger=csv``) add the learning-curve table (does a row still learn at the end of
 its budget? :mod:`tactiskill.evaluation.curves`), and with ``out`` its figure ``learning_curves.png``.
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from .cli import arg, run
 
+from .evaluation.configs import mismatches
 from .evaluation.curves import figure, late_rise
 from .evaluation.endings import endings
 from .evaluation.report import breakdown, by_task, collect, find_runs, latest_sweep, render
@@ -43,6 +45,9 @@ def _report(a: ReportArgs) -> int:
     files = find_runs(runs)
     groups = collect(files, a.split, pool=a.pool)
     md, tex = render(groups, a.split)
+    mixed = mismatches(files)
+    if mixed:
+        md += "\n" + mixed
     if a.pool and any(len(r["configs"]) > 1 for rows in groups.values() for r in rows):
         md += "\nPer configuration (SR over the runs of each):\n\n" + breakdown(collect(files, a.split, pool=False))
     md += "\n" + render_verdicts(verdicts(files, a.split))

@@ -387,3 +387,31 @@ def test_verdicts_decide_each_paper_claim_over_paired_seeds(tmp_path):
     # the tally per configuration, and how many decided orderings chance alone would give
     assert "RH: no seeds in common 32, no measurable difference 6, holds 1, reversed 1;" in md
     assert "about 2 of 40 per configuration by chance alone (decided here: all configurations 0, RH 2, LH 0)" in md
+
+
+def test_report_names_the_options_a_rows_runs_differ_in(tmp_path):
+    """Two launches of Full under different settings with the same launch overrides (a default that changed
+    between them) share a row: the report names the option and how many runs had each value; runs that
+    differ only in the seed and the bookkeeping (logger, threads, provenance) are not named."""
+    import yaml
+
+    from tactiskill.evaluation.configs import mismatches
+    from tactiskill.evaluation.report import find_runs
+    from tactiskill.migrate import CONFIG_VERSION
+
+    sweep = tmp_path / "sweep"
+    for s, gate, threads in ((0, "free", 1), (1, "all", 2), (2, "all", None)):
+        for reward in ("full", "kinematic"):
+            run = _fake_run(sweep, f"{reward}{s}", reward, s, {}, {}, [f"reward={reward}", f"seed={s}"], robot="inspire")
+            cfg = {"config_version": CONFIG_VERSION, "seed": s, "logger": {"name": "csv" if s else "wandb"},
+                   "env": {"num_threads": threads, "num_envs": 128}, "provenance": {"commit": f"{s}" * 40},
+                   "algo": {"residual_l2_gate": gate if reward == "full" else "all", "lr": 3e-4}}
+            (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    text = mismatches(find_runs([sweep]))
+    assert 'TactiSkill (Full) [robot=inspire], 3 runs: `algo.residual_l2_gate` ("all": 2, "free": 1)' in text
+    assert "Kinematic" not in text and "num_threads" not in text and "logger" not in text and "`seed`" not in text
+    import shutil
+
+    for s in (0, 1, 2):
+        shutil.rmtree(sweep / f"full{s}")
+    assert mismatches(find_runs([sweep])) == ""
