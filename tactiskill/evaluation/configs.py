@@ -7,6 +7,7 @@ the provenance and the bookkeeping options (:data:`~tactiskill.evaluation.report
 from __future__ import annotations
 
 import json
+from collections import Counter
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -57,9 +58,7 @@ def mismatches(files) -> str:
         label = METHOD_NAMES.get(reward, reward) + f" [{', '.join(cond + (f'robot={robot}',))}]"
         parts = []
         for k in differ:
-            counts: dict[str, int] = {}
-            for c in configs:
-                counts[c.get(k, "(absent)")] = counts.get(c.get(k, "(absent)"), 0) + 1
+            counts = Counter(c.get(k, "(absent)") for c in configs)
             parts.append(f"`{k}` ({', '.join(f'{v}: {n}' for v, n in sorted(counts.items()))})")
         lines.append(f"- {label}, {len(configs)} runs: {'; '.join(parts)}")
     if not lines and not unread:
