@@ -7,7 +7,8 @@ After the table, a warning naming the options in which a row's runs differ, if a
 (:mod:`tactiskill.evaluation.configs`), a verdict per claim of the paper's Table 2 (:mod:`tactiskill.evaluation.verdicts`), the
 per-task success, and how the episodes end against each run's own base (:mod:`tactiskill.evaluation.endings`). Runs
 that logged CSV curves (``logger=csv``) add the learning-curve table (does a row still learn at the end of
-its budget? :mod:`tactiskill.evaluation.curves`), and with ``out`` its figure ``learning_curves.png``.
+its budget? :mod:`tactiskill.evaluation.curves`), the tactile terms' and the residual's first and last quarter, and
+with ``out`` the figure ``learning_curves.png``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 from .cli import arg, run
 
 from .evaluation.configs import mismatches
-from .evaluation.curves import figure, late_rise
+from .evaluation.curves import figure, late_rise, terms
 from .evaluation.endings import endings
 from .evaluation.report import breakdown, by_task, collect, find_runs, latest_sweep, render
 from .evaluation.verdicts import render as render_verdicts
@@ -60,6 +61,9 @@ def _report(a: ReportArgs) -> int:
     curves = late_rise(files)
     if curves:
         md += "\n" + curves
+    learned = terms(files)
+    if learned:
+        md += "\n" + learned
     print(md)
     if a.out:
         atomic_write_text(a.out / "report.md", md)

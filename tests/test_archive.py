@@ -16,7 +16,8 @@ def _run(root, name, reward, commit="a" * 40, strip=True):
                     ("timing.json", "{}"), ("eval/metrics.json", json.dumps({"reward": reward})),
                     ("eval/episodes.csv", "method\n"), ("eval/summary.md", "# s\n"),
                     ("logs/csv/scalars/reward/total.csv", "2048,1.0\n"),
-                    ("logs/csv/scalars/reward/alignment.csv", "2048,0.5\n"),  # a per-term curve: not kept
+                    ("logs/csv/scalars/reward/alignment.csv", "2048,0.5\n"),  # a tactile term: kept
+                    ("logs/csv/scalars/reward/object_pos.csv", "2048,0.5\n"),  # another term: not kept
                     ("logs/csv/scalars/episode/success_rate.csv", "2048,0.1\n"),
                     ("logs/csv/scalars/episode/fail_tip.csv", "2048,0.2\n"),
                     ("checkpoints/latest.pt", "x"), ("eval/video_train_s.mp4", "x"),
@@ -42,7 +43,7 @@ def test_archive_keeps_the_small_files_and_figures_of_full_and_the_baseline(tmp_
     assert done.added == ["reward=full,seed=0", "reward=no_align,seed=0"] and not done.refreshed
     small = ["config.yaml", "eval/episodes.csv", "eval/metrics.json", "eval/summary.md",
              "logs/csv/scalars/episode/fail_tip.csv", "logs/csv/scalars/episode/success_rate.csv",
-             "logs/csv/scalars/reward/total.csv", "provenance.json", "timing.json"]
+             "logs/csv/scalars/reward/alignment.csv", "logs/csv/scalars/reward/total.csv", "provenance.json", "timing.json"]
     assert _files(dst / "reward=no_align,seed=0") == small
     # Full: its frame strip and that sequence's force plot, not the other plot, the video or the checkpoint
     assert _files(dst / "reward=full,seed=0") == sorted(small + ["eval/frames_train_s.png", "eval/plots/forces_train_s.png"])

@@ -344,6 +344,29 @@ def test_learning_curves_tell_a_row_that_still_learns_from_a_flat_one(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not list(png.parent.glob(".*.tmp"))
 
 
+def test_the_terms_table_gives_each_logged_term_first_and_last_quarter(tmp_path):
+    """The tactile terms and the residual's size, first quarter -> last, mean over a row's runs; a term a
+    row did not log is '–', a row that logged none is left out."""
+    from tactiskill.evaluation.curves import TERMS, terms
+    from tactiskill.evaluation.report import find_runs
+
+    frames = np.arange(1, 401) * 1000.0
+    for s in (0, 1):
+        run = _fake_run(tmp_path, f"full{s}", "full", s, {}, {}, ["reward=full", f"seed={s}"])
+        for name, v in (("reward/alignment", np.repeat([1.0, 2.0, 3.0, 4.0 + s], 100)),
+                        ("train/loss_residual_l2", np.full(400, 0.01 * (s + 1)))):
+            path = run / "logs" / "csv" / "scalars" / f"{name}.csv"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text("".join(f"{int(f)},{x}\n" for f, x in zip(frames, v)))
+    _fake_run(tmp_path, "kin0", "kinematic", 0, {}, {}, ["reward=kinematic", "seed=0"])  # no terms logged
+    _fake_run(tmp_path, "full2", "full", 2, {}, {}, ["reward=full", "seed=2"])  # logged elsewhere: not counted
+    rows = [line.split(" | ") for line in terms(find_runs([tmp_path])).splitlines() if line.startswith("| TactiSkill")]
+    assert len(rows) == 1 and rows[0][1] == "2"
+    cells = dict(zip((t for _, t in TERMS), rows[0][2:]))
+    assert cells["alignment"] == "1.0000 → 4.5000" and cells["residual Σμ²"] == "0.0150 → 0.0150"
+    assert cells["guidance"] == "–" and "Kinematic" not in terms(find_runs([tmp_path]))
+
+
 def test_verdicts_decide_each_paper_claim_over_paired_seeds(tmp_path):
     """Table 2's bold cells give 40 orderings; each is decided by the 95 % Student-t interval of the claimed
     row's per-seed advantage: above 0 holds, below reversed, across 0 no measurable difference, and no

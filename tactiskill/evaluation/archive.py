@@ -4,7 +4,8 @@ into a folder kept under version control (the ablation study's ``docs/results/ab
 Per run (a sub-directory with ``eval/metrics.json``): ``config.yaml``, ``provenance.json``, ``timing.json``,
 ``inputs.json``, ``eval/{metrics.json,episodes.csv,summary.md}``, the learning curves and how the training
 episodes end (``logs/csv/scalars/reward/total.csv``, ``episode/success_rate.csv``, ``episode/frame_mean.csv``,
-``episode/fail_*.csv``) and, for the rewards named in ``figures``, each rendered frame strip
+``episode/fail_*.csv``), the tactile reward terms and the residual's size (``reward/{guidance,alignment,safety}``,
+``train/{loss_residual_l2,residual_std}``) and, for the rewards named in ``figures``, each rendered frame strip
 (``eval/frames_<sequence>.png``) with that sequence's force plot (``eval/plots/forces_<sequence>.png``).
 Files the run lacks are left out; nothing in the archive is deleted. Every file is written atomically.
 
@@ -24,7 +25,8 @@ from ..io import atomic_path
 
 RUN_FILES = ("config.yaml", "provenance.json", "timing.json", "inputs.json",
              "eval/metrics.json", "eval/episodes.csv", "eval/summary.md")
-CURVES = ("reward/total", "episode/success_rate", "episode/frame_mean", "episode/fail_*")
+CURVES = ("reward/total", "episode/success_rate", "episode/frame_mean", "episode/fail_*", "reward/guidance",
+          "reward/alignment", "reward/safety", "train/loss_residual_l2", "train/residual_std")
 REQUIRED = ("config.yaml", "provenance.json", "eval/metrics.json")
 
 

@@ -19,6 +19,10 @@ from .report import _order, condition, label, run_overrides
 
 CURVES = (("reward/total", "training reward per step"), ("episode/success_rate", "training success rate"),
           ("episode/frame_mean", "episode length (frames)"))
+# what the policy learned besides the total: the tactile terms of the reward per step (weighted, summed over the
+# hands) and the residual's size, its prior sum_d mu_d^2 (batch mean) and its mean exploration std
+TERMS = (("reward/guidance", "guidance"), ("reward/alignment", "alignment"), ("reward/safety", "safety"),
+         ("train/loss_residual_l2", "residual Σμ²"), ("train/residual_std", "residual σ"))
 
 
 def read_curve(run_dir: Path, name: str) -> np.ndarray | None:
@@ -77,6 +81,30 @@ def late_rise(files) -> str:
             "quarter minus second; mean ± std [95 % interval] over the runs) of the reward and of the training "
             "success rate:", "", "| Row | n | reward by quarter | late rise: reward | late rise: success |",
             "|---|---|---|---|---|"]
+    return "\n".join(head + lines) + "\n"
+
+
+def terms(files) -> str:
+    """A Markdown table per row: each curve of :data:`TERMS`, its mean over the runs in the first quarter of the
+    frames and in the last (``first → last``; – where the runs did not log it); n counts the runs that logged
+    any; empty when none did."""
+    lines = []
+    for key, runs in runs_by_row(files).items():
+        curves = [{name: c for name, _ in TERMS if (c := read_curve(r, name)) is not None} for r in runs]
+        curves = [c for c in curves if c]  # the runs that logged any
+        if not curves:
+            continue
+        cells = []
+        for name, _ in TERMS:
+            q = np.array([quarters(c[name]) for c in curves if name in c])
+            cells.append(f"{q[:, 0].mean():.4f} → {q[:, 3].mean():.4f}" if len(q) else "–")
+        lines.append(f"| {label(key)} | {len(curves)} | " + " | ".join(cells) + " |")
+    if not lines:
+        return ""
+    head = ["What the policy learned besides the total: the tactile terms of the training reward per step and the "
+            "residual's size (its prior Σμ², the batch mean, and its mean exploration std σ, in residual units), "
+            "the mean over the runs in the first quarter of the frames → in the last:", "",
+            "| Row | n | " + " | ".join(t for _, t in TERMS) + " |", "|---|---|" + "---|" * len(TERMS)]
     return "\n".join(head + lines) + "\n"
 
 
