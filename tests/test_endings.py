@@ -7,12 +7,13 @@ import pytest
 from tactiskill.evaluation.endings import endings
 from tactiskill.evaluation.report import find_runs
 
-HEADER = "method,split,sequence,task,steps,cause,completed,max_err\n"
+HEADER = "method,split,sequence,task,steps,cause,completed,max_err,return\n"
 
 
 def _run(root, reward, seed, base, policy, robot="inspire", mtfe=None):
     """An evaluated run: metrics.json and episodes.csv with (sequence, cause, max_err) per method (an
-    episode whose cause is "none" completed); ``mtfe``: (policy, base) on the frames both executed."""
+    episode whose cause is "none" completed; its return 100 + max_err); ``mtfe``: (policy, base) on the frames
+    both executed."""
     run = root / f"reward={reward},robot={robot},seed={seed}"
     (run / "eval").mkdir(parents=True)
     m = {"reward": reward, "seed": seed, "robot": robot, "base_kind": "replay",
@@ -21,7 +22,7 @@ def _run(root, reward, seed, base, policy, robot="inspire", mtfe=None):
     if mtfe is not None:
         m["matched"] = {"train": {"policy": {"mtfe": mtfe[0], "ote_t": 0.5}, "base": {"mtfe": mtfe[1], "ote_t": 0.75}}}
     (run / "eval" / "metrics.json").write_text(json.dumps(m))
-    rows = [f"{method},train,{seq},{seq.split('_')[0]},10,{cause},{float(cause == 'none')},{err}\n"
+    rows = [f"{method},train,{seq},{seq.split('_')[0]},10,{cause},{float(cause == 'none')},{err},{100 + err}\n"
             for method, eps in (("base", base), ("policy", policy)) for seq, cause, err in eps]
     (run / "eval" / "episodes.csv").write_text(HEADER + "".join(rows))
     return run
@@ -50,11 +51,12 @@ def test_endings_count_causes_and_what_each_policy_keeps_loses_and_gains_of_its_
                                                           "16.7 ± 23.6%", "15.00 ± 7.07"]
     assert ends["TactiSkill (Full) [robot=inspire_left]"][2:4] == ["0.0%", "100.0%"]
     # of {a, b} the base completes, seed 0 keeps b, loses a, gains c; seed 1 loses both, gains c; on the shared
-    # frames MTFE +1 and 0 N over the base (+0.50 ± 0.71), OTE-t -0.25 cm in both
+    # frames MTFE +1 and 0 N over the base (+0.50 ± 0.71), OTE-t -0.25 cm in both; returns 360 and 330 against
+    # the base's 312: +15.38 % and +5.77 %
     assert against["TactiSkill (Full) [robot=inspire]"] == ["2", "2.0 ± 0.0", "0.5 ± 0.7", "1.5 ± 0.7", "1.0 ± 0.0",
-                                                            "+0.50 ± 0.71", "-0.25 ± 0.00", "a_1", "c_3"]
-    assert against["Kinematic Base [robot=inspire]"] == ["1", "2.0", "2.0", "0.0", "0.0", "–", "–", "–", "–"]
-    assert against["TactiSkill (Full) [robot=inspire_left]"][4:] == ["0.0", "–", "–", "d_4", "–"]
+                                                            "+0.50 ± 0.71", "-0.25 ± 0.00", "+10.58 ± 6.80 %", "a_1", "c_3"]
+    assert against["Kinematic Base [robot=inspire]"] == ["1", "2.0", "2.0", "0.0", "0.0", "–", "–", "+0.00 %", "–", "–"]
+    assert against["TactiSkill (Full) [robot=inspire_left]"][4:] == ["0.0", "–", "–", "+1.98 %", "d_4", "–"]
     assert "PD replay" not in against_md  # a base is not compared with itself
     assert endings(find_runs([tmp_path]), "eval") == ""  # no episodes of that split
 
@@ -62,6 +64,6 @@ def test_endings_count_causes_and_what_each_policy_keeps_loses_and_gains_of_its_
 def test_endings_name_the_file_of_a_row_without_max_err(tmp_path):
     run = _run(tmp_path, "full", 0, [("a_1", "none", 1.0)], [("a_1", "none", 1.0)])
     csv_path = run / "eval" / "episodes.csv"
-    csv_path.write_text(csv_path.read_text().replace("1.0\n", "nan?\n", 1))
+    csv_path.write_text(csv_path.read_text().replace(",1.0,101.0\n", ",nan?,101.0\n", 1))
     with pytest.raises(ValueError, match=r"episodes\.csv.*'a_1'.*max_err"):
         endings(find_runs([tmp_path]), "train")

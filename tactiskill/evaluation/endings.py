@@ -8,9 +8,10 @@ configuration, mean ± sample standard deviation over the seeds:
   a base row counts its distinct results (its evaluation is deterministic);
 * **against its base**: of the sequences the run's own base completes (every run evaluates its base on the
   same sequences), how many the policy keeps and loses, how many it completes that the base does not, and
-  which sequences every seed loses or gains; and the policy's MTFE and OTE-t minus its base's on the frames
+  which sequences every seed loses or gains; the policy's MTFE and OTE-t minus its base's on the frames
   both executed (``matched`` in ``eval/metrics.json``: a difference of the same frames, not of episodes of
-  different lengths).
+  different lengths); and Δreturn, the policy's return summed over the sequences relative to its base's (the
+  run's own reward, which the policy was trained on: does it beat its base at its own objective?).
 
 A policy that only rides its base keeps everything and gains nothing; a reward term that moves the policy
 off a base it does not improve shows as losses.
@@ -29,18 +30,19 @@ CAUSE_NAMES = {"none": "completed", "object_pos": "object position", "object_rot
 
 
 def _episodes(f: Path, split: str) -> dict[str, dict[str, dict]]:
-    """method -> sequence -> {completed, cause, max_err} of one run's split (empty without episodes.csv)."""
+    """method -> sequence -> {completed, cause, max_err, return} of one run's split (empty without episodes.csv)."""
     out: dict[str, dict[str, dict]] = {}
     for r in episode_rows(f, split):
         values = {}
-        for field in ("completed", "max_err"):
+        for field in ("completed", "max_err", "return"):
             try:
                 values[field] = float(r[field])
             except (KeyError, TypeError, ValueError):
                 raise ValueError(f"report: {f.parent / 'episodes.csv'}: the row of {r.get('sequence', '?')!r} has no "
                                  f"number in its {field!r} field ({r.get(field)!r})") from None
         out.setdefault(r["method"], {})[r["sequence"]] = {
-            "completed": values["completed"] > 0.5, "cause": r.get("cause") or "none", "max_err": values["max_err"]}
+            "completed": values["completed"] > 0.5, "cause": r.get("cause") or "none", "max_err": values["max_err"],
+            "return": values["return"]}
     return out
 
 
@@ -107,15 +109,17 @@ def render_ends(ends: dict) -> str:
 
 def render_against(against: dict) -> str:
     lines = ["Against its base (sequences the run's base completes, and what the policy does with them; mean ± "
-             "std over the seeds; ΔMTFE, ΔOTE-t: the policy's minus its base's on the frames both executed):", "",
-             "| Method | n | base completes | kept | lost | gained | ΔMTFE (N) | ΔOTE-t (cm) | lost in every seed "
-             "| gained in every seed |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "std over the seeds; ΔMTFE, ΔOTE-t: the policy's minus its base's on the frames both executed; Δreturn: "
+             "the policy's return over the sequences relative to its base's, under the run's reward):", "",
+             "| Method | n | base completes | kept | lost | gained | ΔMTFE (N) | ΔOTE-t (cm) | Δreturn | lost in every "
+             "seed | gained in every seed |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for key in sorted(against, key=_sort):
-        counts, deltas, lost_all, gained_all = [], [], None, None
+        counts, deltas, gains, lost_all, gained_all = [], [], [], None, None
         for base, policy, matched in against[key]:
             b = {s for s, e in base.items() if e["completed"]}
             p = {s for s, e in policy.items() if e["completed"]}
             counts.append((len(b), len(b & p), len(b - p), len(p - b)))
+            gains.append(100 * (sum(e["return"] for e in policy.values()) / sum(e["return"] for e in base.values()) - 1))
             if matched:
                 deltas.append([matched["policy"][c] - matched["base"][c] for c in ("mtfe", "ote_t")])
             lost_all = (b - p) if lost_all is None else lost_all & (b - p)
@@ -123,6 +127,7 @@ def render_against(against: dict) -> str:
         c = np.array(counts, dtype=float)
         cells = [_cell(c[:, j], False, 1) for j in range(4)]
         cells += [_signed(d) for d in zip(*deltas)] if deltas else ["–", "–"]
+        cells.append(_signed(gains) + " %")
         names = [", ".join(sorted(s)) or "–" for s in (lost_all, gained_all)]
         lines.append(f"| {_label(key)} | {len(c)} | " + " | ".join(cells + names) + " |")
     return "\n".join(lines) + "\n"
